@@ -1,0 +1,54 @@
+"""Backend registry.
+
+A backend is a module with::
+
+    SCENE_KINDS: tuple[str, ...]                 # scene kinds it can run
+    def available() -> str | None                # None if usable here, else why not
+    def run(scene, out_dir, *, recorder=None, progress=None) -> coilbench.result.RunResult
+
+Modules are imported lazily so that, e.g., the DER runs without MuJoCo installed.
+"""
+from __future__ import annotations
+
+import importlib
+
+from ..schema import ConfigError
+
+# name -> (module, scene kinds, one-line description)
+BACKENDS: dict[str, tuple[str, tuple[str, ...], str]] = {
+    "der": ("coilbench.backends.der", ("cantilever", "belt", "perversion"),
+            "discrete elastic rods reference solver (solvers.der)"),
+    "mujoco": ("coilbench.backends.mujoco4", ("cantilever", "belt", "perversion", "whip"),
+               "MuJoCo 4.x 1D flexcomp rod with <elasticity>"),
+    "mujoco-cable": ("coilbench.backends.mujoco_cable", ("belt", "cantilever"),
+                     "MuJoCo 3.x composite cable with the mujoco.elasticity.cable plugin"),
+    "whip": ("coilbench.backends.whip", ("whip",), "energy-conserving planar whip solver (solvers.whip)"),
+    "perversion": ("coilbench.backends.perversion", ("perversion",),
+                   "static Kirchhoff BVP / continuation solver (solvers.perversion)"),
+}
+
+
+def check_backend(name: str, scene_kind: str) -> None:
+    """Raise ConfigError if backend ``name`` cannot run a scene of ``scene_kind``."""
+    if name not in BACKENDS:
+        import difflib
+        near = difflib.get_close_matches(name, list(BACKENDS), n=1)
+        hint = f"; did you mean '{near[0]}'?" if near else ""
+        raise ConfigError(f"--backend: unknown backend '{name}'{hint} (backends: {', '.join(BACKENDS)})")
+    kinds = BACKENDS[name][1]
+    if scene_kind not in kinds:
+        can = [b for b, (_, k, _) in BACKENDS.items() if scene_kind in k]
+        raise ConfigError(f"--backend {name} cannot run a scene of kind '{scene_kind}': it runs "
+                          f"{', '.join(kinds)} scenes; backends for '{scene_kind}': {', '.join(can) or 'none'}")
+
+
+def load_backend(name: str, scene_kind: str):
+    check_backend(name, scene_kind)
+    try:
+        mod = importlib.import_module(BACKENDS[name][0])
+    except ModuleNotFoundError as exc:
+        raise ConfigError(f"--backend {name} is not available here: {exc}") from None
+    why = mod.available() if hasattr(mod, "available") else None
+    if why:
+        raise ConfigError(f"--backend {name} is not available here: {why}")
+    return mod

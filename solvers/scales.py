@@ -1,0 +1,82 @@
+"""Dimensionless groups of the coiling study, computed in one place.
+
+Every other module (solvers, coilbench backends, metrics, sweeps, figures)
+must take these groups from here rather than re-deriving them.
+
+Symbols (SI units):
+    r0    rod radius [m]
+    E     Young's modulus [Pa]
+    rho   density [kg/m^3]
+    g     gravitational acceleration [m/s^2]
+    H     nozzle height above the belt [m]
+    v     injection speed [m/s]
+    vb    belt speed [m/s]
+    kappa_n natural curvature [1/m]
+
+Jawed et al. (PNAS 2014):
+    L_gb      = (r0^2 E / (8 rho g))^(1/3)       gravito-bending length [m]
+    H_bar     = H / L_gb                          rescaled height [-]
+    epsilon   = (v - vb) / v                      speed mismatch [-]
+    kappa_n_bar = kappa_n * L_gb                  rescaled natural curvature [-]
+"""
+from __future__ import annotations
+
+import math
+
+G_STANDARD = 9.81  # m/s^2, the value used throughout coilbench
+
+
+def gravito_bending_length(radius: float, young: float, density: float, g: float = G_STANDARD) -> float:
+    """L_gb = (r0^2 E / (8 rho g))^(1/3) [m]."""
+    return (radius * radius * young / (8.0 * density * g)) ** (1.0 / 3.0)
+
+
+def speed_mismatch(speed: float, belt_speed: float) -> float:
+    """epsilon = (v - vb)/v [-]; v > 0 is required (checked by the caller)."""
+    return (speed - belt_speed) / speed
+
+
+def rescaled_height(height: float, lgb: float) -> float:
+    """H_bar = H / L_gb [-]."""
+    return height / lgb
+
+
+def rescaled_curvature(kappa_n: float, lgb: float) -> float:
+    """kappa_n_bar = kappa_n * L_gb [-]."""
+    return kappa_n * lgb
+
+
+def derived_groups(*, radius: float, young: float, density: float, height: float | None = None,
+                   speed: float | None = None, belt_speed: float | None = None,
+                   kappa_n: float = 0.0, g: float = G_STANDARD) -> dict:
+    """All dimensionless groups as a dict with the keys used in summary.json.
+
+    Keys: Lgb_m [m], H_bar, epsilon, kappa_n_bar (None where an input is missing).
+    """
+    lgb = gravito_bending_length(radius, young, density, g)
+    out = {"Lgb_m": lgb, "H_bar": None, "epsilon": None, "kappa_n_bar": rescaled_curvature(kappa_n, lgb)}
+    if height is not None:
+        out["H_bar"] = rescaled_height(height, lgb)
+    if speed is not None and belt_speed is not None and speed > 0:
+        out["epsilon"] = speed_mismatch(speed, belt_speed)
+    return out
+
+
+def young_for_lgb(lgb: float, radius: float, density: float, g: float = G_STANDARD) -> float:
+    """Inverse of gravito_bending_length for E [Pa]: E = 8 rho g L_gb^3 / r0^2."""
+    return 8.0 * density * g * lgb ** 3 / (radius * radius)
+
+
+def belt_speed_for_epsilon(epsilon: float, speed: float) -> float:
+    """vb = v (1 - epsilon) [m/s]."""
+    return speed * (1.0 - epsilon)
+
+
+def bending_stiffness(radius: float, young: float) -> float:
+    """EI = E pi r0^4 / 4 [N m^2]."""
+    return young * math.pi * radius ** 4 / 4.0
+
+
+def twisting_stiffness(radius: float, young: float, poisson: float) -> float:
+    """GJ = E/(2(1+nu)) * pi r0^4 / 2 [N m^2]."""
+    return young / (2.0 * (1.0 + poisson)) * math.pi * radius ** 4 / 2.0
