@@ -189,26 +189,29 @@ def parse_set(items: list[str]) -> dict[str, Any]:
     return out
 
 
+def toml_value(v) -> str:
+    """One scalar (str, bool, int, float) or list as TOML text, e.g. for ``--set KEY=VALUE``."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, float):
+        if math.isinf(v) or math.isnan(v):
+            raise ValueError("non-finite value in scene")
+        return repr(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    return str(v)
+
+
 def dump_toml(tables: dict) -> str:
     """A minimal TOML writer for flat scene tables (str, bool, int, float)."""
-    def fmt(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(v, float):
-            if math.isinf(v) or math.isnan(v):
-                raise ValueError("non-finite value in scene")
-            return repr(v)
-        if isinstance(v, (list, tuple)):
-            return "[" + ", ".join(fmt(x) for x in v) + "]"
-        return str(v)
     lines = []
     for sec, table in tables.items():
         lines.append(f"[{sec}]")
         for k, v in table.items():
             if v is None:
                 continue
-            lines.append(f"{k} = {fmt(v)}")
+            lines.append(f"{k} = {toml_value(v)}")
         lines.append("")
     return "\n".join(lines)
