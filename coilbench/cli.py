@@ -36,8 +36,12 @@ def default_out_dir(scene_name: str, backend: str) -> Path:
     return Path("runs") / f"{scene_name}-{backend}"
 
 
-def run_scene(scene, backend: str, out_dir: Path, *, record=None, quiet: bool = False):
-    """Run one scene on one backend, write outputs, return the summary dict."""
+def run_scene(scene, backend: str, out_dir: Path, *, record=None, quiet: bool = False, initial_state=None):
+    """Run one scene on one backend, write outputs, return the summary dict.
+
+    initial_state: a previous run's output folder to start from (sweep hysteresis mode); passed to the
+    backend as ``run(..., initial_state=...)`` only when given.
+    """
     from .backends import load_backend
     from .progress import Progress
     from .result import Status, write_outputs, RunResult
@@ -50,7 +54,8 @@ def run_scene(scene, backend: str, out_dir: Path, *, record=None, quiet: bool = 
     progress = Progress(f"{scene.name}/{backend}", quiet=quiet)
     t0 = time.perf_counter()
     try:
-        result = mod.run(scene, out_dir, recorder=recorder, progress=progress)
+        extra = {} if initial_state is None else {"initial_state": initial_state}
+        result = mod.run(scene, out_dir, recorder=recorder, progress=progress, **extra)
     except ConfigError:
         raise
     except Exception as exc:  # never lose the summary: report the failure as a status

@@ -3,16 +3,24 @@
 The default sink, :class:`NullRecorder`, does nothing. :func:`make_recorder` returns the
 rerun sink (``coilbench.rerun_sink``) writing a ``.rrd`` file with no viewer spawned.
 
-Sink interface (all arrays in SI units; ``step`` is the step index, ``t`` the sim time [s]):
-    rod(step, t, positions (n_nodes, 3) [m], directors (n_edges, 3, 3) or None, name="rod")
-    scalars(step, t, name_prefix, values: dict[str, float])     # energies [J], heel twist [-], ...
-    trace(step, t, trace_xy (n, 2) [m])                         # deposited centreline, belt frame
-    points(step, t, name, xyz (k, 3) [m])                       # nozzle, contact point, tip, ...
-    strip(step, t, name, xy (n, 2))                             # planar states (whip), drawn at z = 0
+Sink interface (all arrays in SI units; ``step`` is the step index (int >= 0), ``t`` the sim time [s]):
+    rod(step, t, positions (n_nodes, 3) [m], directors (n_edges, 3, 3) or None, name="rod",
+        twist=None)                                             # twist: (n_edges,) [rad] or None
+        directors[e] holds the material frame of edge e as ROWS: directors[e, 0] = d1,
+        directors[e, 1] = d2, directors[e, 2] = tangent (unit vectors, lab frame).
+    scalars(step, t, name_prefix, values: dict[str, float])     # energies [J], heel twist [rad], ...
+    trace(step, t, trace_xy (n, 2) [m])                         # deposited centreline so far, belt frame
+    belt(step, t, origin_xyz (3,) [m])                          # lab position of the belt frame's origin
+    points(step, t, name, xyz (k, 3) [m])                       # nozzle, contact point, tip, shock fronts
+    strip(step, t, name, xy (n, 2) [m])                         # planar states (whip), drawn at z = 0
     image(step, t, name, image (h, w) or (h, w, 3) uint8)       # line-scan image
+    family(index, value, positions (n_nodes, 3) [m], name="orbits", value_name="tension")
+        # one member of a family of static states (perversion: one orbit per tension step);
+        # index: member number (int >= 0), value: its parameter (e.g. tension [N])
     text(name, text)                                            # static document (scene parameters)
     close()
-``wants(step)`` tells a backend whether this step is to be recorded (the stride).
+``wants(step)`` tells a backend whether this step is to be recorded (the stride); a backend
+should prepare and pass data only when it is True. The sink records whatever it is given.
 """
 from __future__ import annotations
 
@@ -27,13 +35,16 @@ class NullRecorder:
     def wants(self, step: int) -> bool:
         return False
 
-    def rod(self, step, t, positions, directors=None, name="rod"):
+    def rod(self, step, t, positions, directors=None, name="rod", twist=None):
         pass
 
     def scalars(self, step, t, name_prefix, values):
         pass
 
     def trace(self, step, t, trace_xy):
+        pass
+
+    def belt(self, step, t, origin_xyz):
         pass
 
     def points(self, step, t, name, xyz):
@@ -45,6 +56,9 @@ class NullRecorder:
     def image(self, step, t, name, image):
         pass
 
+    def family(self, index, value, positions, name="orbits", value_name="tension"):
+        pass
+
     def text(self, name, text):
         pass
 
@@ -52,7 +66,13 @@ class NullRecorder:
         pass
 
 
-def make_recorder(path: Path, *, scene, backend: str, stride: int = 10):
-    """The rerun sink writing ``path`` (a .rrd file)."""
-    from .rerun_sink import RerunRecorder
-    return RerunRecorder(Path(path), scene=scene, backend=backend, stride=stride)
+def make_recorder(path: Path, *, scene, backend: str, stride: int = 10, options=None):
+    """The rerun sink writing ``path`` (a .rrd file).
+
+    ``options`` is a :class:`coilbench.rerun_sink.RecordOptions` (what to record, strides, precision);
+    if given, its ``stride`` is used and the ``stride`` argument is ignored.
+    """
+    from .rerun_sink import RecordOptions, RerunRecorder
+    if options is None:
+        options = RecordOptions(stride=stride)
+    return RerunRecorder(Path(path), scene=scene, backend=backend, options=options)

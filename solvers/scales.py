@@ -80,3 +80,26 @@ def bending_stiffness(radius: float, young: float) -> float:
 def twisting_stiffness(radius: float, young: float, poisson: float) -> float:
     """GJ = E/(2(1+nu)) * pi r0^4 / 2 [N m^2]."""
     return young / (2.0 * (1.0 + poisson)) * math.pi * radius ** 4 / 2.0
+
+
+# Inverses used by sweeps over dimensionless axes (coilbench.sweep): each solves one group for one
+# physical parameter with the others held fixed.
+
+def density_for_lgb(lgb: float, radius: float, young: float, g: float = G_STANDARD) -> float:
+    """Inverse of gravito_bending_length for rho [kg/m^3]: rho = r0^2 E / (8 g L_gb^3)."""
+    return radius * radius * young / (8.0 * g * lgb ** 3)
+
+
+def radius_for_lgb(lgb: float, young: float, density: float, g: float = G_STANDARD) -> float:
+    """Inverse of gravito_bending_length for r0 [m]: r0 = sqrt(8 rho g L_gb^3 / E)."""
+    return math.sqrt(8.0 * density * g * lgb ** 3 / young)
+
+
+def height_for_h_bar(h_bar: float, lgb: float) -> float:
+    """Inverse of rescaled_height: H = H_bar L_gb [m]."""
+    return h_bar * lgb
+
+
+def kappa_n_for_bar(kappa_n_bar: float, lgb: float) -> float:
+    """Inverse of rescaled_curvature: kappa_n = kappa_n_bar / L_gb [1/m]."""
+    return kappa_n_bar / lgb

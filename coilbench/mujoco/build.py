@@ -1,0 +1,246 @@
+"""Generate MuJoCo 4.x models (MJCF text) from a scene, by templating the files in ``models/``.
+
+The templates are read with ElementTree, ``<include file="scene.xml"/>`` is inlined (so a generated model
+is one self-contained file), and the scene's parameters are written into the option, belt and flexcomp
+elements. Units are SI. The geometry conventions:
+
+- belt scenes: the nozzle is at (0, 0, H); the belt plane z = 0 moves along +x at vb. The rod is built as
+  a vertical line: vertex 0 is the free tip, vertex ``i_nozzle`` sits at the nozzle at t = 0, and the
+  vertices above it are held by the feeder (see :mod:`coilbench.mujoco.belt`). A natural curvature kappa_n
+  is the rest shape (a planar arc in the x-z plane whose curvature vector at the nozzle points along +x,
+  the DER's convention); the initial pose is straight (qpos), see :class:`RodLayout`.
+- cantilever scenes: the rod is clamped at (0, 0, z0) along +x by ``<pin id="0 1"/>``.
+"""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .settings import MujocoSettings, derive_settings
+
+MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+CANTILEVER_HEIGHT = 0.3   # [m] height of the cantilever's clamp above the (unused) belt plane
+
+
+def template_path(name: str) -> Path:
+    return MODELS_DIR / f"{name}.xml"
+
+
+def _load_template(name: str) -> ET.Element:
+    root = ET.parse(template_path(name)).getroot()
+    # inline <include file="..."/> (one level, as used by the templates)
+    for i, child in enumerate(list(root)):
+        if child.tag == "include":
+            inc = ET.parse(MODELS_DIR / child.get("file")).getroot()
+            root.remove(child)
+            for j, sub in enumerate(list(inc)):
+                existing = root.find(sub.tag)
+                if existing is not None and sub.tag in ("worldbody", "asset", "visual"):
+                    for k, el in enumerate(list(sub)):
+                        existing.insert(k, el)
+                else:
+                    root.insert(i + j, sub)
+    return root
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.9g}"
+
+
+def _vec(a) -> str:
+    return " ".join(_fmt(float(v)) for v in np.ravel(a))
+
+
+@dataclass(frozen=True, kw_only=True)
+class RodLayout:
+    """Geometry of a generated rod.
+
+    rest_points (n_nodes, 3) [m]: the rest (stress-free) shape, MuJoCo's qpos0 vertex positions.
+    start_points (n_nodes, 3) [m]: the pose at t = 0.
+    dl [m]: segment length. i_nozzle: index of the vertex at the nozzle at t = 0 (belt), else -1.
+    n_nodes: number of vertices.
+    """
+    rest_points: np.ndarray
+    start_points: np.ndarray
+    dl: float
+    i_nozzle: int
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.rest_points)
+
+
+def arc_points(n_nodes: int, dl: float, kappa: float) -> np.ndarray:
+    """A planar rod of ``n_nodes`` vertices with curvature ``kappa`` [1/m] in the x-z plane, starting at
+    vertex 0 = (0, 0, 0) with tangent +z and curving towards +x: the curvature vector (dT/ds) is +x where
+    the tangent is vertical. Each edge has length dl [m] (turning angle per vertex 2 asin(kappa dl / 2)).
+    Returns (n_nodes, 3) [m].
+
+    Anchoring the arc at vertex 0 with a vertical tangent matters in MuJoCo: after a reset the reference
+    frames are transported from the first edge's rest tangent to its current one, so a straight vertical
+    start pose inherits the rest frames unrotated, and the rest curvature points along +x on every vertex.
+    """
+    if kappa * dl > 1.9:
+        raise ValueError(f"kappa: must be < 1.9/dl = {1.9 / dl:.4g} [1/m], got {kappa!r}")
+    turn = 2.0 * math.asin(0.5 * kappa * dl)
+    phi = (np.arange(n_nodes - 1) + 0.5) * turn
+    steps = dl * np.stack([np.sin(phi), np.zeros_like(phi), np.cos(phi)], axis=1)
+    return np.vstack([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
+
+
+def belt_layout(scene, settings: MujocoSettings) -> RodLayout:
+    p = scene.params
+    H, v, T, dl, r0 = p["deploy.height"], p["deploy.speed"], p["run.duration"], p["numerics.dl"], p["rod.radius"]
+    n_free = int(math.floor((H - 2.0 * r0) / dl))          # edges below the nozzle at t = 0
+    n_held = int(math.ceil(v * T / dl)) + settings.held_constrained + 1
+    n_nodes = n_free + n_held + 1
+    top = np.array([0.0, 0.0, H + n_held * dl])
+    start = np.zeros((n_nodes, 3))
+    start[:, 2] = top[2] - dl * np.arange(n_nodes)[::-1]
+    # symmetry breaking: tilt the free part so the tip is offset laterally by +-perturbation
+    rng = np.random.default_rng(p["run.seed"])
+    sign = 1.0 if rng.random() < 0.5 else -1.0
+    frac = np.clip((n_free - np.arange(n_nodes)) / max(n_free, 1), 0.0, None)
+    start[:, 1] = sign * settings.perturbation * frac
+    kappa = p["rod.kappa_n"]
+    if kappa > 0:
+        rest = arc_points(n_nodes, dl, kappa) + np.array([0.0, 0.0, start[0, 2]])
+    else:
+        rest = start.copy()
+        rest[:, 1] = 0.0
+    return RodLayout(rest_points=rest, start_points=start, dl=dl, i_nozzle=n_free)
+
+
+def cantilever_layout(scene) -> RodLayout:
+    p = scene.params
+    L, dl = p["rod.length"], p["numerics.dl"]
+    n_edges = int(round(L / dl))
+    dl = L / n_edges
+    pts = np.zeros((n_edges + 1, 3))
+    pts[:, 0] = dl * np.arange(n_edges + 1)
+    pts[:, 2] = CANTILEVER_HEIGHT
+    kappa = p["rod.kappa_n"]
+    rest = pts.copy()
+    if kappa > 0:  # curved at rest in the vertical plane, bending downwards, clamped tangent +x
+        a = arc_points(n_edges + 1, dl, kappa)   # rotate: tangent +z -> +x, curvature +x -> -z (downwards)
+        rest = np.stack([a[:, 2], np.zeros(len(a)), CANTILEVER_HEIGHT - a[:, 0]], axis=1)
+    return RodLayout(rest_points=rest, start_points=pts, dl=dl, i_nozzle=-1)
+
+
+def _rod_common(fc: ET.Element, scene, s: MujocoSettings, layout: RodLayout) -> None:
+    p = scene.params
+    r0, rho, E, nu = p["rod.radius"], p["rod.density"], p["rod.young"], p["rod.poisson"]
+    mass = rho * math.pi * r0 ** 2 * layout.dl * layout.n_nodes
+    fc.set("radius", _fmt(r0))
+    fc.set("mass", _fmt(mass))
+    fc.set("point", _vec(layout.rest_points))
+    edge = fc.find("edge")
+    edge.set("equality", "true")
+    edge.set("solref", f"{_fmt(-s.edge_stiffness)} {_fmt(-s.edge_damping)}")
+    el = fc.find("elasticity")
+    el.set("young", _fmt(E))
+    el.set("poisson", "0")                       # MuJoCo needs nu < 0.5: give G directly
+    shear = E / (2.0 * (1.0 + nu))
+    if not p.get("run.twist", True):
+        shear = E / (2.0 * (1.0 + nu)) * 1e-6     # (twist off: nearly free torsion)
+    el.set("shear", _fmt(shear))
+    el.set("damping", _fmt(0.0))
+
+
+def _option(root: ET.Element, scene, s: MujocoSettings) -> None:
+    opt = root.find("option")
+    opt.set("timestep", _fmt(s.timestep))
+    opt.set("integrator", "discrete")
+    opt.set("solver", s.solver)
+    opt.set("gravity", f"0 0 {_fmt(-(scene.params.get('run.gravity', 9.81)))}")
+
+
+def belt_model_xml(scene, settings: MujocoSettings | None = None) -> tuple[str, RodLayout]:
+    """The belt scene's MJCF text and rod layout (nozzle equalities are added at run time as data)."""
+    s = settings or derive_settings(scene)
+    layout = belt_layout(scene, s)
+    root = _load_template("belt")
+    p = scene.params
+    _option(root, scene, s)
+    wb = root.find("worldbody")
+    fric = f"{_fmt(s.friction)} {_fmt(s.torsional_friction)} {_fmt(s.rolling_friction)}"
+    belt = wb.find("geom[@name='belt']")
+    belt.set("surfacevel", f"{_fmt(p['belt.speed'])} 0 0 0 0 0")
+    belt.set("friction", fric)
+    half = max(2.0, 1.5 * (p["belt.speed"] * p["run.duration"] + p["deploy.height"]))
+    belt.set("size", f"{_fmt(half)} {_fmt(half)} 0.01")
+    wb.find("site[@name='nozzle']").set("pos", f"0 0 {_fmt(p['deploy.height'])}")
+    cam = wb.find("camera[@name='top']")
+    cam.set("pos", f"0 0 {_fmt(max(1.0, 3.0 * p['deploy.height']))}")
+    fc = wb.find("flexcomp")
+    _rod_common(fc, scene, s, layout)
+    c = fc.find("contact")
+    c.set("condim", "6")
+    c.set("friction", fric)
+    c.set("solref", f"{_fmt(s.contact_timeconst)} {_fmt(s.contact_dampratio)}")
+    # connect equalities for the held vertices nearest the nozzle, and twist-joint equalities for the
+    # held edges (activated / released at run time through d.eq_active)
+    eq = root.find("equality")
+    if eq is None:
+        eq = ET.SubElement(root, "equality")
+    n_eq = s.held_constrained
+    for k in range(n_eq):
+        ET.SubElement(eq, "connect", name=f"hold_{k}", body1=f"rod_{layout.i_nozzle + k}", body2="feeder",
+                      anchor="0 0 0", solref=f"{_fmt(-s.edge_stiffness)} {_fmt(-s.edge_damping)}",
+                      solimp="0.99 0.999 0.0001")
+    # twist hinges of the edges from the one crossing the nozzle to the top of the window: edge e joins
+    # vertices e and e+1; the joint targets are re-pointed at run time as the window moves up
+    for k in range(n_eq + 1):
+        e = layout.i_nozzle - 1 + k
+        ET.SubElement(eq, "joint", name=f"twist_hold_{k}", joint1=f"rod_twist_{e}",
+                      polycoef="0 0 0 0 0", solref=f"{_fmt(-s.edge_stiffness)} {_fmt(-s.edge_damping)}",
+                      solimp="0.99 0.999 0.0001")
+    return _tostring(root), layout
+
+
+def cantilever_model_xml(scene, settings: MujocoSettings | None = None) -> tuple[str, RodLayout]:
+    s = settings or derive_settings(scene)
+    layout = cantilever_layout(scene)
+    root = _load_template("cantilever")
+    _option(root, scene, s)
+    fc = root.find("worldbody").find("flexcomp")
+    _rod_common(fc, scene, s, layout)
+    return _tostring(root), layout
+
+
+def free_rod_xml(points: np.ndarray, *, radius: float, density: float, young: float, poisson: float,
+                 timestep: float, gravity: float = 0.0, damping: float = 0.0, max_stretch: float = 1e-3) -> str:
+    """A free rod with rest shape ``points`` (n_nodes, 3) [m], no belt contact: used by tests of rest curvature."""
+    pts = np.asarray(points, dtype=float)
+    dl = float(np.mean(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    mass = density * math.pi * radius ** 2 * dl * len(pts)
+    k = 9.81 * dl * len(pts) / (max_stretch * dl ** 2)
+    return f"""<mujoco model="free-rod">
+  <option timestep="{_fmt(timestep)}" integrator="discrete" solver="Newton" gravity="0 0 {_fmt(-gravity)}"/>
+  <worldbody>
+    <flexcomp name="rod" type="direct" dim="1" radius="{_fmt(radius)}" mass="{_fmt(mass)}" point="{_vec(pts)}">
+      <contact contype="0" conaffinity="0" selfcollide="none"/>
+      <edge equality="true" solref="{_fmt(-k)} {_fmt(-2 * math.sqrt(k))}" solimp="0.99 0.999 0.0001"/>
+      <elasticity young="{_fmt(young)}" poisson="0" shear="{_fmt(young / (2 * (1 + poisson)))}" damping="{_fmt(damping)}"/>
+    </flexcomp>
+  </worldbody>
+</mujoco>
+"""
+
+
+def _tostring(root: ET.Element) -> str:
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="unicode") + "\n"
+
+
+def model_xml(scene, settings: MujocoSettings | None = None) -> tuple[str, RodLayout]:
+    if scene.kind == "belt":
+        return belt_model_xml(scene, settings)
+    if scene.kind == "cantilever":
+        return cantilever_model_xml(scene, settings)
+    from ..schema import ConfigError
+    raise ConfigError(f"scene.kind: the MuJoCo backend generates 'belt' and 'cantilever' scenes, got {scene.kind!r}")

@@ -1,0 +1,163 @@
+"""Run a scene in MuJoCo 4.x and package the outcome as a :class:`coilbench.result.RunResult`."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..result import RunResult, Status
+from .settings import derive_settings
+
+HEEL_SAMPLES = 50          # points per heel snapshot (resampled by arclength)
+DIVERGED_STRAIN = 0.2      # an edge strain above this means the constraints have failed
+
+
+def resample_polyline(x: np.ndarray, n: int) -> np.ndarray:
+    """``n`` points equally spaced in arclength along the polyline x (k, d)."""
+    x = np.asarray(x, dtype=float)
+    if len(x) < 2:
+        return np.repeat(x[:1], n, axis=0) if len(x) else np.zeros((n, x.shape[1] if x.ndim == 2 else 3))
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(x, axis=0), axis=1))])
+    u = np.linspace(0.0, s[-1], n)
+    return np.stack([np.interp(u, s, x[:, j]) for j in range(x.shape[1])], axis=1)
+
+
+def pattern_metrics(trace: np.ndarray, lgb: float) -> dict:
+    """Trace metrics and the pattern label from coilbench.patterns, if that package is present."""
+    out: dict = {}
+    if trace is None or len(trace) < 4:
+        return out
+    try:
+        from coilbench.patterns.metrics import trace_metrics
+        tm = trace_metrics(trace, lgb)
+        out.update(tm if isinstance(tm, dict) else getattr(tm, "__dict__", {}))
+    except ImportError:
+        pass
+    try:
+        from coilbench.patterns.classify import classify_trace
+        lab = classify_trace(trace, lgb)
+        out["pattern"] = getattr(lab, "label", None) or getattr(lab, "value", None) or str(lab)
+    except ImportError:
+        pass
+    return {k: v for k, v in out.items() if isinstance(v, (int, float, str, bool)) or v is None}
+
+
+def run_belt(scene, *, recorder=None, progress=None) -> RunResult:
+    from .belt import BeltSim
+    s = derive_settings(scene)
+    sim = BeltSim.from_scene(scene, s)
+    T = scene["run.duration"]
+    n_steps = int(math.ceil(T / s.timestep - 1e-9))
+    lgb = scene.derived()["Lgb_m"]
+    stride = s.record_stride
+    snap_every = max(1, int(round(1.0 / s.timestep)))     # heel snapshots once per simulated second
+    ser = {k: [] for k in ("t", "contact_x", "contact_y", "contact_arclength", "heel_twist", "clamp_height",
+                           "fed_length", "max_strain")}
+    heel_t, heel = [], []
+    status, message = Status.OK, f"ran {T:g} s of simulated time"
+    worst_strain = 0.0
+    if recorder is not None:
+        recorder.text("mujoco_settings", repr(s))
+    for k in range(1, n_steps + 1):
+        if sim.held_exhausted():
+            status, message = Status.FAILED, f"held rod exhausted at t = {sim.t:.4g} s (step {k})"
+            break
+        sim.step()
+        need = (k % stride == 0) or k == n_steps
+        rec = recorder is not None and recorder.wants(k)
+        if not (need or rec or k % snap_every == 0):
+            continue
+        x = sim.positions()
+        if not np.all(np.isfinite(x)):
+            status = Status.DIVERGED
+            message = (f"non-finite state at step {k}, t = {sim.t:.4g} s, largest strain before: {worst_strain:.3g}; "
+                       "reduce mujoco.timestep or numerics.dt")
+            break
+        strain = sim.max_strain(x)
+        worst_strain = max(worst_strain, strain)
+        if strain > DIVERGED_STRAIN:
+            status = Status.DIVERGED
+            message = (f"edge strain {strain:.3g} > {DIVERGED_STRAIN} at step {k}, t = {sim.t:.4g} s: the "
+                       "inextensibility constraints failed; reduce mujoco.timestep or raise mujoco.edge_stiffness")
+            break
+        ic = sim.contact_index(x)
+        if need:
+            ser["t"].append(sim.t)
+            ser["contact_x"].append(x[ic, 0] if ic >= 0 else np.nan)
+            ser["contact_y"].append(x[ic, 1] if ic >= 0 else np.nan)
+            ser["contact_arclength"].append((sim.i_low - ic) * sim.dl if ic >= 0 else np.nan)
+            ser["heel_twist"].append(sim.heel_twist())
+            ser["clamp_height"].append(sim.clamp_height())
+            ser["fed_length"].append(sim.fed_length())
+            ser["max_strain"].append(strain)
+        if k % snap_every == 0 and ic >= 0:
+            heel_t.append(sim.t)
+            heel.append(resample_polyline(sim.heel(x), HEEL_SAMPLES))
+        if rec:
+            recorder.rod(k, sim.t, x)
+            recorder.points(k, sim.t, "nozzle", np.array([[0.0, 0.0, sim.H]]))
+            if ic >= 0:
+                recorder.points(k, sim.t, "contact", x[ic][None, :])
+            recorder.trace(k, sim.t, sim.trace(x))
+            recorder.scalars(k, sim.t, "mujoco", {"heel_twist": sim.heel_twist(), "max_strain": strain})
+        if progress is not None and need:
+            progress(k / n_steps, f"t={sim.t:.2f}s contact@{ic}")
+    x = sim.positions()
+    if not np.all(np.isfinite(x)):
+        x = None
+    series = {k: np.nan_to_num(np.asarray(v, dtype=float), nan=0.0) for k, v in ser.items()}
+    series["has_contact"] = np.isfinite(np.asarray(ser["contact_x"], dtype=float)).astype(float)
+    if heel:
+        series["heel_t"] = np.asarray(heel_t)
+        series["heel"] = np.asarray(heel)
+    trace = sim.trace(x) if x is not None else None
+    tt = np.asarray(ser["t"])
+    late = tt >= 0.5 * sim.t
+    cx = np.asarray(ser["contact_x"], dtype=float)
+    cy = np.asarray(ser["contact_y"], dtype=float)
+    ok = late & np.isfinite(cx)
+    fed_err = np.asarray(ser["fed_length"]) - (sim.layout.i_nozzle * sim.dl + scene["deploy.speed"] * tt)
+    clamp = np.asarray(ser["clamp_height"]) - sim.H
+    metrics = {
+        "n_nodes": sim.idx.n_nodes, "n_free_final": sim.i_low, "timestep_s": s.timestep,
+        "step_cost_ms": 1e3 * sim.wall_step_s / max(sim.steps, 1),
+        "cost_per_sim_second_s": sim.wall_step_s / max(sim.t, 1e-12),
+        "max_strain": worst_strain,
+        "contact_x_mean_m": float(np.mean(cx[ok])) if ok.any() else None,
+        "contact_y_mean_m": float(np.mean(cy[ok])) if ok.any() else None,
+        "contact_y_rms_m": float(np.sqrt(np.mean(cy[ok] ** 2))) if ok.any() else None,
+        "contact_distance_mean_m": float(np.mean(np.hypot(cx[ok], cy[ok]))) if ok.any() else None,
+        "heel_twist_final_rad": sim.heel_twist(),
+        "heel_twist_rms_rad": float(np.sqrt(np.mean(np.asarray(ser["heel_twist"])[late] ** 2))) if late.any() else None,
+        "fed_length_error_max_m": float(np.max(np.abs(fed_err))) if len(fed_err) else None,
+        "nozzle_height_error_max_m": float(np.max(np.abs(clamp))) if len(clamp) else None,
+        "nozzle_height_error_mean_m": float(np.mean(clamp)) if len(clamp) else None,
+        "friction_model": f"coulomb mu={s.friction:g} (the DER's belt.friction={scene['belt.friction']!r} has no "
+                          "MuJoCo equivalent)" if scene["belt.friction"] == "none" else f"coulomb mu={s.friction:g}",
+        "trace_points": 0 if trace is None else len(trace),
+    }
+    metrics.update(pattern_metrics(trace, lgb))
+    return RunResult(status=status, message=message, metrics=metrics, sim_time_s=sim.t, steps=sim.steps,
+                     positions=x, twist=sim.idx.twist(sim.d) if x is not None else None, trace=trace,
+                     series=series, extra={"settings": s.describe()})
+
+
+def run_cantilever_result(scene, *, recorder=None, progress=None) -> RunResult:
+    from .cantilever import run_cantilever
+    r = run_cantilever(scene, recorder=recorder, progress=progress)
+    if not r["finite"]:
+        return RunResult(status=Status.DIVERGED, message=f"non-finite state after {r['steps']} steps; reduce "
+                         "mujoco.timestep", steps=r["steps"], sim_time_s=r["t"])
+    status = Status.OK
+    msg = (f"static sag reached at t = {r['t']:.4g} s" if r["settled"] else
+           f"not settled within run.duration = {scene['run.duration']:g} s (tip still moving)")
+    metrics = {k: r[k] for k in ("tip_deflection_m", "tip_x_m", "closed_form_small_deflection_m", "max_strain",
+                                 "n_nodes", "settled")}
+    metrics["tip_deflection_rel_error_vs_small_deflection"] = (
+        r["tip_deflection_m"] / r["closed_form_small_deflection_m"] - 1.0 if r["closed_form_small_deflection_m"] else None)
+    metrics["timestep_s"] = r["settings"].timestep
+    metrics["step_cost_ms"] = 1e3 * r["wall_step_s"] / max(r["steps"], 1)
+    metrics["cost_per_sim_second_s"] = r["wall_step_s"] / max(r["t"], 1e-12)
+    return RunResult(status=status, message=msg, metrics=metrics, sim_time_s=r["t"], steps=r["steps"],
+                     positions=r["positions"], twist=r["twist"], series=r["series"],
+                     extra={"settings": r["settings"].describe()})

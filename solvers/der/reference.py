@@ -1,0 +1,174 @@
+"""Slow NumPy references of the numba kernels in :mod:`solvers.der._kernels` (kept for the tests).
+
+Frames and energies are vectorised over edges/joints; the gradient and the (dense) Hessian are
+assembled joint by joint with numpy vector algebra. Shapes as in the kernels.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def _unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def transport(u, t1, t2):
+    """Parallel transport of vectors u (..., 3) from unit tangents t1 to t2 (Rodrigues rotation)."""
+    u, t1, t2 = np.atleast_2d(u), np.atleast_2d(t1), np.atleast_2d(t2)
+    b = np.cross(t1, t2)
+    s = np.linalg.norm(b, axis=1)
+    c = np.einsum("ij,ij->i", t1, t2)
+    out = u.copy()
+    ok = s > 1e-14
+    if np.any(ok):
+        k = b[ok] / s[ok, None]
+        ang = np.arctan2(s[ok], c[ok])
+        uu = u[ok]
+        out[ok] = (uu * np.cos(ang)[:, None] + np.cross(k, uu) * np.sin(ang)[:, None]
+                   + k * np.einsum("ij,ij->i", k, uu)[:, None] * (1 - np.cos(ang))[:, None])
+    return out
+
+
+def update_frames(x, d1_old, t_old, ref_twist_old):
+    """Reference: (d1, d2, tangent, ref_twist) after time-parallel transport to the tangents of x."""
+    t = _unit(np.diff(x, axis=0))
+    d1 = transport(d1_old, t_old, t)
+    d1 = _unit(d1 - np.einsum("ij,ij->i", d1, t)[:, None] * t)
+    d2 = np.cross(t, d1)
+    ref = np.zeros(x.shape[0])
+    if x.shape[0] > 2:
+        u = transport(d1[:-1], t[:-1], t[1:])
+        a = ref_twist_old[1:-1]
+        ax = t[1:]
+        u = (u * np.cos(a)[:, None] + np.cross(ax, u) * np.sin(a)[:, None]
+             + ax * np.einsum("ij,ij->i", ax, u)[:, None] * (1 - np.cos(a))[:, None])
+        w = np.cross(u, d1[1:])
+        ref[1:-1] = a + np.arctan2(np.einsum("ij,ij->i", ax, w), np.einsum("ij,ij->i", u, d1[1:]))
+    return d1, d2, t, ref
+
+
+def material_frames(d1, d2, theta):
+    c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    return c * d1 + s * d2, -s * d1 + c * d2
+
+
+def curvatures(x, theta, d1, d2, ref_twist):
+    """(kappa1, kappa2, twist) at interior nodes, zero at the ends, each (n_nodes,)."""
+    m1, m2 = material_frames(d1, d2, theta)
+    t = _unit(np.diff(x, axis=0))
+    kb = 2 * np.cross(t[:-1], t[1:]) / (1 + np.einsum("ij,ij->i", t[:-1], t[1:]))[:, None]
+    n = x.shape[0]
+    k1, k2, tw = np.zeros(n), np.zeros(n), np.zeros(n)
+    k1[1:-1] = 0.5 * np.einsum("ij,ij->i", kb, m2[:-1] + m2[1:])
+    k2[1:-1] = -0.5 * np.einsum("ij,ij->i", kb, m1[:-1] + m1[1:])
+    tw[1:-1] = np.diff(theta) + ref_twist[1:-1]
+    return k1, k2, tw
+
+
+def energies(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_rest, twist_rest, EA, EI, GJ):
+    """(stretch, bend, twist) elastic energies [J]."""
+    le = np.linalg.norm(np.diff(x, axis=0), axis=1)
+    es = 0.5 * EA * np.sum(l_rest * (le / l_rest - 1) ** 2)
+    k1, k2, tw = curvatures(x, theta, d1, d2, ref_twist)
+    sl = slice(1, -1)
+    eb = 0.5 * EI * np.sum(((k1[sl] - kappa1_rest[sl]) ** 2 + (k2[sl] - kappa2_rest[sl]) ** 2) / l_vor[sl])
+    et = 0.5 * GJ * np.sum((tw[sl] - twist_rest[sl]) ** 2 / l_vor[sl])
+    return np.array([es, eb, et])
+
+
+def _skew(a):
+    return np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+
+
+def _joint(e, f, m1e, m2e, m1f, m2f):
+    """Curvatures, reference-twist part and their derivatives w.r.t. y = (e, f, theta_e, theta_f)."""
+    ne, nf = np.linalg.norm(e), np.linalg.norm(f)
+    te, tf = e / ne, f / nf
+    chi = 1 + te @ tf
+    tt = (te + tf) / chi
+    kb = 2 * np.cross(te, tf) / chi
+    d1t, d2t = (m1e + m1f) / chi, (m2e + m2f) / chi
+    k1 = 0.5 * kb @ (m2e + m2f)
+    k2 = -0.5 * kb @ (m1e + m1f)
+    sym = lambda a, b: np.outer(a, b) + np.outer(b, a)  # noqa: E731
+    I3 = np.eye(3)
+    out = []
+    for k, dt, sgn, ma, mb in ((k1, d2t, 1.0, m2e, m2f), (k2, d1t, -1.0, m1e, m1f)):
+        g = np.zeros(8)
+        g[0:3] = (-k * tt + sgn * np.cross(tf, dt)) / ne
+        g[3:6] = (-k * tt - sgn * np.cross(te, dt)) / nf
+        H = np.zeros((8, 8))
+        H[0:3, 0:3] = ((2 * k * np.outer(tt, tt) - sgn * sym(np.cross(tf, dt), tt)) / ne ** 2
+                       - k / (chi * ne ** 2) * (I3 - np.outer(te, te)) + sgn * sym(kb, ma) / (4 * ne ** 2))
+        H[3:6, 3:6] = ((2 * k * np.outer(tt, tt) + sgn * sym(np.cross(te, dt), tt)) / nf ** 2
+                       - k / (chi * nf ** 2) * (I3 - np.outer(tf, tf)) + sgn * sym(kb, mb) / (4 * nf ** 2))
+        C = (-k / (chi * ne * nf) * (I3 + np.outer(te, tf))
+             + (2 * k * np.outer(tt, tt) - sgn * np.outer(np.cross(tf, dt), tt)
+                + sgn * np.outer(tt, np.cross(te, dt)) - sgn * _skew(dt)) / (ne * nf))
+        H[0:3, 3:6] = C
+        H[3:6, 0:3] = C.T
+        out.append((k, g, H))
+    (k1, g1, H1), (k2, g2, H2) = out
+    g1[6], g1[7] = -0.5 * kb @ m1e, -0.5 * kb @ m1f
+    g2[6], g2[7] = -0.5 * kb @ m2e, -0.5 * kb @ m2f
+    H1[6, 6], H1[7, 7] = -0.5 * kb @ m2e, -0.5 * kb @ m2f
+    H2[6, 6], H2[7, 7] = 0.5 * kb @ m1e, 0.5 * kb @ m1f
+    for H, mth in ((H1, (m1e, m1f)), (H2, (m2e, m2f))):
+        for col, m in zip((6, 7), mth):
+            ve = (0.5 * (kb @ m) * tt - np.cross(tf, m) / chi) / ne
+            vf = (0.5 * (kb @ m) * tt + np.cross(te, m) / chi) / nf
+            H[0:3, col] = H[col, 0:3] = ve
+            H[3:6, col] = H[col, 3:6] = vf
+    gm = np.concatenate([kb / (2 * ne), kb / (2 * nf), [-1.0, 1.0]])
+    Hm = np.zeros((8, 8))
+    Hm[0:3, 0:3] = -sym(kb, te + tt) / (4 * ne ** 2)
+    Hm[3:6, 3:6] = -sym(kb, tf + tt) / (4 * nf ** 2)
+    C = (2 / chi * _skew(te) - np.outer(kb, tt)) / (2 * ne * nf)
+    Hm[0:3, 3:6] = C
+    Hm[3:6, 0:3] = C.T
+    return k1, k2, g1, g2, H1, H2, gm, Hm
+
+
+def gradient_hessian(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_rest, twist_rest,
+                     EA, EI, GJ):
+    """Reference gradient (4 n - 1,) and dense Hessian (4 n - 1, 4 n - 1) of the elastic energy."""
+    n = x.shape[0]
+    N = 4 * n - 1
+    g = np.zeros(N)
+    H = np.zeros((N, N))
+    m1, m2 = material_frames(d1, d2, theta)
+    for j in range(n - 1):
+        e = x[j + 1] - x[j]
+        le = np.linalg.norm(e)
+        t = e / le
+        s = le / l_rest[j] - 1
+        ge = EA * s * t
+        K = EA / l_rest[j] * np.outer(t, t) + EA * s / le * (np.eye(3) - np.outer(t, t))
+        a, b = slice(4 * j, 4 * j + 3), slice(4 * j + 4, 4 * j + 7)
+        g[a] -= ge
+        g[b] += ge
+        H[a, a] += K
+        H[b, b] += K
+        H[a, b] -= K
+        H[b, a] -= K
+    T = np.zeros((11, 8))
+    T[0:3, 0:3] = -np.eye(3)
+    T[4:7, 0:3] = np.eye(3)
+    T[4:7, 3:6] = -np.eye(3)
+    T[8:11, 3:6] = np.eye(3)
+    T[3, 6] = T[7, 7] = 1
+    for i in range(1, n - 1):
+        k1, k2, g1, g2, H1, H2, gm, Hm = _joint(x[i] - x[i - 1], x[i + 1] - x[i], m1[i - 1], m2[i - 1], m1[i], m2[i])
+        cb = EI / l_vor[i]
+        a1, a2 = k1 - kappa1_rest[i], k2 - kappa2_rest[i]
+        g8 = cb * (a1 * g1 + a2 * g2)
+        H8 = cb * (np.outer(g1, g1) + a1 * H1 + np.outer(g2, g2) + a2 * H2)
+        if GJ > 0:
+            ct = GJ / l_vor[i]
+            mt = theta[i] - theta[i - 1] + ref_twist[i] - twist_rest[i]
+            g8 = g8 + ct * mt * gm
+            H8 = H8 + ct * (np.outer(gm, gm) + mt * Hm)
+        sl = slice(4 * i - 4, 4 * i + 7)
+        g[sl] += T @ g8
+        H[sl, sl] += T @ H8 @ T.T
+    return g, H

@@ -1,0 +1,360 @@
+"""Boundary conditions, loads, and the implicit-Euler / static Newton solvers.
+
+Boundary conditions are a set of constrained DOFs with a prescribed value at the end of the step
+(:class:`Constraints`): a clamped end fixes two nodes and one edge angle; the injector prescribes moving
+nodes and fixed edge frames; the belt fixes the z DOF of a contact node or all of a stuck node. Fixed
+DOFs are removed from the Newton system (the banded matrix is assembled directly over the free DOFs),
+so the solve costs O(number of free DOFs).
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import solve_banded
+
+from . import _kernels as K
+from .errors import DERParameterError
+from .params import Environment, NewtonSettings
+from .rod import Rod
+
+
+class StepStatus(str, enum.Enum):
+    CONVERGED = "converged"
+    FAILED = "failed"
+
+
+@dataclass
+class StepReport:
+    """How a step ended. iterations: Newton iterations over all attempts; cuts: how deep the step was
+    halved; residual [N]: final largest residual; message: why it failed (empty when converged)."""
+    status: StepStatus
+    iterations: int = 0
+    cuts: int = 0
+    residual: float = 0.0
+    message: str = ""
+
+
+class Constraints:
+    """Constrained DOFs of a rod with the value each must have at the end of the step.
+
+    fixed (n_dofs,) bool; value (n_dofs,) [m or rad]. Use fix_node/fix_edge/fix_dofs to set them.
+    """
+
+    def __init__(self, n_dofs: int):
+        self.fixed = np.zeros(n_dofs, dtype=bool)
+        self.value = np.zeros(n_dofs)
+
+    @classmethod
+    def for_rod(cls, rod: Rod) -> "Constraints":
+        return cls(rod.n_dofs)
+
+    def fix_dofs(self, idx, values) -> None:
+        self.fixed[idx] = True
+        self.value[idx] = values
+
+    def fix_node(self, rod: Rod, i: int, position=None, components=(0, 1, 2)) -> None:
+        """Fix node i's given components at position (3,) [m] (default: where it is now)."""
+        p = rod.x[i] if position is None else np.asarray(position, dtype=float)
+        for c in components:
+            self.fixed[4 * i + c] = True
+            self.value[4 * i + c] = p[c]
+
+    def fix_edge(self, rod: Rod, j: int, angle=None) -> None:
+        """Fix edge j's twist angle at angle [rad] (default: its present value)."""
+        self.fixed[4 * j + 3] = True
+        self.value[4 * j + 3] = rod.theta[j] if angle is None else angle
+
+    def clamp_start(self, rod: Rod) -> None:
+        """Clamp the first edge: nodes 0, 1 and theta_0 fixed where they are."""
+        self.fix_node(rod, 0)
+        self.fix_node(rod, 1)
+        self.fix_edge(rod, 0)
+
+    def release(self, idx) -> None:
+        self.fixed[idx] = False
+
+
+@dataclass
+class EndMoment:
+    """A conservative moment M [N m] about the fixed unit axis (3,) acting on edge j: potential -M phi,
+    phi the angle of the edge in the plane normal to axis (planar bending loads)."""
+    edge: int
+    axis: np.ndarray
+    moment: float
+
+    def add(self, x, grad, blocks, scale: float) -> None:
+        a = np.asarray(self.axis, dtype=float)
+        a = a / np.linalg.norm(a)
+        j = self.edge
+        e = x[j + 1] - x[j]
+        p = e - (e @ a) * a
+        r2 = p @ p
+        ax = np.cross(a, e)
+        g = ax / r2
+        S = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+        H = S / r2 - 2.0 * np.outer(ax, p) / r2 ** 2
+        M = self.moment * scale
+        # W = -M phi(e), e = x_{j+1} - x_j
+        grad[4 * j:4 * j + 3] += M * g
+        grad[4 * j + 4:4 * j + 7] -= M * g
+        Hl = np.zeros((7, 7))
+        Hl[0:3, 0:3] = -M * H
+        Hl[4:7, 4:7] = -M * H
+        Hl[0:3, 4:7] = M * H
+        Hl[4:7, 0:3] = M * H
+        blocks.append((4 * j, Hl))
+
+
+@dataclass
+class Loads:
+    """External loads besides gravity: force (n_nodes, 3) [N], torque (n_edges,) [N m] on the twist
+    angles, and planar end moments."""
+    force: np.ndarray | None = None
+    torque: np.ndarray | None = None
+    moments: list = field(default_factory=list)
+
+    def vector(self, rod: Rod, env: Environment, scale: float = 1.0) -> np.ndarray:
+        f = np.zeros(rod.n_dofs)
+        f[2::4] -= rod.node_mass * env.gravity
+        if self.force is not None:
+            for k in range(3):
+                f[k::4] += scale * self.force[:, k]
+        if self.torque is not None:
+            f[3::4] += scale * self.torque
+        return f
+
+
+def _positions_map(fixed: np.ndarray) -> np.ndarray:
+    pos = np.full(fixed.shape[0], -1, dtype=np.int64)
+    free = np.flatnonzero(~fixed)
+    pos[free] = np.arange(free.size)
+    return pos
+
+
+class _Work:
+    """Scratch arrays for one rod size."""
+
+    def __init__(self, rod: Rod, fixed: np.ndarray):
+        ne = rod.n_edges
+        self.d1 = np.empty((ne, 3))
+        self.d2 = np.empty((ne, 3))
+        self.t = np.empty((ne, 3))
+        self.rt = np.empty(rod.n_nodes)
+        self.grad = np.empty(rod.n_dofs)
+        self.en = np.empty(3)
+        self.pos = _positions_map(fixed)
+        self.free = np.flatnonzero(~fixed)
+        self.ab = np.empty((2 * K.BAND + 1, self.free.size))
+        self.scale = np.ones(rod.n_dofs)
+        self.scale[3::4] = 1.0 / float(np.mean(rod.l_rest))  # torques -> forces for the convergence test
+
+
+def _evaluate(rod: Rod, q, w: _Work, GJ: float, want_hessian: bool, loads, scale):
+    x, theta = Rod.split(q)
+    K.update_frames(x, rod.d1, rod.tangent, rod.ref_twist, w.d1, w.d2, w.t, w.rt)
+    m = rod.material
+    K.assemble(x, theta, w.d1, w.d2, w.rt, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
+               rod.twist_rest, m.EA, m.EI, GJ, w.pos, w.grad, w.ab, w.en, want_hessian)
+    if loads is not None and loads.moments:
+        blocks = []
+        for mo in loads.moments:
+            mo.add(x, w.grad, blocks, scale)
+        if want_hessian:
+            for i0, Hl in blocks:
+                K._add_banded(w.ab, w.pos, i0, Hl, Hl.shape[0])
+    return x, theta
+
+
+def _commit(rod: Rod, q, v, w: _Work):
+    rod.x, rod.theta = Rod.split(q)
+    rod.v = np.ascontiguousarray(np.column_stack([v[0::4], v[1::4], v[2::4]]))
+    rod.omega = np.ascontiguousarray(v[3::4])
+    rod.d1 = w.d1.copy()
+    rod.d2 = w.d2.copy()
+    rod.tangent = w.t.copy()
+    rod.ref_twist = w.rt.copy()
+
+
+def _newton_dynamic(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
+    """One implicit-Euler step from (q0, u0) without cutting. Returns (ok, q, iters, residual, msg)."""
+    w = _Work(rod, fixed)
+    GJ = rod.material.GJ if settings.twist else 0.0
+    M = rod.mass
+    c = env.damping
+    diag = (M / dt ** 2 + c * M / dt)[w.free]
+    q = q0 + dt * u0
+    q[fixed] = target[fixed]
+    res = np.inf
+    for it in range(1, settings.max_iter + 1):
+        _evaluate(rod, q, w, GJ, True, loads, 1.0)
+        r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + w.grad - fext
+        rf = r[w.free]
+        res = float(np.max(np.abs(rf * w.scale[w.free]))) if rf.size else 0.0
+        if not np.isfinite(res):
+            return False, q, it, res, "non-finite residual"
+        if res < settings.force_tol and it > 1:
+            return True, q, it, res, ""
+        w.ab[K.BAND] += diag
+        try:
+            dq = solve_banded((K.BAND, K.BAND), w.ab, -rf, overwrite_ab=True, check_finite=False)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            return False, q, it, res, f"singular Newton matrix ({exc})"
+        q[w.free] += dq
+        if not np.all(np.isfinite(q)):
+            return False, q, it, res, "non-finite update"
+        if np.max(np.abs(dq)) < 1e-14 * (1.0 + np.max(np.abs(q))):
+            _evaluate(rod, q, w, GJ, False, loads, 1.0)
+            r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + w.grad - fext
+            res = float(np.max(np.abs(r[w.free] * w.scale[w.free]))) if w.free.size else 0.0
+            return res < settings.force_tol, q, it, res, "" if res < settings.force_tol else "stagnated"
+    # final check after the last update
+    _evaluate(rod, q, w, GJ, False, loads, 1.0)
+    r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + w.grad - fext
+    res = float(np.max(np.abs(r[w.free] * w.scale[w.free]))) if w.free.size else 0.0
+    if res < settings.force_tol:
+        return True, q, settings.max_iter, res, ""
+    return False, q, settings.max_iter, res, f"no convergence in {settings.max_iter} Newton iterations"
+
+
+def _finish(rod, q, q0, dt, fixed, settings, loads, env):
+    w = _Work(rod, fixed)
+    GJ = rod.material.GJ if settings.twist else 0.0
+    _evaluate(rod, q, w, GJ, False, loads, 1.0)
+    _commit(rod, q, (q - q0) / dt, w)
+
+
+def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, settings: NewtonSettings,
+         loads: Loads | None = None) -> StepReport:
+    """Advance rod by dt [s] with implicit Euler; the constrained DOFs reach constraints.value.
+
+    On non-convergence the step is halved (constrained values interpolated linearly) up to
+    settings.max_cuts times. On final failure the rod is left at the start of the step and a FAILED
+    report is returned.
+    """
+    if not (np.isfinite(dt) and dt > 0):
+        raise DERParameterError(f"dt: must be a finite number in (0, inf) [s], got {dt!r}")
+    if constraints.fixed.shape[0] != rod.n_dofs:
+        raise DERParameterError(f"constraints: must cover n_dofs = {rod.n_dofs} DOFs [-], "
+                                f"got {constraints.fixed.shape[0]}")
+    fixed = constraints.fixed.copy()
+    if not settings.twist:
+        fixed[3::4] = True
+    target = constraints.value.copy()
+    if not settings.twist:
+        target[3::4] = np.where(constraints.fixed[3::4], target[3::4], rod.theta)
+    loads = loads or Loads()
+    saved = _save(rod)
+    total_iters = [0]
+    deepest = [0]
+
+    def advance(h, tgt, depth):
+        q0 = rod.q()
+        u0 = rod.qdot()
+        fext = loads.vector(rod, env)
+        ok, q, it, res, msg = _newton_dynamic(rod, q0, u0, fixed, tgt, h, env, settings, loads, fext)
+        total_iters[0] += it
+        if ok:
+            _finish(rod, q, q0, h, fixed, settings, loads, env)
+            return True, res, ""
+        if depth >= settings.max_cuts:
+            return False, res, msg
+        deepest[0] = max(deepest[0], depth + 1)
+        mid = q0.copy()
+        mid[fixed] = q0[fixed] + 0.5 * (tgt[fixed] - q0[fixed])
+        ok, res, msg = advance(0.5 * h, mid, depth + 1)
+        if not ok:
+            return False, res, msg
+        return advance(0.5 * h, tgt, depth + 1)
+
+    ok, res, msg = advance(dt, target, 0)
+    if not ok:
+        _restore(rod, saved)
+        return StepReport(StepStatus.FAILED, total_iters[0], deepest[0], res,
+                          f"Newton failed after {settings.max_cuts} step cuts (dt down to "
+                          f"{dt / 2 ** settings.max_cuts:.3g} s): {msg}; residual {res:.3g} N")
+    return StepReport(StepStatus.CONVERGED, total_iters[0], deepest[0], res, "")
+
+
+def _save(rod):
+    return {k: getattr(rod, k).copy() for k in ("x", "theta", "v", "omega", "d1", "d2", "tangent", "ref_twist")}
+
+
+def _restore(rod, saved):
+    for k, v in saved.items():
+        setattr(rod, k, v)
+
+
+def solve_static(rod: Rod, *, constraints: Constraints, env: Environment, settings: NewtonSettings,
+                 loads: Loads | None = None, load_steps: int = 1) -> StepReport:
+    """Static equilibrium grad E = f_ext by Newton with load continuation (load_steps increments of the
+    loads and gravity) and a backtracking line search on the residual. Velocities are set to zero."""
+    loads = loads or Loads()
+    fixed = constraints.fixed.copy()
+    if not settings.twist:
+        fixed[3::4] = True
+    target = constraints.value.copy()
+    if not settings.twist:
+        target[3::4] = np.where(constraints.fixed[3::4], target[3::4], rod.theta)
+    GJ = rod.material.GJ if settings.twist else 0.0
+    total = 0
+    res = np.inf
+    q_start = rod.q()
+    for ls in range(1, load_steps + 1):
+        lam = ls / load_steps
+        w = _Work(rod, fixed)
+        q = rod.q()
+        q[fixed] = q_start[fixed] + lam * (target[fixed] - q_start[fixed])
+        env_l = Environment(gravity=env.gravity * lam, damping=0.0)
+        fext = loads.vector(rod, env_l, scale=lam)
+
+        def resid(qq, hess):
+            _evaluate(rod, qq, w, GJ, hess, loads, lam)
+            r = (w.grad - fext)[w.free]
+            return r, float(np.max(np.abs(r * w.scale[w.free]))) if r.size else 0.0
+
+        r, res = resid(q, True)
+        converged = res < settings.force_tol
+        it = 0
+        while not converged and it < settings.max_iter:
+            it += 1
+            try:
+                dq = solve_banded((K.BAND, K.BAND), w.ab, -r, overwrite_ab=True, check_finite=False)
+            except (np.linalg.LinAlgError, ValueError) as exc:
+                return StepReport(StepStatus.FAILED, total + it, 0, res, f"singular stiffness matrix ({exc})")
+            alpha = 1.0
+            for _ in range(12):
+                qt = q.copy()
+                qt[w.free] += alpha * dq
+                rt, rest = resid(qt, False)
+                if np.isfinite(rest) and rest < res * (1 - 1e-4 * alpha) + 1e-300:
+                    break
+                alpha *= 0.5
+            q = qt
+            r, res = resid(q, True)
+            converged = res < settings.force_tol
+        total += it
+        if not converged:
+            return StepReport(StepStatus.FAILED, total, 0, res,
+                              f"static Newton did not converge at load fraction {lam:.3g}; residual {res:.3g} N")
+        _evaluate(rod, q, w, GJ, False, loads, lam)
+        _commit(rod, q, np.zeros_like(q), w)
+    return StepReport(StepStatus.CONVERGED, total, 0, res, "")
+
+
+def elastic_gradient(rod: Rod, twist: bool = True) -> np.ndarray:
+    """Gradient of the elastic energy at the present state (4 n_nodes - 1,) [N, N m]."""
+    fixed = np.ones(rod.n_dofs, dtype=bool)
+    w = _Work(rod, fixed)
+    _evaluate(rod, rod.q(), w, rod.material.GJ if twist else 0.0, False, None, 1.0)
+    return w.grad.copy()
+
+
+def elastic_hessian_banded(rod: Rod, q=None, fixed=None, twist: bool = True):
+    """(gradient, banded Hessian over the free DOFs, free indices) at q (default: present state), with
+    the reference frame transported from the present state. For tests and diagnostics."""
+    fixed = np.zeros(rod.n_dofs, dtype=bool) if fixed is None else fixed
+    w = _Work(rod, fixed)
+    _evaluate(rod, rod.q() if q is None else q, w, rod.material.GJ if twist else 0.0, True, None, 1.0)
+    return w.grad.copy(), w.ab.copy(), w.free

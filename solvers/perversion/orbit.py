@@ -1,0 +1,357 @@
+"""The perversion: the R1-symmetric heteroclinic orbit joining X+ (s -> -inf) to X- (s -> +inf).
+
+Two independent methods (EQUATIONS.md A.8):
+
+* :func:`solve_bvp_orbit` -- ``scipy.integrate.solve_bvp`` on the half line s in [0, S]. At s = 0 the R1
+  section F1 = F2 = kappa3 = 0; at s = S the projection conditions ell_k.(X(S) - X-) = 0 for the two left
+  eigenvectors ell_k of the unstable eigenvalues of J(X-) (they remove the growing modes), and
+  I1(X(S)) = I1(X-), which picks the helix out of the two-parameter family of fixed points. The full orbit is
+  the R1 reflection.
+* :func:`shoot_orbit` -- start on the unstable manifold of X+, X+ + eps (cos th b1 + sin th b2), integrate to
+  the first zero of kappa3 and root-find th so that F1 = 0 there; F2 = 0 then follows from I3 = 0 wherever
+  kappa2 != 0 (roots with F2 != 0 are rejected). Works away from T_c; close to T_c the fast/slow rate ratio
+  makes it too stiff.
+
+Scaled units as in :mod:`solvers.perversion.system`.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from scipy.integrate import solve_bvp, solve_ivp
+from scipy.optimize import brentq
+
+from .helix import Helix, helix_from_kappa, helix_from_tension, linearise, normal_form_rate, slowest_rate
+from .system import R1, PerversionInputError, RodParams, check_number, first_integrals, jacobian, rhs
+
+
+class OrbitStatus(str, enum.Enum):
+    OK = "ok"                        # converged, all checks passed
+    NOT_CONVERGED = "not_converged"  # the solver did not converge (see message)
+    REJECTED = "rejected"            # converged to something that is not the perversion (see message)
+
+
+@dataclass(frozen=True, kw_only=True)
+class BVPOptions:
+    """Numerical options of the half-line BVP.
+
+    S_factor: half length S = S_factor / rho_min, rho_min the slowest decay rate at X- [-], in [6, 200].
+    tol: solve_bvp collocation tolerance [-], in (0, 1e-2].
+    bc_tol: solve_bvp boundary-condition tolerance [-], in (0, 1e-2].
+    max_nodes: mesh-node cap of solve_bvp [-], >= 100.
+    n_initial: nodes of the initial mesh [-], >= 10.
+    """
+    S_factor: float = 24.0
+    tol: float = 1e-8
+    bc_tol: float = 1e-11
+    max_nodes: int = 200_000
+    n_initial: int = 300
+
+    def __post_init__(self):
+        check_number("S_factor", self.S_factor, "-", 6.0, 200.0, lo_open=False)
+        check_number("tol", self.tol, "-", 0.0, 1e-2)
+        check_number("bc_tol", self.bc_tol, "-", 0.0, 1e-2)
+        check_number("max_nodes", self.max_nodes, "-", 100.0, None, lo_open=False)
+        check_number("n_initial", self.n_initial, "-", 10.0, None, lo_open=False)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PerversionOrbit:
+    """A computed perversion.
+
+    status, message: how the computation ended. method: 'bvp' or 'shooting'.
+    helix: the asymptotic helix (kappa, tau, T, X+-). p: the rod parameters.
+    s: (n,) arclength on [-S, S] [L], s = 0 the centre; X: (6, n) states along s.
+    centre: (6,) X(0). S: half length [L]. n_nodes, n_iter: solver counters.
+    invariant_drift: (3,) max_s |I_k(X(s)) - I_k(X-)| (units of I1, I2, I3).
+    interp: callable s (m,) -> (6, m) on [-S, S] (cubic, by R1 reflection of the half-line solution).
+    """
+    status: OrbitStatus
+    message: str
+    method: str
+    p: RodParams
+    helix: Helix
+    s: np.ndarray
+    X: np.ndarray
+    centre: np.ndarray
+    S: float
+    n_nodes: int = 0
+    n_iter: int = 0
+    invariant_drift: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    interp: Callable | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status is OrbitStatus.OK
+
+    @property
+    def T(self) -> float:
+        return self.helix.T
+
+    def end_error(self) -> float:
+        """max(|X(S) - X-|, |X(-S) - X+|), the distance of the truncated ends from the helices."""
+        return float(max(np.max(np.abs(self.X[:, -1] - self.helix.X_minus)),
+                         np.max(np.abs(self.X[:, 0] - self.helix.X_plus))))
+
+    def total_twist(self) -> float:
+        """int kappa3 ds over [-S, S] [-] by the trapezoid rule on the solver mesh."""
+        return float(np.trapezoid(self.X[5], self.s))
+
+    def max_curvature(self) -> float:
+        """max_s sqrt(kappa1^2 + kappa2^2) [1/L] (the local self-contact bound is 2/D)."""
+        return float(np.max(np.hypot(self.X[3], self.X[4])))
+
+
+def _make_interp(half_sol) -> Callable:
+    def f(s):
+        s = np.atleast_1d(np.asarray(s, float))
+        Y = half_sol(np.abs(s))
+        neg = s < 0
+        if np.any(neg):
+            Y[:, neg] = R1 @ Y[:, neg]
+        return Y
+    return f
+
+
+def _drift(X: np.ndarray, h: Helix) -> np.ndarray:
+    I = first_integrals(X, h.p)
+    return np.max(np.abs(I - h.invariants[:, None]), axis=1)
+
+
+def tanh_guess(s: np.ndarray, h: Helix) -> np.ndarray:
+    """Initial guess on s >= 0: kappa3 = -tau tanh(rho_NF s / 2), F1 = gamma kappa kappa3, F3 = gamma tau^2,
+    kappa1 = kappa, others 0 (A.8). Returns (6, len(s))."""
+    rho = normal_form_rate(h)
+    k3 = -h.tau * np.tanh(0.5 * rho * s)
+    Y = np.zeros((6, len(s)))
+    Y[0] = h.gamma * h.kappa * k3
+    Y[2] = h.gamma * h.tau ** 2
+    Y[3] = h.kappa
+    Y[5] = k3
+    return Y
+
+
+def half_length(h: Helix, options: BVPOptions) -> float:
+    """S = S_factor / rho_slow [L], rho_slow the slowest decay rate (real part) at X-."""
+    return options.S_factor / slowest_rate(h)
+
+
+def solve_bvp_orbit(p: RodParams, *, T: float | None = None, kappa: float | None = None,
+                    guess: PerversionOrbit | None = None, options: BVPOptions | None = None) -> PerversionOrbit:
+    """The perversion at tension T (or asymptotic curvature kappa) by solve_bvp on the half line.
+
+    p: rod parameters. T: axial tension in (0, T_c) [E I1/L^2], or kappa in (0, kappa_hat) [1/L] (give one).
+    guess: a nearby orbit (continuation); its half solution, stretched to the new S and shifted by the change
+    of the end state, is the initial guess. Without it the tanh profile of the normal form is used.
+    """
+    options = options or BVPOptions()
+    if (T is None) == (kappa is None):
+        raise PerversionInputError("T, kappa: give exactly one of T [E I1/L^2] or kappa [1/L], got "
+                                   f"T={T!r}, kappa={kappa!r}")
+    h = helix_from_tension(T, p) if T is not None else helix_from_kappa(kappa, p)
+    lin = linearise(h.X_minus, p)
+    if lin.n_unstable != 2 or lin.n_stable != 2:
+        return _fail(h, "bvp", OrbitStatus.REJECTED,
+                     f"X- has {lin.n_unstable} unstable and {lin.n_stable} stable directions (need 2 and 2)")
+    L = lin.left_unstable
+    Xm = h.X_minus
+    I1m = h.invariants[0]
+    S = half_length(h, options)
+    if guess is not None:
+        sh = guess.s[guess.s >= 0]
+        sig = sh / sh[-1]
+        x = sig * S
+        keep = np.concatenate([[True], np.diff(x) > 1e-12 * S])
+        sig, x = sig[keep], x[keep]
+        Y = guess.interp(sig * sh[-1])
+        w = sig[None, :]
+        Y = Y + (1 - w) * (_centre_shift(guess.helix, h))[:, None] + w * (Xm - guess.helix.X_minus)[:, None]
+    else:
+        # mesh dense near the centre, where the orbit turns over
+        u = np.linspace(0.0, 1.0, options.n_initial)
+        x = S * (0.5 * u + 0.5 * u ** 2)
+        Y = tanh_guess(x, h)
+
+    def fun(s, y):
+        return rhs(y, p)
+
+    def fun_jac(s, y):
+        return jacobian(y, p)
+
+    def bc(ya, yb):
+        return np.concatenate([[ya[0], ya[1], ya[5]], L @ (yb - Xm), [first_integrals(yb, p)[0] - I1m]])
+
+    Ja = np.zeros((6, 6))
+    Ja[0, 0] = Ja[1, 1] = Ja[2, 5] = 1.0
+
+    def bc_jac(ya, yb):
+        Jb = np.zeros((6, 6))
+        Jb[3:5] = L
+        Jb[5] = [0.0, 0.0, 2.0, 2.0 * yb[3], 2.0 * p.A * yb[4], 2.0 * p.Gamma * yb[5]]
+        return Ja, Jb
+
+    sol = solve_bvp(fun, bc, x, Y, fun_jac=fun_jac, bc_jac=bc_jac, tol=options.tol, bc_tol=options.bc_tol,
+                    max_nodes=options.max_nodes)
+    s_full, X_full = _reflect(sol.x, sol.y)
+    interp = _make_interp(sol.sol)
+    common = dict(method="bvp", p=p, helix=h, s=s_full, X=X_full, centre=sol.y[:, 0].copy(), S=S,
+                  n_nodes=len(sol.x), n_iter=int(sol.niter), interp=interp)
+    if not sol.success:
+        return PerversionOrbit(status=OrbitStatus.NOT_CONVERGED, message=f"solve_bvp: {sol.message}",
+                               invariant_drift=_drift(X_full, h), **common)
+    orbit = PerversionOrbit(status=OrbitStatus.OK, message="converged", invariant_drift=_drift(X_full, h), **common)
+    return _validate(orbit)
+
+
+def _centre_shift(h_old: Helix, h_new: Helix) -> np.ndarray:
+    """Estimated change of the centre point X(0) between two nearby tensions (F3 follows T, kappa1 ~ kappa)."""
+    d = np.zeros(6)
+    d[2] = h_new.T - h_old.T
+    d[3] = h_new.kappa - h_old.kappa
+    return d
+
+
+def _reflect(s_half, X_half):
+    s_full = np.concatenate([-s_half[:0:-1], s_half])
+    X_full = np.concatenate([R1 @ X_half[:, :0:-1], X_half], axis=1)
+    return s_full, X_full
+
+
+def _fail(h: Helix, method: str, status: OrbitStatus, msg: str) -> PerversionOrbit:
+    return PerversionOrbit(status=status, message=msg, method=method, p=h.p, helix=h, s=np.zeros(0),
+                           X=np.zeros((6, 0)), centre=np.full(6, np.nan), S=float("nan"))
+
+
+def _validate(orbit: PerversionOrbit) -> PerversionOrbit:
+    """Reject a converged solution that is not the perversion: the straight rod, or the wrong end."""
+    h = orbit.helix
+    k3c = orbit.X[5]
+    msg = None
+    if orbit.end_error() > 1e-3 * max(h.tau, 1e-300):
+        msg = f"the ends are {orbit.end_error():.3g} from X+- (more than 1e-3 tau): not the heteroclinic"
+    elif np.max(np.abs(k3c)) > 1.5 * h.tau:
+        msg = f"|kappa3| reaches {np.max(np.abs(k3c)):.4g} > 1.5 tau: not the monotone perversion"
+    if msg:
+        return PerversionOrbit(**{**orbit.__dict__, "status": OrbitStatus.REJECTED, "message": msg})
+    return orbit
+
+
+# ------------------------------------------------------------------------------------ shooting
+
+@dataclass(frozen=True, kw_only=True)
+class ShootingOptions:
+    """eps: distance from X+ of the starting point [-]; n_theta: angles scanned for sign changes [-];
+    refine, refine_depth: where the angle-to-section map jumps (the heteroclinic sits at a fold of that map),
+    the sector is cut into ``refine`` parts, up to ``refine_depth`` times;
+    rtol, atol: solve_ivp tolerances; s_max: integration limit as a multiple of 1/rho_slow [-]."""
+    eps: float = 1e-7
+    n_theta: int = 48
+    refine: int = 8
+    refine_depth: int = 3
+    rtol: float = 1e-12
+    atol: float = 1e-14
+    s_max: float = 200.0
+
+
+def _shoot(theta, h: Helix, B: np.ndarray, opt: ShootingOptions, rho: float, dense=False):
+    X0 = h.X_plus + opt.eps * (math.cos(theta) * B[:, 0] + math.sin(theta) * B[:, 1])
+
+    def ev(s, y):
+        return y[5]
+    ev.terminal = True
+    ev.direction = -1
+    # skip the event at the start: kappa3 starts near +tau
+    sol = solve_ivp(lambda s, y: rhs(y, h.p), (0.0, opt.s_max / rho), X0, method="DOP853", rtol=opt.rtol,
+                    atol=opt.atol, events=ev, dense_output=dense)
+    if sol.t_events[0].size == 0:
+        return None, sol
+    return sol.y_events[0][0], sol
+
+
+def shoot_orbit(p: RodParams, *, T: float | None = None, kappa: float | None = None,
+                options: ShootingOptions | None = None, n_out: int = 2001) -> PerversionOrbit:
+    """The perversion by shooting from the unstable manifold of X+ to the R1 section (see module doc).
+
+    Returns an orbit on [-s_c, s_c] with s = 0 at the centre, s_c the shooting length, sampled at n_out points
+    per half. Status NOT_CONVERGED if no acceptable angle is found.
+    """
+    opt = options or ShootingOptions()
+    if (T is None) == (kappa is None):
+        raise PerversionInputError("T, kappa: give exactly one of T [E I1/L^2] or kappa [1/L], got "
+                                   f"T={T!r}, kappa={kappa!r}")
+    h = helix_from_tension(T, p) if T is not None else helix_from_kappa(kappa, p)
+    lin = linearise(h.X_plus, p)
+    B = lin.unstable_basis
+    rho = slowest_rate(h)
+
+    def F1_at(theta):
+        y, _ = _shoot(theta, h, B, opt, rho)
+        return np.nan if y is None else y[0]
+
+    cache: dict[float, np.ndarray | None] = {}
+
+    def state_at(theta):
+        if theta not in cache:
+            cache[theta] = _shoot(theta, h, B, opt, rho)[0]
+        return cache[theta]
+
+    def F1_at(theta):
+        y = state_at(theta)
+        return np.nan if y is None else y[0]
+
+    scale = h.gamma * h.tau ** 2
+    candidates = []
+
+    def scan(thetas, depth):
+        ys = [state_at(t) for t in thetas]
+        fin = [y is not None for y in ys]
+        jumps = np.array([np.max(np.abs(ys[i + 1] - ys[i])) if fin[i] and fin[i + 1] else np.inf
+                          for i in range(len(thetas) - 1)])
+        typical = np.median(jumps[np.isfinite(jumps)]) if np.any(np.isfinite(jumps)) else np.inf
+        for i in range(len(thetas) - 1):
+            a, b = thetas[i], thetas[i + 1]
+            if fin[i] and fin[i + 1] and ys[i][0] * ys[i + 1][0] <= 0 and jumps[i] <= 4 * typical:
+                candidates.append(brentq(F1_at, a, b, xtol=1e-15))
+            elif depth < opt.refine_depth and (jumps[i] > 4 * typical or not (fin[i] and fin[i + 1])):
+                scan(np.linspace(a, b, opt.refine + 1), depth + 1)  # a jump: the map folds here
+
+    scan(np.linspace(0.0, 2 * math.pi, opt.n_theta + 1), 0)
+    best = None
+    for th in candidates:
+        y = state_at(th)
+        if y is None:
+            continue
+        f2 = abs(y[1])
+        if f2 > 1e-5 * scale:  # spurious root: kappa2 = 0 instead of F2 = 0 there
+            continue
+        if y[2] <= 0.0:
+            continue  # F = (0, 0, -T) at the section: another connection, not the perversion
+        if best is None or f2 < best[1]:
+            best = (th, f2)
+    if best is None:
+        return _fail(h, "shooting", OrbitStatus.NOT_CONVERGED,
+                     f"no angle with F1 = F2 = 0 at the R1 section among {opt.n_theta} sectors "
+                     f"(kappa = {h.kappa:.4g}; shooting is too stiff near T_c)")
+    y, sol = _shoot(best[0], h, B, opt, rho, dense=True)
+    sc = sol.t_events[0][0]
+    sh = np.linspace(0.0, sc, n_out)
+    Xh = sol.sol(sc - sh)           # s_half in [0, sc] maps to integration time sc - s (toward X+)
+    Xh = R1 @ Xh                    # X(s) for s >= 0 is R1 X(-s)
+    s_full, X_full = _reflect(sh, Xh)
+    dense = sol.sol
+
+    def interp(s):
+        s = np.atleast_1d(np.asarray(s, float))
+        Y = dense(sc - np.abs(s))
+        pos = s > 0
+        Y[:, pos] = R1 @ Y[:, pos]
+        return Y
+    orbit = PerversionOrbit(status=OrbitStatus.OK, message=f"theta = {best[0]:.12g}, |F2(0)| = {best[1]:.2e}",
+                            method="shooting", p=p, helix=h, s=s_full, X=X_full, centre=Xh[:, 0].copy(), S=sc,
+                            n_nodes=len(sol.t), n_iter=int(sol.nfev), invariant_drift=_drift(X_full, h),
+                            interp=interp)
+    return orbit

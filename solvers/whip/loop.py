@@ -1,0 +1,96 @@
+"""The exact travelling loop on a uniform rod and the slowly-tapering speed laws (thesis 4.16-4.56).
+
+All quantities are scaled (see :mod:`solvers.whip.units`). With ``xi = s - s0 - c t``:
+
+* ``phi = 4 arctan exp(xi/gamma)`` (4.24): phi rises from 0 (behind the loop, handle side)
+  to 2 pi (ahead of it); the loop top is where phi = pi, at s = s0 + c t;
+* ``x = s - 2 gamma tanh(xi/gamma)``, ``y = 2 gamma sech(xi/gamma)`` (4.25-4.26) up to a constant
+  shift; the loop height is 2 gamma;
+* ``F = delta c^2 cos phi + a - delta c^2``, ``G = delta c^2 sin phi`` (4.20-4.21), with the tension
+  far from the loop ``a = delta (delta - delta c^2 + c^2 gamma^2)/gamma^2`` (4.29, from 4.23);
+* material velocity ``r_t = (2c sech^2, 2c sech tanh)``, speed ``2c sech(xi/gamma)``: the material
+  point at the top of the loop moves at 2c;
+* energy ``H = 4 delta^2 (1 + c^2)/gamma + 4 delta c^2 gamma`` (4.28).
+
+Checked: substituting these into the scaled equations (2.40-2.42) leaves residuals at rounding level
+(tests/test_whip_loop.py does it by finite differences).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import check_number
+
+
+def check_loop(speed: float, gamma: float, delta: float = 1.0) -> None:
+    """Raise WhipInputError unless (c, gamma, delta) is a real loop (gamma^2 > 0 in 4.23)."""
+    check_number("loop_speed", speed, "c0", lo=0.0, hi=1.0, hi_open=True,
+                 why="subsonic loops only: c < 1 keeps gamma^2 = delta^2 (c^2-1)/(delta c^2 - a) positive")
+    check_number("loop_gamma", gamma, "R0/2", lo=0.0, lo_open=True)
+    check_number("delta", delta, "-", lo=0.0, lo_open=True)
+
+
+def loop_tension(speed: float, gamma: float, delta: float = 1.0) -> float:
+    """a = delta (delta - delta c^2 + c^2 gamma^2) / gamma^2 (4.29) [scaled force]."""
+    c2 = speed * speed
+    return delta * (delta - delta * c2 + c2 * gamma * gamma) / (gamma * gamma)
+
+
+def loop_energy(speed: float, gamma: float, delta: float = 1.0) -> float:
+    """H = 4 delta^2 (1 + c^2)/gamma + 4 delta c^2 gamma (4.28) [scaled energy]."""
+    c2 = speed * speed
+    return 4.0 * delta * delta * (1.0 + c2) / gamma + 4.0 * delta * c2 * gamma
+
+
+def loop_energy_from_tension(speed: float, tension: float, delta: float = 1.0) -> float:
+    """H = 4 delta [a (1 + c^2) - 2 delta c^4] / sqrt((a - delta c^2)(1 - c^2)) (4.27, subsonic)."""
+    c2 = speed * speed
+    return 4.0 * delta * (tension * (1.0 + c2) - 2.0 * delta * c2 * c2) / math.sqrt(
+        (tension - delta * c2) * (1.0 - c2))
+
+
+def speed_fixed_height(delta, energy: float, gamma: float):
+    """Loop speed at fixed height (4.44): c^2 = (H gamma - 4 delta^2) / (4 delta (delta + gamma^2)).
+
+    delta: area ratio(s) at the loop top, scalar or array [-]. Returns c (nan where c^2 < 0).
+    """
+    d = np.asarray(delta, dtype=float)
+    c2 = (energy * gamma - 4.0 * d * d) / (4.0 * d * (d + gamma * gamma))
+    with np.errstate(invalid="ignore"):
+        return np.where(c2 >= 0.0, np.sqrt(np.abs(c2)), np.nan)
+
+
+def stopping_delta(energy: float, gamma: float) -> float:
+    """The area ratio at which (4.44) gives c = 0: delta = sqrt(gamma H)/2."""
+    return 0.5 * math.sqrt(gamma * energy)
+
+
+def fixed_tension_quartic(gamma, delta: float, energy: float, tension: float):
+    """f(gamma) of (4.45); its roots give the loop half-height at fixed tension a."""
+    g = np.asarray(gamma, dtype=float)
+    H, a, d = energy, tension, delta
+    return g ** 4 - (H / (4 * a)) * g ** 3 + d * g ** 2 + (H * d / (4 * a)) * g - 2 * d ** 3 / a
+
+
+def exact_loop(s, t: float, *, speed: float, gamma: float, center: float, delta: float = 1.0):
+    """The travelling loop at arclengths ``s`` (array, scaled) and time ``t``.
+
+    Returns a dict of arrays of the shape of s: ``phi`` [rad], ``x``, ``y`` (with x(s) = s far behind
+    the loop, y = 0 there), ``vx``, ``vy`` (material velocity), ``F``, ``G`` (internal force).
+    """
+    s = np.asarray(s, dtype=float)
+    xi = (s - center - speed * t) / gamma
+    phi = 4.0 * np.arctan(np.exp(np.clip(xi, -700, 700)))
+    sech = 1.0 / np.cosh(np.clip(xi, -700, 700))
+    tanh = np.tanh(xi)
+    x = s - 2.0 * gamma * tanh - 2.0 * gamma
+    y = 2.0 * gamma * sech
+    vx = 2.0 * speed * sech * sech
+    vy = 2.0 * speed * sech * tanh
+    a = loop_tension(speed, gamma, delta)
+    c2 = speed * speed
+    F = delta * c2 * np.cos(phi) + a - delta * c2
+    G = delta * c2 * np.sin(phi)
+    return {"phi": phi, "x": x, "y": y, "vx": vx, "vy": vy, "F": F, "G": G}
