@@ -15,6 +15,8 @@ class WhipInputError(ValueError):
 
 def fail(name: str, must: str, unit: str, value: Any, why: str | None = None) -> WhipInputError:
     extra = f" ({why})" if why else ""
+    if type(value).__module__ == "numpy" and hasattr(value, "item"):
+        value = value.item()
     return WhipInputError(f"{name}: must be {must} [{unit}], got {value!r}{extra}")
 
 

@@ -23,7 +23,10 @@ Grid (scaled units, handle at s = 0, tip at s = L)
   ``[0, h/2]``: ``k_0 theta_1^2 / 2`` with ``k_0 = 2 delta(0)^2 / h`` (curvature ``theta_1/(h/2)``); the
   swivel (case IV) and the free tip add nothing (phi_s = 0 is natural). Case I closes the rod on itself
   through a seam joint between edge N and edge 1, ``k_N (theta_1 + 2 pi w - theta_N)^2 / 2``, w the
-  winding number (phi(b) = phi(a) + 2 pi w).
+  winding number (phi(b) = phi(a) + 2 pi w). On a tapered rod delta(0) != delta(L): the seam joins two
+  half cells in series, ``k_N = 2 d0^2 dL^2 / (h (d0^2 + dL^2))`` (this keeps the moment delta^2 phi_s
+  continuous, Table 4.1, and the explicit step stable; the arithmetic mean made the thin side of the
+  seam stiffer than the CFL bound allows and blew up within 20 steps on a 1.4 : 0.2 taper).
 
 The scheme (superscripts are time levels)
 -----------------------------------------
@@ -99,12 +102,18 @@ equation (B.30) with the dense kernel K_ij (the sums of B.25-B.27): O(N^2) per i
 fixed-point iteration that only converges for small h. Here the unknowns are kept together,
 interleaved per edge, and Newton's method is applied: each row of (R) touches only (theta_e, f_e, g_e)
 and each row of (M') touches theta_e and F_{e-1}, F_e, F_{e+1}, so the Jacobian is banded with three
-sub- and three super-diagonals and each Newton iteration is one ``scipy.linalg.solve_banded`` call,
-O(N). (Case I has two cyclic corner entries and is solved with a sparse LU, also O(N).) The Newton
-iteration stops when ``max |delta theta| < newton_tol`` [rad]; with the default 1e-12 the energy is
-conserved to about 1e-13 relative per step. Forces at a known angle level are obtained from (M') alone
-by the tridiagonal solve of the thesis (:func:`solve_forces`), used for the first Newton guess and as
-a check in the tests.
+sub- and three super-diagonals and each Newton iteration is one LAPACK ``gbsv`` band solve, O(N)
+(the routine behind ``scipy.linalg.solve_banded``, called through ``scipy.linalg.get_lapack_funcs`` to
+skip the wrapper's per-call checks). Case I adds two cyclic corner pairs, folded in by the Woodbury
+identity with four extra right-hand sides, still O(N). The residual and the band are assembled by a
+numba kernel (:mod:`._kernels`), checked against the NumPy reference :func:`residual` /
+:func:`jacobian_band`. The Newton iteration starts from a quadratic extrapolation of theta and stops
+when ``max |delta theta| < newton_tol`` [rad] (see :func:`newton_step`); with the default 1e-12 it
+takes 2-3 iterations per step; the measured energy drift over the 3519 steps of the whip-crack preset
+(N = 800) is 2e-9 relative (1e-12 with newton_tol = 1e-14, at 10 % more iterations).
+Forces at known angle levels follow from (M') alone by the thesis's tridiagonal solve
+(:func:`solve_forces`, ``scipy.linalg.solve_banded``), used for the first Newton guess and as a check
+in the tests.
 """
 from __future__ import annotations
 
@@ -112,7 +121,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_banded
+from scipy.linalg import get_lapack_funcs, solve_banded
 from scipy.sparse import dia_matrix
 from scipy.sparse.linalg import splu
 
@@ -170,7 +179,8 @@ def build_grid(*, case: str, length: float, n_edges: int, courant: float, delta_
         mass[1:] = 0.5 * (em[:-1] + em[1:])
         mass[0] = 0.5 * (em[0] + em[-1])           # node 0 is node N
         k_handle = 0.0
-        k_seam = 0.5 * (dn[0] ** 2 + dn[-1] ** 2) / h
+        # the seam joins a half cell of stiffness delta(L)^2 to one of delta(0)^2: springs in series
+        k_seam = 2.0 * dn[0] ** 2 * dn[-1] ** 2 / (h * (dn[0] ** 2 + dn[-1] ** 2))
         # T cyclic: node e (mod N) is the right end of edge e, node e-1 the left end
         right = np.r_[mass[1:], mass[0]]           # m_{e mod N}, e = 1..N
         left = mass                                # m_{e-1}
@@ -333,32 +343,77 @@ def jacobian_sparse(g: Grid, ab: np.ndarray):
     return A.tocsc()
 
 
-def newton_step(g: Grid, th, th_old, F_guess, *, tol: float, max_iter: int):
-    """Solve (R), (M') for theta^{n+1} and F^n.
+_GBSV = get_lapack_funcs("gbsv", (np.zeros(1),))
 
-    th, th_old: theta^n, theta^{n-1} (N,); F_guess (N, 2). Returns (th_new, F, iterations, converged,
-    last max |delta theta|).
+
+def _corner_terms(g: Grid):
+    """Case I: the four cyclic corner entries (row, column, value) of the Jacobian."""
+    q = -g.tau ** 2 / g.h * g.tcorner
+    c = 3 * (g.n_edges - 1)
+    return ((1, c + 1, q), (c + 1, 1, q), (2, c + 2, q), (c + 2, 2, q))
+
+
+def _solve(g: Grid, ab10: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Solve J dz = r with LAPACK gbsv on the band; case I adds the corners by Woodbury (4 extra RHS)."""
+    if g.case != "I":
+        _, _, x, info = _GBSV(3, 3, ab10, r, overwrite_ab=1, overwrite_b=1)
+    else:
+        n = r.shape[0]
+        corners = _corner_terms(g)
+        rhs = np.zeros((n, 5))
+        rhs[:, 0] = r
+        for k, (i, _, v) in enumerate(corners):
+            rhs[i, k + 1] = v
+        _, _, x, info = _GBSV(3, 3, ab10, rhs, overwrite_ab=1, overwrite_b=1)
+        y, Z = x[:, 0], x[:, 1:]
+        cols = [j for (_, j, _) in corners]
+        small = np.eye(4) + Z[cols, :]
+        x = y - Z @ np.linalg.solve(small, y[cols])
+    if info != 0:
+        return np.full(r.shape, np.nan)
+    return x
+
+
+def newton_step(g: Grid, th, th_old, F_guess, *, tol: float, max_iter: int, use_numba: bool = True,
+                th_guess=None):
+    """Solve (R), (M') for theta^{n+1} and F^n by Newton's method.
+
+    th, th_old: theta^n, theta^{n-1} (N,); F_guess (N, 2); th_guess: first guess of theta^{n+1}
+    (default 2 theta^n - theta^{n-1}). use_numba: assemble with the numba kernel (False: the NumPy
+    reference :func:`residual` / :func:`jacobian_band`).
+
+    Stopping rule: the iteration stops when the last correction max|delta theta| is below tol, or
+    when the correction predicted for the next iteration from the observed quadratic rate,
+    K e_k^2 with K = e_k / e_{k-1}^2, is below tol/10 and e_k < 1e-6 (so one solve is saved when
+    the next correction would be at rounding level). Returns (th_new, F, iterations, converged,
+    last max |delta theta| [rad]).
     """
-    th_new = 2 * th - th_old
-    F = F_guess.copy()
+    th_new = (2 * th - th_old) if th_guess is None else np.array(th_guess, dtype=float)
+    F = np.ascontiguousarray(F_guess, dtype=float).copy()
     grad_n = bending_gradient(g, th)
     b = force_rhs(g)
     N = g.n_edges
     err = np.inf
+    r = np.empty(3 * N)
     for it in range(1, max_iter + 1):
-        r = residual(g, th_new, F, th, th_old, grad_n, b)
-        ab = jacobian_band(g, th_new, F, th_old)
-        if g.case == "I":
-            dz = splu(jacobian_sparse(g, ab)).solve(r)
+        ab10 = np.zeros((10, 3 * N), order="F")
+        if use_numba:
+            from ._kernels import assemble
+            assemble(th_new, F, th, th_old, grad_n, g.J, g.h, g.tau, g.tdiag, g.toff, g.tcorner, b, ab10, r)
+            rr = r.copy()
         else:
-            dz = solve_banded((3, 3), ab, r, overwrite_ab=True, overwrite_b=True, check_finite=False)
+            rr = residual(g, th_new, F, th, th_old, grad_n, b)
+            ab10[3:] = jacobian_band(g, th_new, F, th_old)
+        dz = _solve(g, ab10, rr)
         dth = dz[0::3]
         th_new = th_new - dth
         F = F - dz.reshape(N, 3)[:, 1:]
-        err = float(np.max(np.abs(dth)))
+        prev, err = err, float(np.max(np.abs(dth)))
         if not np.isfinite(err):
             return th_new, F, it, False, err
         if err < tol:
+            return th_new, F, it, True, err
+        if np.isfinite(prev) and err < 1e-6 and err < prev and (err / prev ** 2) * err * err < 0.1 * tol:
             return th_new, F, it, True, err
     return th_new, F, max_iter, False, err
 
