@@ -93,6 +93,9 @@ def upper_branch_tau(kappa, D: float):
         if not (0.0 < kd < kD_max):
             out.append(np.nan)
             continue
+        if kd < 1e-5:  # flat coil of pitch D: tau D = (kappa D)^2 / (2 pi) to leading order
+            out.append(kd * kd / (2 * math.pi) / D)
+            continue
         xi = brentq(lambda x: contact_curve(x, 1.0)[0] - kd, XI_MAX, 2 * math.pi - 1e-12, xtol=1e-15)
         out.append(float(contact_curve(xi, D)[1]))
     out = np.array(out)
@@ -122,28 +125,36 @@ class ContactLimit:
 
 
 def contact_limit(p: RodParams, D: float) -> ContactLimit:
-    """Largest allowed asymptotic curvature on the ellipse, and the minimum tension T_min, for diameter D [L]."""
+    """Largest allowed asymptotic curvature on the ellipse, and the minimum tension T_min, for diameter D [L].
+
+    Walking along the ellipse from the straight rod (kappa -> 0, where tau/kappa -> inf: allowed) towards the
+    ring, the asymptotic helix first leaves the allowed region either where the ellipse crosses the upper contact
+    branch (found as a sign change of Gamma tau^2 + kappa (kappa - kappa_hat) along the branch, xi from 2 pi down)
+    or at the local bound kappa = 2/D.
+    """
     D = check_number("D", D, "L", 0.0, None)
-    kh = p.kappa_hat
+    kh, G = p.kappa_hat, p.Gamma
 
-    def margin(k):  # > 0 allowed (stretched enough), < 0 turns overlap
-        tc = upper_branch_tau(k, D)
-        return 1.0 if np.isnan(tc) else float(tau_from_kappa(k, p)) - tc
+    def inside(xi):  # < 0: the contact point is inside the ellipse, i.e. the ellipse helix is more stretched
+        k, t = contact_curve(xi, D)
+        return G * t * t + k * (k - kh)
 
-    k_local = min(2.0 / D, kh)
-    # scan the ellipse from the straight rod (kappa -> 0, tau -> 0 but tau/kappa -> inf) towards the ring
-    ks = np.linspace(1e-9 * kh, k_local * (1 - 1e-12), 4001)
-    ms = np.array([margin(k) for k in ks])
-    bad = np.nonzero(ms < 0)[0]
-    if bad.size == 0:
-        kmax, by = k_local, ("local bound" if k_local < kh else "ring")
+    xs = np.linspace(2 * math.pi - 1e-9, XI_MAX, 20001)
+    v = inside(xs)
+    out = np.nonzero(v > 0)[0]
+    k_cross = np.inf
+    if out.size:
+        i = out[0]
+        xi = brentq(inside, xs[i], xs[i - 1], xtol=1e-15) if i > 0 else xs[0]
+        k_cross = float(contact_curve(xi, D)[0])
+    k_local = 2.0 / D
+    kmax = min(k_cross, k_local)
+    if kmax >= kh:
+        kmax, by = kh * (1 - 1e-12), "ring"
+    elif abs(k_cross - k_local) <= 1e-9 * kh:
+        by = "optimal helix"
     else:
-        i = bad[0]
-        kmax = brentq(margin, ks[i - 1], ks[i], xtol=1e-14 * kh) if i > 0 else ks[0]
-        by = "contact curve"
-        if abs(kmax - 2.0 / D) < 1e-6 * kh:
-            by = "optimal helix"
-    kmax = min(kmax, kh * (1 - 1e-12))
+        by = "contact curve" if k_cross < k_local else "local bound"
     check_kappa(kmax, p)
     return ContactLimit(D=D, kappa_max=float(kmax), tau_at=float(tau_from_kappa(kmax, p)),
                         T_min=float(tension_from_kappa(kmax, p)), by=by)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from .system import PerversionInputError, RodParams, check_number, first_integrals, jacobian
+from .system import RodParams, check_number, first_integrals, jacobian
 
 
 def check_tension(T: float, p: RodParams) -> float:

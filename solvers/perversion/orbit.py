@@ -162,18 +162,13 @@ def solve_bvp_orbit(p: RodParams, *, T: float | None = None, kappa: float | None
     I1m = h.invariants[0]
     S = half_length(h, options)
     if guess is not None:
-        sh = guess.s[guess.s >= 0]
-        sig = sh / sh[-1]
-        x = sig * S
-        keep = np.concatenate([[True], np.diff(x) > 1e-12 * S])
-        sig, x = sig[keep], x[keep]
-        Y = guess.interp(sig * sh[-1])
-        w = sig[None, :]
-        Y = Y + (1 - w) * (_centre_shift(guess.helix, h))[:, None] + w * (Xm - guess.helix.X_minus)[:, None]
+        # a fresh mesh (inheriting the refined mesh makes it grow step after step), the old profile stretched
+        # to the new half length, shifted so that its end is the new X-
+        x = _initial_mesh(S, options.n_initial)
+        sig = x / S
+        Y = guess.interp(sig * guess.S) + sig[None, :] * (Xm - guess.helix.X_minus)[:, None]
     else:
-        # mesh dense near the centre, where the orbit turns over
-        u = np.linspace(0.0, 1.0, options.n_initial)
-        x = S * (0.5 * u + 0.5 * u ** 2)
+        x = _initial_mesh(S, options.n_initial)
         Y = tanh_guess(x, h)
 
     def fun(s, y):
@@ -207,12 +202,10 @@ def solve_bvp_orbit(p: RodParams, *, T: float | None = None, kappa: float | None
     return _validate(orbit)
 
 
-def _centre_shift(h_old: Helix, h_new: Helix) -> np.ndarray:
-    """Estimated change of the centre point X(0) between two nearby tensions (F3 follows T, kappa1 ~ kappa)."""
-    d = np.zeros(6)
-    d[2] = h_new.T - h_old.T
-    d[3] = h_new.kappa - h_old.kappa
-    return d
+def _initial_mesh(S: float, n: int) -> np.ndarray:
+    """n nodes on [0, S], twice as dense at the centre (where the orbit turns over) as at the end."""
+    u = np.linspace(0.0, 1.0, n)
+    return S * (0.5 * u + 0.5 * u ** 2)
 
 
 def _reflect(s_half, X_half):
@@ -249,8 +242,8 @@ class ShootingOptions:
     the sector is cut into ``refine`` parts, up to ``refine_depth`` times;
     rtol, atol: solve_ivp tolerances; s_max: integration limit as a multiple of 1/rho_slow [-]."""
     eps: float = 1e-7
-    n_theta: int = 48
-    refine: int = 8
+    n_theta: int = 16
+    refine: int = 6
     refine_depth: int = 3
     rtol: float = 1e-12
     atol: float = 1e-14

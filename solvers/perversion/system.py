@@ -35,6 +35,8 @@ def check_number(name: str, value, unit: str, lo: float | None = None, hi: float
     lb = "(" if (lo is None or lo_open) else "["
     rb = ")" if (hi is None or hi_open) else "]"
     rng = f"a finite number in {lb}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}{rb}"
+    if isinstance(value, np.generic):
+        value = value.item()  # show 3.0, not np.float64(3.0)
     try:
         v = float(value)
     except (TypeError, ValueError):

@@ -1,0 +1,171 @@
+"""Backend 'perversion': the static Kirchhoff perversion family (solvers.perversion) on 'perversion' scenes.
+
+The solver works in scaled units with length unit 1/kappa_hat (kappa_hat = rod.kappa_n) and force unit
+E I1 kappa_hat^2; this backend converts to SI.
+
+Run: the family by natural-parameter continuation in T from perversion.T_start_fraction * T_c down to
+perversion.T_stop_fraction * T_c or the self-contact limit of a rod of diameter 2 rod.radius; then the reported
+orbit at perversion.tension (or tension_fraction * T_c), by BVP (from the nearest family orbit) or shooting.
+
+Metrics: T [N], T_over_Tc, T_c [N], kappa_inf / tau_inf [1/m] (asymptotic helix), invariant_drift (max over the
+family and the orbit, scaled units), total_twist [rad], end_to_end_fraction d = tau/lambda (axial length over
+arclength of the asymptotic helices; the spring law's d), F3_centre_error and lab_force_error [N],
+axial_advance_error, n_orbits, family_status, T_min_contact [N] (asymptotic helices touching),
+T_local_contact [N] (orbit curvature reaching 2/D, if reached), hooke_constant [N], max_curvature [1/m],
+half_length_m, normal_form_error (kappa3 profile against the tanh normal form, relative to tau).
+Files: perversion_family.png (orbits in the (kappa, tau) plane), perversion_centrelines.png (3-D projected),
+perversion_spring_contact.png (spring law, self-contact boundaries).
+positions: the reported orbit's centreline, (perversion.n_nodes, 3) [m], helix axis along z, centre at 0.
+Recorder: every orbit of the family as ``rod(step=i, t=i, positions [m], directors)`` and
+``scalars(step=i, t=i, "perversion", {T_N, T_over_Tc, kappa_inf, tau_inf})``; the stride is not applied (the
+family is small), and nothing is reconstructed when no recorder is given.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..record import NullRecorder
+from ..result import RunResult, Status
+from ..schema import ConfigError
+
+SCENE_KINDS = ("perversion",)
+
+
+def available() -> str | None:
+    try:
+        import solvers.perversion  # noqa: F401
+    except Exception as exc:  # pragma: no cover
+        return f"solvers.perversion cannot be imported: {exc}"
+    return None
+
+
+def run(scene, out_dir, *, recorder=None, progress=None) -> RunResult:
+    import solvers.perversion as pv
+    from solvers.perversion import normal_form as nf
+    from ..schema.perversion import bending_stiffness, gamma_of
+    rec = recorder or NullRecorder()
+    out_dir = Path(out_dir)
+    q = scene.params
+    kh = q["rod.kappa_n"]                 # 1/m
+    EI1 = bending_stiffness(scene)        # N m^2
+    Lm = 1.0 / kh                         # length unit [m]
+    Fu = EI1 * kh ** 2                    # force unit [N]
+    try:
+        p = pv.RodParams(kappa_hat=1.0, A=q["perversion.A"], Gamma=gamma_of(scene))
+        bvp = pv.BVPOptions(S_factor=q["perversion.S_factor"], tol=q["perversion.tol"],
+                            max_nodes=int(q["perversion.max_nodes"]))
+        D = 2.0 * q["rod.radius"] * kh
+        copt = pv.ContinuationOptions(T_start_fraction=q["perversion.T_start_fraction"],
+                                      T_stop_fraction=q["perversion.T_stop_fraction"],
+                                      n_orbits=int(q["perversion.n_orbits"]),
+                                      diameter=D if q["perversion.contact_limit"] else None, bvp=bvp)
+        T_target = (q["perversion.tension"] / Fu if q["perversion.tension"] is not None
+                    else q["perversion.tension_fraction"] * p.T_c)
+        pv.helix.check_tension(T_target, p)
+    except pv.PerversionInputError as exc:
+        raise ConfigError(f"perversion: {exc}") from None
+    Tc = p.T_c
+
+    def prog(f, text):
+        if progress is not None:
+            progress(0.85 * f, text)
+
+    fam = pv.continue_family(p, copt, progress=prog)
+    # the reported orbit, from the family orbit nearest in kappa (or directly if the family is empty)
+    k_target = pv.kappa_from_tension(T_target, p)
+    guess = min(fam.orbits, key=lambda o: abs(o.helix.kappa - k_target)) if fam.orbits else None
+    if q["perversion.method"] == "shooting":
+        orbit = pv.shoot_orbit(p, T=T_target)
+    else:
+        orbit = pv.solve_bvp_orbit(p, T=T_target, guess=guess, options=bvp)
+        if not orbit.ok:
+            orbit = pv.solve_bvp_orbit(p, T=T_target, options=bvp)
+    if progress is not None:
+        progress(0.9, "centreline")
+    metrics = {
+        "T_c": Tc * Fu, "n_orbits": len(fam.orbits), "family_status": fam.status.value,
+        "family_message": fam.message, "family_T_max_over_Tc": float(fam.T[0] / Tc) if len(fam.T) else None,
+        "family_T_min_over_Tc": float(fam.T[-1] / Tc) if len(fam.T) else None,
+        "family_max_invariant_drift": float(np.max(fam.max_invariant_drift)) if fam.orbits else None,
+        "n_bvp_solves": fam.n_solves, "n_step_halvings": fam.n_halvings,
+        "T_min_contact": fam.contact.T_min * Fu if fam.contact else None,
+        "contact_limit_by": fam.contact.by if fam.contact else None,
+        "kappa_max_contact": fam.contact.kappa_max * kh if fam.contact else None,
+        "T_local_contact": fam.T_local_contact * Fu if fam.T_local_contact is not None else None,
+        "D_kappa_hat": D, "D0_kappa_hat": pv.critical_diameter(p),
+        "hooke_constant": pv.springs.perversion_hooke_constant(kappa_hat=kh, Gamma=p.Gamma, EI1=EI1),
+        "method": orbit.method,
+    }
+    files = {}
+    from .. import plots_perversion as pp
+    try:
+        if fam.orbits:
+            f1 = out_dir / "perversion_family.png"
+            pp.plot_family_kappa_tau(fam.orbits, f1, kappa_hat=1.0, Gamma=p.Gamma, T_c=Tc,
+                                     title=f"{scene.name}: {len(fam.orbits)} perversions, "
+                                           f"T/T_c {fam.T[0] / Tc:.3f} .. {fam.T[-1] / Tc:.3f}")
+            files["family_png"] = str(f1)
+            # five orbits with T/T_c spread from 0.9 (or the family's top) down to the family's lowest tension
+            Tp = np.linspace(min(0.9 * Tc, fam.T[0]), fam.T[-1], min(5, len(fam.orbits)))
+            pick = sorted({int(np.argmin(np.abs(fam.T - t))) for t in Tp})
+            curves = []
+            for i in pick:
+                o = fam.orbits[i]
+                c = pv.reconstruct_centreline(o, s_max=min(o.S, 40.0), n=1201, rtol=1e-8, atol=1e-10)
+                curves.append((f"T = {o.T / Tc:.3f} T_c", c.x))
+            f2 = out_dir / "perversion_centrelines.png"
+            pp.plot_centrelines(curves, f2, title=f"{scene.name}: perversions (lengths in 1/kappa_hat; "
+                                                  "red: the centre)")
+            files["centrelines_png"] = str(f2)
+        f3 = out_dir / "perversion_spring_contact.png"
+        pp.plot_spring_and_contact(f3, Gamma=p.Gamma, kappa_hat=1.0, diameters=sorted({1.0, 2.0, round(D, 6),
+                                   pv.critical_diameter(p)}), D_rod=round(D, 6))
+        files["spring_contact_png"] = str(f3)
+    except Exception as exc:  # a plotting failure must never lose results
+        files["plot_error"] = repr(exc)
+    if recorder is not None:
+        for i, o in enumerate(fam.orbits):
+            c = pv.reconstruct_centreline(o, n=401, rtol=1e-8, atol=1e-10)
+            rec.rod(i, float(i), c.x * Lm, c.directors, name="perversion_family")
+            rec.scalars(i, float(i), "perversion", {"T_N": o.T * Fu, "T_over_Tc": o.T / Tc,
+                                                    "kappa_inf": o.helix.kappa * kh, "tau_inf": o.helix.tau * kh})
+    if not orbit.ok:
+        return RunResult(status=Status.FAILED, message=(
+            f"the orbit at T = {T_target / Tc:.6g} T_c did not converge ({orbit.method}: {orbit.message}); "
+            "the family is in the figures and metrics; try perversion.method = 'bvp' or a larger "
+            "perversion.max_nodes"), metrics=metrics, files=files)
+    c = pv.reconstruct_centreline(orbit, n=int(q["perversion.n_nodes"]))
+    h = orbit.helix
+    far = np.abs(c.s) > 0.8 * orbit.S
+    metrics.update({
+        "T": h.T * Fu, "T_over_Tc": h.T / Tc, "kappa_inf": h.kappa * kh, "tau_inf": h.tau * kh,
+        "invariant_drift": float(np.max(orbit.invariant_drift)),
+        "invariant_drift_max": float(max(np.max(orbit.invariant_drift), metrics["family_max_invariant_drift"] or 0)),
+        "total_twist": orbit.total_twist(),
+        "end_to_end_fraction": h.tau / h.lam,
+        "spring_law_T": float(pv.springs.perversion_spring_tension(h.tau / h.lam, kappa_hat=kh, Gamma=p.Gamma,
+                                                                  EI1=EI1)),
+        "F3_centre_error": abs(orbit.centre[2] - h.T) * Fu,
+        "lab_force_error": float(np.max(np.abs(c.F_lab - [0.0, 0.0, h.T]))) * Fu,
+        "axial_advance_error": float(np.max(np.abs(c.axial_advance()[far] - h.tau / h.lam))),
+        "end_error": orbit.end_error(),
+        "max_curvature": orbit.max_curvature() * kh,
+        "half_length_m": orbit.S * Lm,
+        "normal_form_error": nf.profile_error(orbit),
+        "n_mesh_nodes": orbit.n_nodes,
+    })
+    status = Status.OK
+    msg = (f"{len(fam.orbits)} orbits ({fam.status.value}: {fam.message}); orbit at T = {h.T / Tc:.4f} T_c, "
+           f"kappa = {h.kappa * kh:.6g} 1/m, tau = {h.tau * kh:.6g} 1/m")
+    if fam.status is pv.FamilyStatus.STALLED:
+        status = Status.DIVERGED
+        msg = (f"continuation stalled after {len(fam.orbits)} orbits: {fam.message}; the orbits so far are kept; "
+               "raise perversion.T_stop_fraction or perversion.max_nodes")
+    if progress is not None:
+        progress(1.0, "done")
+    return RunResult(status=status, message=msg, metrics=metrics, steps=len(fam.orbits), positions=c.x * Lm,
+                     series={"family_T_N": fam.T * Fu, "family_kappa_inf": fam.kappa * kh,
+                             "family_tau_inf": fam.tau * kh, "orbit_s_m": c.s * Lm, "orbit_kappa": c.kappa * kh},
+                     files=files, extra={"directors": c.directors})
