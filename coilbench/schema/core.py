@@ -25,8 +25,10 @@ BELT = [
     P("belt.friction", "none", "-", "belt contact model: 'none' = the paper's frictionless sliding then "
       "sticking; 'coulomb' = Coulomb stick/slip relative to the belt", choices=("none", "coulomb")),
     P("belt.mu", 0.5, "-", "Coulomb friction coefficient (belt.friction = 'coulomb' only)", lo=0.0, hi=10.0),
-    P("belt.stick_speed", 1e-8, "m/s", "a contact node sticks when its speed relative to the belt is below this "
-      "(SI S7: 1e-6 cm/s)", lo=0.0, lo_open=True, hi=1.0),
+    P("belt.stick_speed", 1e-3, "m/s", "a contact node sticks when its speed relative to the belt is below this. "
+      "SI S7 quotes 1e-6 cm/s; with solvers.der the speeds at first contact are 1e-5 to 3e-2 m/s, so that value "
+      "leaves nodes sliding for ever, while 1e-3 m/s makes them stick at first contact once the heel has formed, "
+      "which is the behaviour SI S7 reports", lo=0.0, lo_open=True, hi=1.0),
     P("belt.alpha", 5.0, "-", "edges more than alpha*L_gb behind the contact point have their twist frozen and "
       "leave the solve", lo=0.5, hi=1e3),
 ]
@@ -37,6 +39,8 @@ RUN = [
     P("run.gravity", 9.81, "m/s^2", "gravitational acceleration (along -z)", lo=0.0, hi=1e3),
     P("run.twist", True, "-", "model twist; false removes the twist DOFs from the solve"),
     P("run.damping", 0.0, "1/s", "viscous damping rate c (force -c*m*v per node)", lo=0.0, hi=1e6),
+    P("run.perturbation", 2e-3, "m", "belt scenes, DER: amplitude of the seeded (run.seed) random lateral "
+      "displacement of the initial rod's free nodes that breaks the symmetry", lo=0.0, hi=0.1),
 ]
 
 NUMERICS = [

@@ -88,6 +88,36 @@ def _signed_angle(u, v, n):
 
 
 @njit(cache=True)
+def _transport_into(u, t1, t2, out):
+    """out = parallel transport of u (3,) from unit t1 to unit t2 (no allocation)."""
+    b0 = t1[1] * t2[2] - t1[2] * t2[1]
+    b1 = t1[2] * t2[0] - t1[0] * t2[2]
+    b2 = t1[0] * t2[1] - t1[1] * t2[0]
+    nb = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+    if nb < 1e-14:
+        out[0] = u[0]
+        out[1] = u[1]
+        out[2] = u[2]
+        return
+    b0 /= nb
+    b1 /= nb
+    b2 /= nb
+    # n1 = b x t1, n2 = b x t2
+    n10 = b1 * t1[2] - b2 * t1[1]
+    n11 = b2 * t1[0] - b0 * t1[2]
+    n12 = b0 * t1[1] - b1 * t1[0]
+    n20 = b1 * t2[2] - b2 * t2[1]
+    n21 = b2 * t2[0] - b0 * t2[2]
+    n22 = b0 * t2[1] - b1 * t2[0]
+    a = u[0] * t1[0] + u[1] * t1[1] + u[2] * t1[2]
+    c = u[0] * n10 + u[1] * n11 + u[2] * n12
+    d = u[0] * b0 + u[1] * b1 + u[2] * b2
+    out[0] = a * t2[0] + c * n20 + d * b0
+    out[1] = a * t2[1] + c * n21 + d * b1
+    out[2] = a * t2[2] + c * n22 + d * b2
+
+
+@njit(cache=True)
 def update_frames(x, d1_old, t_old, ref_twist_old, d1, d2, tangent, ref_twist):
     """Time-parallel transport of the reference frame from the old tangents to the tangents of x.
 
@@ -95,21 +125,48 @@ def update_frames(x, d1_old, t_old, ref_twist_old, d1, d2, tangent, ref_twist):
     continued from ref_twist_old so that it does not jump by 2 pi.
     """
     ne = x.shape[0] - 1
+    u = np.empty(3)
     for j in range(ne):
-        e = x[j + 1] - x[j]
-        t = e / np.sqrt(_dot(e, e))
-        u = _transport(d1_old[j], t_old[j], t)
-        u = u - _dot(u, t) * t
-        u = u / np.sqrt(_dot(u, u))
-        tangent[j] = t
-        d1[j] = u
-        d2[j] = _cross(t, u)
+        e0 = x[j + 1, 0] - x[j, 0]
+        e1 = x[j + 1, 1] - x[j, 1]
+        e2 = x[j + 1, 2] - x[j, 2]
+        le = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        tangent[j, 0] = e0 / le
+        tangent[j, 1] = e1 / le
+        tangent[j, 2] = e2 / le
+        _transport_into(d1_old[j], t_old[j], tangent[j], u)
+        ut = u[0] * tangent[j, 0] + u[1] * tangent[j, 1] + u[2] * tangent[j, 2]
+        for k in range(3):
+            u[k] -= ut * tangent[j, k]
+        nu = np.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+        for k in range(3):
+            d1[j, k] = u[k] / nu
+        t = tangent[j]
+        d2[j, 0] = t[1] * d1[j, 2] - t[2] * d1[j, 1]
+        d2[j, 1] = t[2] * d1[j, 0] - t[0] * d1[j, 2]
+        d2[j, 2] = t[0] * d1[j, 1] - t[1] * d1[j, 0]
     ref_twist[0] = 0.0
     ref_twist[ne] = 0.0
     for i in range(1, ne):
-        u = _transport(d1[i - 1], tangent[i - 1], tangent[i])
-        u = _rotate(u, tangent[i], ref_twist_old[i])
-        ref_twist[i] = ref_twist_old[i] + _signed_angle(u, d1[i], tangent[i])
+        _transport_into(d1[i - 1], tangent[i - 1], tangent[i], u)
+        t = tangent[i]
+        # rotate u about t by ref_twist_old[i]
+        ang = ref_twist_old[i]
+        c = np.cos(ang)
+        s_ = np.sin(ang)
+        tu = t[0] * u[0] + t[1] * u[1] + t[2] * u[2]
+        c0 = t[1] * u[2] - t[2] * u[1]
+        c1 = t[2] * u[0] - t[0] * u[2]
+        c2 = t[0] * u[1] - t[1] * u[0]
+        r0 = u[0] * c + c0 * s_ + t[0] * tu * (1.0 - c)
+        r1 = u[1] * c + c1 * s_ + t[1] * tu * (1.0 - c)
+        r2 = u[2] * c + c2 * s_ + t[2] * tu * (1.0 - c)
+        # signed angle from r to d1[i] about t
+        w0 = r1 * d1[i, 2] - r2 * d1[i, 1]
+        w1 = r2 * d1[i, 0] - r0 * d1[i, 2]
+        w2 = r0 * d1[i, 1] - r1 * d1[i, 0]
+        ref_twist[i] = ang + np.arctan2(t[0] * w0 + t[1] * w1 + t[2] * w2,
+                                        r0 * d1[i, 0] + r1 * d1[i, 1] + r2 * d1[i, 2])
 
 
 @njit(cache=True)
@@ -124,12 +181,11 @@ def material_frames(d1, d2, theta, m1, m2):
 
 
 @njit(cache=True)
-def _bend_twist_local(e, f, m1e, m2e, m1f, m2f):
-    """Curvatures k1, k2 and twist-free parts at one joint with their gradients and Hessians.
+def _bend_twist_local(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm):
+    """Curvatures k1, k2 at one joint; writes their gradients g1, g2 (8,) and Hessians H1, H2 (8, 8), and
+    gm (8,), Hm (8, 8), the gradient/Hessian of (reference twist + theta_f - theta_e).
 
-    Local variables are y = (e[0:3], f[0:3], theta_e, theta_f) (8 entries).
-    Returns k1, k2, g1 (8,), g2 (8,), H1 (8, 8), H2 (8, 8), gm (8,), Hm (8, 8), where gm/Hm are the
-    gradient/Hessian of the reference twist plus theta_f - theta_e.
+    Local variables are y = (e[0:3], f[0:3], theta_e, theta_f). Returns (k1, k2).
     """
     ne = np.sqrt(_dot(e, e))
     nf = np.sqrt(_dot(f, f))
@@ -140,110 +196,154 @@ def _bend_twist_local(e, f, m1e, m2e, m1f, m2f):
     kb = 2.0 * _cross(te, tf) / chi
     td1 = (m1e + m1f) / chi
     td2 = (m2e + m2f) / chi
-    k1 = 0.5 * _dot(kb, m2e + m2f)
-    k2 = -0.5 * _dot(kb, m1e + m1f)
-
-    g1 = np.zeros(8)
-    g2 = np.zeros(8)
-    g1[0:3] = (-k1 * tt + _cross(tf, td2)) / ne
-    g1[3:6] = (-k1 * tt - _cross(te, td2)) / nf
-    g2[0:3] = (-k2 * tt - _cross(tf, td1)) / ne
-    g2[3:6] = (-k2 * tt + _cross(te, td1)) / nf
-    g1[6] = -0.5 * _dot(kb, m1e)
-    g1[7] = -0.5 * _dot(kb, m1f)
-    g2[6] = -0.5 * _dot(kb, m2e)
-    g2[7] = -0.5 * _dot(kb, m2f)
-
-    eye = np.eye(3)
-    ttt = _outer(tt, tt)
-    tete = _outer(te, te)
-    tftf = _outer(tf, tf)
-    tetf = _outer(te, tf)
+    k1 = 0.5 * (_dot(kb, m2e) + _dot(kb, m2f))
+    k2 = -0.5 * (_dot(kb, m1e) + _dot(kb, m1f))
     tfc_d2 = _cross(tf, td2)
     tec_d2 = _cross(te, td2)
     tfc_d1 = _cross(tf, td1)
     tec_d1 = _cross(te, td1)
+    for k in range(3):
+        g1[k] = (-k1 * tt[k] + tfc_d2[k]) / ne
+        g1[3 + k] = (-k1 * tt[k] - tec_d2[k]) / nf
+        g2[k] = (-k2 * tt[k] - tfc_d1[k]) / ne
+        g2[3 + k] = (-k2 * tt[k] + tec_d1[k]) / nf
+        gm[k] = kb[k] / (2.0 * ne)
+        gm[3 + k] = kb[k] / (2.0 * nf)
+    kbm1e = _dot(kb, m1e)
+    kbm1f = _dot(kb, m1f)
+    kbm2e = _dot(kb, m2e)
+    kbm2f = _dot(kb, m2f)
+    g1[6] = -0.5 * kbm1e
+    g1[7] = -0.5 * kbm1f
+    g2[6] = -0.5 * kbm2e
+    g2[7] = -0.5 * kbm2f
+    gm[6] = -1.0
+    gm[7] = 1.0
     ne2 = ne * ne
     nf2 = nf * nf
     nef = ne * nf
-
-    H1 = np.zeros((8, 8))
-    H2 = np.zeros((8, 8))
-    A = (2.0 * k1 * ttt - _outer(tfc_d2, tt) - _outer(tt, tfc_d2)) / ne2 \
-        - k1 / (chi * ne2) * (eye - tete) + (_outer(kb, m2e) + _outer(m2e, kb)) / (4.0 * ne2)
-    B = (2.0 * k1 * ttt + _outer(tec_d2, tt) + _outer(tt, tec_d2)) / nf2 \
-        - k1 / (chi * nf2) * (eye - tftf) + (_outer(kb, m2f) + _outer(m2f, kb)) / (4.0 * nf2)
-    C = -k1 / (chi * nef) * (eye + tetf) \
-        + (2.0 * k1 * ttt - _outer(tfc_d2, tt) + _outer(tt, tec_d2) - _skew(td2)) / nef
-    H1[0:3, 0:3] = A
-    H1[3:6, 3:6] = B
-    H1[0:3, 3:6] = C
-    H1[3:6, 0:3] = C.T
-    A = (2.0 * k2 * ttt + _outer(tfc_d1, tt) + _outer(tt, tfc_d1)) / ne2 \
-        - k2 / (chi * ne2) * (eye - tete) - (_outer(kb, m1e) + _outer(m1e, kb)) / (4.0 * ne2)
-    B = (2.0 * k2 * ttt - _outer(tec_d1, tt) - _outer(tt, tec_d1)) / nf2 \
-        - k2 / (chi * nf2) * (eye - tftf) - (_outer(kb, m1f) + _outer(m1f, kb)) / (4.0 * nf2)
-    C = -k2 / (chi * nef) * (eye + tetf) \
-        + (2.0 * k2 * ttt + _outer(tfc_d1, tt) - _outer(tt, tec_d1) + _skew(td1)) / nef
-    H2[0:3, 0:3] = A
-    H2[3:6, 3:6] = B
-    H2[0:3, 3:6] = C
-    H2[3:6, 0:3] = C.T
-    H1[6, 6] = -0.5 * _dot(kb, m2e)
-    H1[7, 7] = -0.5 * _dot(kb, m2f)
-    H2[6, 6] = 0.5 * _dot(kb, m1e)
-    H2[7, 7] = 0.5 * _dot(kb, m1f)
-    v = (0.5 * _dot(kb, m1e) * tt - _cross(tf, m1e) / chi) / ne
-    H1[0:3, 6] = v
-    H1[6, 0:3] = v
-    v = (0.5 * _dot(kb, m1f) * tt - _cross(tf, m1f) / chi) / ne
-    H1[0:3, 7] = v
-    H1[7, 0:3] = v
-    v = (0.5 * _dot(kb, m1e) * tt + _cross(te, m1e) / chi) / nf
-    H1[3:6, 6] = v
-    H1[6, 3:6] = v
-    v = (0.5 * _dot(kb, m1f) * tt + _cross(te, m1f) / chi) / nf
-    H1[3:6, 7] = v
-    H1[7, 3:6] = v
-    v = (0.5 * _dot(kb, m2e) * tt - _cross(tf, m2e) / chi) / ne
-    H2[0:3, 6] = v
-    H2[6, 0:3] = v
-    v = (0.5 * _dot(kb, m2f) * tt - _cross(tf, m2f) / chi) / ne
-    H2[0:3, 7] = v
-    H2[7, 0:3] = v
-    v = (0.5 * _dot(kb, m2e) * tt + _cross(te, m2e) / chi) / nf
-    H2[3:6, 6] = v
-    H2[6, 3:6] = v
-    v = (0.5 * _dot(kb, m2f) * tt + _cross(te, m2f) / chi) / nf
-    H2[3:6, 7] = v
-    H2[7, 3:6] = v
-
-    gm = np.zeros(8)
-    gm[0:3] = kb / (2.0 * ne)
-    gm[3:6] = kb / (2.0 * nf)
-    gm[6] = -1.0
-    gm[7] = 1.0
-    Hm = np.zeros((8, 8))
-    Hm[0:3, 0:3] = -(_outer(kb, te + tt) + _outer(te + tt, kb)) / (4.0 * ne2)
-    Hm[3:6, 3:6] = -(_outer(kb, tf + tt) + _outer(tf + tt, kb)) / (4.0 * nf2)
-    C = (2.0 / chi * _skew(te) - _outer(kb, tt)) / (2.0 * nef)
-    Hm[0:3, 3:6] = C
-    Hm[3:6, 0:3] = C.T
-    return k1, k2, g1, g2, H1, H2, gm, Hm
+    # skew([v])[a, b] = -eps_abc v_c ; write explicitly
+    for a in range(3):
+        for b in range(3):
+            d = 1.0 if a == b else 0.0
+            ttab = tt[a] * tt[b]
+            if a == b:
+                s2 = 0.0
+                s1 = 0.0
+                ste = 0.0
+            else:
+                c = 3 - a - b
+                sg = 1.0 if (b - a) % 3 == 1 else -1.0
+                s2 = -sg * td2[c]
+                s1 = -sg * td1[c]
+                ste = -sg * te[c]
+            # kappa1
+            H1[a, b] = (2.0 * k1 * ttab - tfc_d2[a] * tt[b] - tt[a] * tfc_d2[b]) / ne2 \
+                - k1 / (chi * ne2) * (d - te[a] * te[b]) + (kb[a] * m2e[b] + m2e[a] * kb[b]) / (4.0 * ne2)
+            H1[3 + a, 3 + b] = (2.0 * k1 * ttab + tec_d2[a] * tt[b] + tt[a] * tec_d2[b]) / nf2 \
+                - k1 / (chi * nf2) * (d - tf[a] * tf[b]) + (kb[a] * m2f[b] + m2f[a] * kb[b]) / (4.0 * nf2)
+            c1 = -k1 / (chi * nef) * (d + te[a] * tf[b]) \
+                + (2.0 * k1 * ttab - tfc_d2[a] * tt[b] + tt[a] * tec_d2[b] - s2) / nef
+            H1[a, 3 + b] = c1
+            H1[3 + b, a] = c1
+            # kappa2
+            H2[a, b] = (2.0 * k2 * ttab + tfc_d1[a] * tt[b] + tt[a] * tfc_d1[b]) / ne2 \
+                - k2 / (chi * ne2) * (d - te[a] * te[b]) - (kb[a] * m1e[b] + m1e[a] * kb[b]) / (4.0 * ne2)
+            H2[3 + a, 3 + b] = (2.0 * k2 * ttab - tec_d1[a] * tt[b] - tt[a] * tec_d1[b]) / nf2 \
+                - k2 / (chi * nf2) * (d - tf[a] * tf[b]) - (kb[a] * m1f[b] + m1f[a] * kb[b]) / (4.0 * nf2)
+            c2 = -k2 / (chi * nef) * (d + te[a] * tf[b]) \
+                + (2.0 * k2 * ttab + tfc_d1[a] * tt[b] - tt[a] * tec_d1[b] + s1) / nef
+            H2[a, 3 + b] = c2
+            H2[3 + b, a] = c2
+            # reference twist
+            Hm[a, b] = -(kb[a] * (te[b] + tt[b]) + (te[a] + tt[a]) * kb[b]) / (4.0 * ne2)
+            Hm[3 + a, 3 + b] = -(kb[a] * (tf[b] + tt[b]) + (tf[a] + tt[a]) * kb[b]) / (4.0 * nf2)
+            cm = (2.0 / chi * ste - kb[a] * tt[b]) / (2.0 * nef)
+            Hm[a, 3 + b] = cm
+            Hm[3 + b, a] = cm
+    for r in range(6, 8):
+        for cidx in range(8):
+            H1[r, cidx] = 0.0
+            H1[cidx, r] = 0.0
+            H2[r, cidx] = 0.0
+            H2[cidx, r] = 0.0
+            Hm[r, cidx] = 0.0
+            Hm[cidx, r] = 0.0
+    H1[6, 6] = -0.5 * kbm2e
+    H1[7, 7] = -0.5 * kbm2f
+    H2[6, 6] = 0.5 * kbm1e
+    H2[7, 7] = 0.5 * kbm1f
+    c1e = _cross(tf, m1e)
+    c1f = _cross(tf, m1f)
+    d1e = _cross(te, m1e)
+    d1f = _cross(te, m1f)
+    c2e = _cross(tf, m2e)
+    c2f = _cross(tf, m2f)
+    d2e = _cross(te, m2e)
+    d2f = _cross(te, m2f)
+    for k in range(3):
+        v = (0.5 * kbm1e * tt[k] - c1e[k] / chi) / ne
+        H1[k, 6] = v
+        H1[6, k] = v
+        v = (0.5 * kbm1f * tt[k] - c1f[k] / chi) / ne
+        H1[k, 7] = v
+        H1[7, k] = v
+        v = (0.5 * kbm1e * tt[k] + d1e[k] / chi) / nf
+        H1[3 + k, 6] = v
+        H1[6, 3 + k] = v
+        v = (0.5 * kbm1f * tt[k] + d1f[k] / chi) / nf
+        H1[3 + k, 7] = v
+        H1[7, 3 + k] = v
+        v = (0.5 * kbm2e * tt[k] - c2e[k] / chi) / ne
+        H2[k, 6] = v
+        H2[6, k] = v
+        v = (0.5 * kbm2f * tt[k] - c2f[k] / chi) / ne
+        H2[k, 7] = v
+        H2[7, k] = v
+        v = (0.5 * kbm2e * tt[k] + d2e[k] / chi) / nf
+        H2[3 + k, 6] = v
+        H2[6, 3 + k] = v
+        v = (0.5 * kbm2f * tt[k] + d2f[k] / chi) / nf
+        H2[3 + k, 7] = v
+        H2[7, 3 + k] = v
+    return k1, k2
 
 
 @njit(cache=True)
 def _joint_map():
-    """11 x 8 matrix mapping local (e, f, theta_e, theta_f) derivatives to q[4i-4 : 4i+7]."""
-    T = np.zeros((11, 8))
+    """Sparse form of the 11 x 8 matrix T mapping local (e, f, theta_e, theta_f) derivatives to
+    q[4i-4 : 4i+7]: row a of T has entries coef[a, 0..1] in columns col[a, 0..1]."""
+    col = np.zeros((11, 2), dtype=np.int64)
+    coef = np.zeros((11, 2))
     for k in range(3):
-        T[k, k] = -1.0
-        T[4 + k, k] = 1.0
-        T[4 + k, 3 + k] = -1.0
-        T[8 + k, 3 + k] = 1.0
-    T[3, 6] = 1.0
-    T[7, 7] = 1.0
-    return T
+        col[k, 0] = k
+        coef[k, 0] = -1.0
+        col[4 + k, 0] = k
+        coef[4 + k, 0] = 1.0
+        col[4 + k, 1] = 3 + k
+        coef[4 + k, 1] = -1.0
+        col[8 + k, 0] = 3 + k
+        coef[8 + k, 0] = 1.0
+    col[3, 0] = 6
+    coef[3, 0] = 1.0
+    col[7, 0] = 7
+    coef[7, 0] = 1.0
+    return col, coef
+
+
+@njit(cache=True)
+def _map_joint(col, coef, g8, H8, g11, H11, tmp, want_hessian):
+    """g11 = T g8 and (if want_hessian) H11 = T H8 T^T with the sparse T of _joint_map; tmp (11, 8)."""
+    for a in range(11):
+        g11[a] = coef[a, 0] * g8[col[a, 0]] + coef[a, 1] * g8[col[a, 1]]
+    if not want_hessian:
+        return
+    for a in range(11):
+        for d in range(8):
+            tmp[a, d] = coef[a, 0] * H8[col[a, 0], d] + coef[a, 1] * H8[col[a, 1], d]
+    for a in range(11):
+        for b in range(11):
+            H11[a, b] = coef[b, 0] * tmp[a, col[b, 0]] + coef[b, 1] * tmp[a, col[b, 1]]
 
 
 @njit(cache=True)
@@ -283,48 +383,70 @@ def assemble(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_res
     material_frames(d1, d2, theta, m1, m2)
     # stretching
     Hs = np.zeros((7, 7))
+    t = np.empty(3)
     for j in range(ne):
-        e = x[j + 1] - x[j]
-        le = np.sqrt(_dot(e, e))
-        t = e / le
+        le = 0.0
+        for k in range(3):
+            t[k] = x[j + 1, k] - x[j, k]
+            le += t[k] * t[k]
+        le = np.sqrt(le)
+        for k in range(3):
+            t[k] /= le
         strain = le / l_rest[j] - 1.0
         es += 0.5 * EA * l_rest[j] * strain * strain
-        ge = EA * strain * t
         for k in range(3):
-            grad[4 * j + k] -= ge[k]
-            grad[4 * j + 4 + k] += ge[k]
+            gk = EA * strain * t[k]
+            grad[4 * j + k] -= gk
+            grad[4 * j + 4 + k] += gk
         if want_hessian:
-            K = EA / l_rest[j] * _outer(t, t) + EA * strain / le * (np.eye(3) - _outer(t, t))
+            c1 = EA / l_rest[j]
+            c2 = EA * strain / le
             for a in range(3):
                 for b in range(3):
-                    Hs[a, b] = K[a, b]
-                    Hs[4 + a, 4 + b] = K[a, b]
-                    Hs[a, 4 + b] = -K[a, b]
-                    Hs[4 + a, b] = -K[a, b]
+                    kab = (c1 - c2) * t[a] * t[b] + (c2 if a == b else 0.0)
+                    Hs[a, b] = kab
+                    Hs[4 + a, 4 + b] = kab
+                    Hs[a, 4 + b] = -kab
+                    Hs[4 + a, b] = -kab
             _add_banded(ab, pos, 4 * j, Hs, 7)
     # bending and twisting
-    T = _joint_map()
+    col, coef = _joint_map()
+    g11 = np.empty(11)
+    H11 = np.empty((11, 11))
+    g1 = np.empty(8)
+    g2 = np.empty(8)
+    gm = np.empty(8)
+    g8 = np.empty(8)
+    H1 = np.empty((8, 8))
+    H2 = np.empty((8, 8))
+    Hm = np.empty((8, 8))
+    H8 = np.empty((8, 8))
+    tmp = np.empty((11, 8))
+    e = np.empty(3)
+    f = np.empty(3)
     for i in range(1, ne):
-        e = x[i] - x[i - 1]
-        f = x[i + 1] - x[i]
-        k1, k2, g1, g2, H1, H2, gm, Hm = _bend_twist_local(e, f, m1[i - 1], m2[i - 1], m1[i], m2[i])
+        for k in range(3):
+            e[k] = x[i, k] - x[i - 1, k]
+            f[k] = x[i + 1, k] - x[i, k]
+        k1, k2 = _bend_twist_local(e, f, m1[i - 1], m2[i - 1], m1[i], m2[i], g1, g2, H1, H2, gm, Hm)
         cb = EI / l_vor[i]
         dk1 = k1 - kappa1_rest[i]
         dk2 = k2 - kappa2_rest[i]
         eb += 0.5 * cb * (dk1 * dk1 + dk2 * dk2)
-        g8 = cb * (dk1 * g1 + dk2 * g2)
-        H8 = cb * (_outer(g1, g1) + dk1 * H1 + _outer(g2, g2) + dk2 * H2)
-        if GJ > 0.0:
-            ct = GJ / l_vor[i]
-            mt = theta[i] - theta[i - 1] + ref_twist[i] - twist_rest[i]
-            et += 0.5 * ct * mt * mt
-            g8 = g8 + ct * mt * gm
-            H8 = H8 + ct * (_outer(gm, gm) + mt * Hm)
-        g11 = T @ g8
+        ct = GJ / l_vor[i]
+        mt = theta[i] - theta[i - 1] + ref_twist[i] - twist_rest[i]
+        et += 0.5 * ct * mt * mt
+        for a in range(8):
+            g8[a] = cb * (dk1 * g1[a] + dk2 * g2[a]) + ct * mt * gm[a]
+        if want_hessian:
+            for a in range(8):
+                for b in range(8):
+                    H8[a, b] = cb * (g1[a] * g1[b] + dk1 * H1[a, b] + g2[a] * g2[b] + dk2 * H2[a, b]) \
+                        + ct * (gm[a] * gm[b] + mt * Hm[a, b])
+        _map_joint(col, coef, g8, H8, g11, H11, tmp, want_hessian)
         for a in range(11):
             grad[4 * i - 4 + a] += g11[a]
         if want_hessian:
-            H11 = T @ H8 @ T.T
             _add_banded(ab, pos, 4 * i - 4, H11, 11)
     energies[0] = es
     energies[1] = eb

@@ -133,6 +133,14 @@ def _positions_map(fixed: np.ndarray) -> np.ndarray:
     return pos
 
 
+def roundoff_force_floor(rod: Rod) -> float:
+    """The residual force [N] that roundoff alone produces: 1e3 eps (EA / min l_rest) (max |x| + length).
+    Newton tolerances below it are raised to it (otherwise fine meshes could never converge)."""
+    m = rod.material
+    ext = float(np.max(np.abs(rod.x))) + float(np.sum(rod.l_rest))
+    return 1e3 * np.finfo(float).eps * m.EA / float(np.min(rod.l_rest)) * ext
+
+
 class _Work:
     """Scratch arrays for one rod size."""
 
@@ -178,12 +186,14 @@ def _commit(rod: Rod, q, v, w: _Work):
 
 
 def _newton_dynamic(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
-    """One implicit-Euler step from (q0, u0) without cutting. Returns (ok, q, iters, residual, msg)."""
+    """One implicit-Euler step from (q0, u0) without cutting. Returns (ok, q, iters, residual, info):
+    info is the work space evaluated at q when ok (its frames are committed), else a message."""
     w = _Work(rod, fixed)
     GJ = rod.material.GJ if settings.twist else 0.0
     M = rod.mass
     c = env.damping
     diag = (M / dt ** 2 + c * M / dt)[w.free]
+    tol = max(settings.force_tol, roundoff_force_floor(rod))
     q = q0 + dt * u0
     q[fixed] = target[fixed]
     res = np.inf
@@ -194,8 +204,8 @@ def _newton_dynamic(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
         res = float(np.max(np.abs(rf * w.scale[w.free]))) if rf.size else 0.0
         if not np.isfinite(res):
             return False, q, it, res, "non-finite residual"
-        if res < settings.force_tol and it > 1:
-            return True, q, it, res, ""
+        if res < tol and it > 1:
+            return True, q, it, res, w
         w.ab[K.BAND] += diag
         try:
             dq = solve_banded((K.BAND, K.BAND), w.ab, -rf, overwrite_ab=True, check_finite=False)
@@ -208,21 +218,14 @@ def _newton_dynamic(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
             _evaluate(rod, q, w, GJ, False, loads, 1.0)
             r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + w.grad - fext
             res = float(np.max(np.abs(r[w.free] * w.scale[w.free]))) if w.free.size else 0.0
-            return res < settings.force_tol, q, it, res, "" if res < settings.force_tol else "stagnated"
+            return res < tol, q, it, res, w if res < tol else "stagnated"
     # final check after the last update
     _evaluate(rod, q, w, GJ, False, loads, 1.0)
     r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + w.grad - fext
     res = float(np.max(np.abs(r[w.free] * w.scale[w.free]))) if w.free.size else 0.0
-    if res < settings.force_tol:
-        return True, q, settings.max_iter, res, ""
+    if res < tol:
+        return True, q, settings.max_iter, res, w
     return False, q, settings.max_iter, res, f"no convergence in {settings.max_iter} Newton iterations"
-
-
-def _finish(rod, q, q0, dt, fixed, settings, loads, env):
-    w = _Work(rod, fixed)
-    GJ = rod.material.GJ if settings.twist else 0.0
-    _evaluate(rod, q, w, GJ, False, loads, 1.0)
-    _commit(rod, q, (q - q0) / dt, w)
 
 
 def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, settings: NewtonSettings,
@@ -256,7 +259,7 @@ def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, set
         ok, q, it, res, msg = _newton_dynamic(rod, q0, u0, fixed, tgt, h, env, settings, loads, fext)
         total_iters[0] += it
         if ok:
-            _finish(rod, q, q0, h, fixed, settings, loads, env)
+            _commit(rod, q, (q - q0) / h, msg)  # msg is the work space holding the frames at q
             return True, res, ""
         if depth >= settings.max_cuts:
             return False, res, msg
@@ -287,9 +290,19 @@ def _restore(rod, saved):
 
 
 def solve_static(rod: Rod, *, constraints: Constraints, env: Environment, settings: NewtonSettings,
-                 loads: Loads | None = None, load_steps: int = 1) -> StepReport:
+                 loads: Loads | None = None, load_steps: int = 1, continue_rest_curvature: bool = False) -> StepReport:
     """Static equilibrium grad E = f_ext by Newton with load continuation (load_steps increments of the
-    loads and gravity) and a backtracking line search on the residual. Velocities are set to zero."""
+    loads and gravity, and of the rest curvatures if continue_rest_curvature) and a backtracking line
+    search on the residual. Velocities are set to zero."""
+    k1_full, k2_full = rod.kappa1_rest.copy(), rod.kappa2_rest.copy()
+    try:
+        return _solve_static(rod, constraints, env, settings, loads, load_steps,
+                             (k1_full, k2_full) if continue_rest_curvature else None)
+    finally:
+        rod.kappa1_rest, rod.kappa2_rest = k1_full, k2_full
+
+
+def _solve_static(rod, constraints, env, settings, loads, load_steps, rest_full):
     loads = loads or Loads()
     fixed = constraints.fixed.copy()
     if not settings.twist:
@@ -298,11 +311,14 @@ def solve_static(rod: Rod, *, constraints: Constraints, env: Environment, settin
     if not settings.twist:
         target[3::4] = np.where(constraints.fixed[3::4], target[3::4], rod.theta)
     GJ = rod.material.GJ if settings.twist else 0.0
+    tol = max(settings.force_tol, roundoff_force_floor(rod))
     total = 0
     res = np.inf
     q_start = rod.q()
     for ls in range(1, load_steps + 1):
         lam = ls / load_steps
+        if rest_full is not None:
+            rod.kappa1_rest, rod.kappa2_rest = lam * rest_full[0], lam * rest_full[1]
         w = _Work(rod, fixed)
         q = rod.q()
         q[fixed] = q_start[fixed] + lam * (target[fixed] - q_start[fixed])
@@ -315,7 +331,7 @@ def solve_static(rod: Rod, *, constraints: Constraints, env: Environment, settin
             return r, float(np.max(np.abs(r * w.scale[w.free]))) if r.size else 0.0
 
         r, res = resid(q, True)
-        converged = res < settings.force_tol
+        converged = res < tol
         it = 0
         while not converged and it < settings.max_iter:
             it += 1
@@ -333,7 +349,7 @@ def solve_static(rod: Rod, *, constraints: Constraints, env: Environment, settin
                 alpha *= 0.5
             q = qt
             r, res = resid(q, True)
-            converged = res < settings.force_tol
+            converged = res < tol
         total += it
         if not converged:
             return StepReport(StepStatus.FAILED, total, 0, res,

@@ -1,0 +1,208 @@
+"""The DER backend: runs 'cantilever' and 'belt' scenes on solvers.der.
+
+cantilever: static equilibrium (Newton with load continuation) of a rod clamped at x = 0 along +x,
+    loaded by its own weight, a downward tip force or an end moment about -y (rolls the rod upwards).
+    metrics: tip_deflection_m (|z| of the tip) and tip_deflection_theory_m (q L^4/8EI, P L^3/3EI, or the
+    exact elastica R (1 - cos(L/R)), R = EI/M), tip_deflection_rel_error, n_segments, newton_iterations.
+belt: see :mod:`solvers.der.belt` and :func:`run_belt`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..result import RunResult, Status
+from ..schema import ConfigError
+
+SCENE_KINDS = ("cantilever", "belt")
+
+
+def available() -> str | None:
+    try:
+        import numba  # noqa: F401
+        import scipy  # noqa: F401
+    except ImportError as exc:  # pragma: no cover
+        return f"needs numba and scipy ({exc})"
+    return None
+
+
+def _material(p, kappa_n=None):
+    from solvers.der import RodMaterial
+    return RodMaterial(radius=p["rod.radius"], density=p["rod.density"], young=p["rod.young"],
+                       poisson=p["rod.poisson"], kappa_n=p["rod.kappa_n"] if kappa_n is None else kappa_n)
+
+
+def run(scene, out_dir, *, recorder=None, progress=None) -> RunResult:
+    if scene.kind == "cantilever":
+        return run_cantilever(scene, recorder=recorder, progress=progress)
+    if scene.kind == "belt":
+        return run_belt(scene, out_dir, recorder=recorder, progress=progress)
+    raise ConfigError(f"--backend der cannot run a scene of kind '{scene.kind}': it runs "
+                      f"{', '.join(SCENE_KINDS)} scenes")
+
+
+def cantilever_theory(p) -> float:
+    """Closed-form tip deflection [m] for the cantilever scene's load."""
+    mat = _material(p)
+    L = p["rod.length"]
+    load = p["cantilever.load"]
+    if load == "gravity":
+        return mat.density * mat.area * p["run.gravity"] * L ** 4 / (8 * mat.EI)
+    if load == "tip-force":
+        return p["cantilever.tip_force"] * L ** 3 / (3 * mat.EI)
+    M = p["cantilever.end_moment"]
+    if M == 0:
+        return 0.0
+    R = mat.EI / abs(M)
+    return math.copysign(R * (1 - math.cos(L / R)), -M)
+
+
+def run_cantilever(scene, *, recorder=None, progress=None) -> RunResult:
+    from solvers.der import Constraints, EndMoment, Environment, Loads, NewtonSettings, solve_static, straight_rod
+    from ..record import NullRecorder
+    rec = recorder or NullRecorder()
+    p = scene.params
+    load = p["cantilever.load"]
+    if load == "tip-force" and p["cantilever.tip_force"] == 0:
+        raise ConfigError("cantilever.tip_force: must be nonzero for cantilever.load = 'tip-force' [N], got 0.0")
+    if load == "end-moment" and p["cantilever.end_moment"] == 0:
+        raise ConfigError("cantilever.end_moment: must be nonzero for cantilever.load = 'end-moment' [N m], got 0.0")
+    L, dl = p["rod.length"], p["numerics.dl"]
+    n = max(2, int(round(L / dl + 0.5)))  # free length = (n - 1/2) dl
+    mat = _material(p)
+    rod = straight_rod([0, 0, 0], [1, 0, 0], L, n, material=mat, clamp_offset=True, d1=[0, 0, 1])
+    rod.set_natural_curvature(mat.kappa_n)  # along m1 = +z: the rest shape curls upwards
+    c = Constraints.for_rod(rod)
+    c.clamp_start(rod)
+    loads = Loads()
+    g = p["run.gravity"] if load == "gravity" else 0.0
+    steps = 1
+    if load == "tip-force":
+        f = np.zeros((rod.n_nodes, 3))
+        f[-1, 2] = -p["cantilever.tip_force"]
+        loads.force = f
+        steps = max(1, int(math.ceil(abs(p["cantilever.tip_force"]) * L ** 2 / mat.EI / 0.5)))
+    elif load == "end-moment":
+        M = p["cantilever.end_moment"]
+        loads.moments = [EndMoment(edge=rod.n_edges - 1, axis=np.array([0.0, -1.0, 0.0]), moment=M)]
+        steps = max(1, int(math.ceil(abs(M) * L / mat.EI / 0.3)))
+    else:
+        steps = max(1, int(math.ceil(mat.density * mat.area * g * L ** 3 / mat.EI / 0.5)))
+    if mat.kappa_n > 0:
+        steps = max(steps, int(math.ceil(mat.kappa_n * L / 0.3)))
+    weight = mat.density * mat.area * L * max(g, 0.0)
+    scale = max(weight, abs(p["cantilever.tip_force"]), mat.EI / L ** 2)
+    settings = NewtonSettings(force_tol=p["numerics.newton_tol"] * scale, max_iter=p["numerics.newton_max_iter"],
+                              twist=p["run.twist"])
+    if progress:
+        progress(0.0, f"static Newton, {n} segments, {steps} load steps")
+    rep = solve_static(rod, constraints=c, env=Environment(gravity=g), loads=loads, load_steps=steps,
+                       settings=settings, continue_rest_curvature=True)
+    theory = cantilever_theory(p) if p["rod.kappa_n"] == 0 else None  # closed forms are for straight rods
+    tip = float(-rod.x[-1, 2])
+    metrics = {"tip_deflection_m": tip, "tip_deflection_theory_m": theory,
+               "tip_deflection_rel_error": (tip / theory - 1) if theory and abs(theory) > 1e-3 * L else None,
+               "tip_error_over_length": abs(tip - theory) / L if theory is not None else None,
+               "n_segments": n, "newton_iterations": rep.iterations, "load_steps": steps}
+    en = rod.elastic_energies()
+    rec.rod(0, 0.0, rod.x, _directors(rod))
+    rec.scalars(0, 0.0, "energy", {"stretch": en[0], "bend": en[1], "twist": en[2],
+                                    "gravity": rod.gravity_energy(g), "kinetic": 0.0})
+    rec.points(0, 0.0, "tip", rod.x[-1:].copy())
+    if progress:
+        progress(1.0, "done")
+    status = Status.OK if rep.status == "converged" else Status.DIVERGED
+    msg = "static equilibrium reached" if status is Status.OK else (
+        rep.message + "; try a smaller load per step (numerics) or a larger numerics.newton_max_iter")
+    return RunResult(status=status, message=msg, metrics=metrics, sim_time_s=0.0, steps=steps,
+                     positions=rod.x.copy(), twist=rod.theta.copy())
+
+
+def _directors(rod):
+    """(n_edges, 3, 3): rows m1, m2, tangent (the layout of coilbench.record: d1, d2, tangent)."""
+    m1, m2 = rod.material_frames()
+    return np.stack([m1, m2, rod.tangent], axis=1)
+
+
+# ---------------------------------------------------------------------------------------------- belt
+
+def belt_params(scene):
+    """BeltParams and RodMaterial from a belt scene (ConfigError for what the DER does not model)."""
+    from solvers.der.belt import BeltParams
+    p = scene.params
+    if p["belt.friction"] != "none":
+        raise ConfigError(f"belt.friction: must be 'none' for --backend der (the paper's frictionless sliding "
+                          f"then sticking; Coulomb stick/slip is not implemented) [-], got {p['belt.friction']!r}")
+    bp = BeltParams(height=p["deploy.height"], speed=p["deploy.speed"], belt_speed=p["belt.speed"],
+                    dl=p["numerics.dl"], dt=p["numerics.dt"], stick_speed=p["belt.stick_speed"],
+                    alpha=p["belt.alpha"], seed=int(p["run.seed"]), perturbation=p["run.perturbation"],
+                    gravity=p["run.gravity"],
+                    damping=p["run.damping"], newton_tol=p["numerics.newton_tol"],
+                    newton_max_iter=int(p["numerics.newton_max_iter"]), twist=bool(p["run.twist"]))
+    return _material(p), bp
+
+
+def belt_metrics(trace, lgb, series, n_active_max):
+    """Metrics of issue 3 from a trace (n, 2) [m]; pattern metrics from coilbench.patterns."""
+    metrics = {"n_active_nodes_max": int(n_active_max), "deposited_length_bar": None, "pattern": None,
+               "pattern_confidence": None, "coil_radius_bar": None, "amplitude_bar": None, "wavelength_bar": None,
+               "inversions": None, "inversion_length_bar": None, "heel_twist_bar": None}
+    ht = series.get("heel_twist_bar")
+    if ht is not None and ht.size:
+        half = ht[ht.size // 2:]
+        metrics["heel_twist_bar"] = float(np.mean(half))
+    if trace is None or trace.shape[0] < 8:
+        return metrics
+    seg = np.linalg.norm(np.diff(trace, axis=0), axis=1)
+    metrics["deposited_length_bar"] = float(seg.sum() / lgb)
+    try:
+        from ..patterns.metrics import trace_metrics
+        from ..patterns.classify import classify_trace
+    except ImportError:  # pragma: no cover - the patterns package is another engineer's
+        return metrics
+    try:
+        m = trace_metrics(trace, lgb)
+        for k in ("coil_radius_bar", "amplitude_bar", "wavelength_bar", "inversions", "inversion_length_bar"):
+            metrics[k] = m.get(k)
+        c = classify_trace(trace, lgb)
+        metrics["pattern"] = c.label
+        metrics["pattern_confidence"] = float(c.confidence)
+    except Exception as exc:  # metrics must never lose the run
+        metrics["pattern_error"] = f"{type(exc).__name__}: {exc}"
+    return metrics
+
+
+def run_belt(scene, out_dir=None, *, recorder=None, progress=None) -> RunResult:
+    from solvers.der.belt import BeltSimulation, BeltStatus
+    from ..record import NullRecorder
+    rec = recorder or NullRecorder()
+    mat, bp = belt_params(scene)
+    sim = BeltSimulation(mat, bp)
+    duration = scene.params["run.duration"]
+
+    def on_step(s):
+        if not rec.wants(s.steps):
+            return
+        rod = s.rod
+        m1, m2 = rod.material_frames()
+        rec.rod(s.steps, s.t, rod.x, np.stack([rod.tangent, m1, m2], axis=1))
+        en = rod.elastic_energies(twist=bp.twist)
+        rec.scalars(s.steps, s.t, "energy", {"stretch": float(en[0]), "bend": float(en[1]), "twist": float(en[2]),
+                                             "gravity": rod.gravity_energy(bp.gravity),
+                                             "kinetic": rod.kinetic_energy()})
+        rec.scalars(s.steps, s.t, "heel", {"heel_twist_bar": s.heel_twist_bar(), "n_active": float(rod.n_nodes)})
+        rec.trace(s.steps, s.t, s.trace_array())
+        rec.points(s.steps, s.t, "nozzle", np.array([[0.0, 0.0, bp.height]]))
+        ic = s.contact_index()
+        if ic >= 0:
+            rec.points(s.steps, s.t, "contact", rod.x[ic:ic + 1].copy())
+
+    res = sim.run(duration, progress=progress, on_step=on_step)
+    metrics = belt_metrics(res.trace, sim.lgb, res.series, res.n_active_max)
+    metrics.update(newton_iterations_per_step=res.newton_iterations / max(res.steps, 1),
+                   corrector_steps=res.corrector_steps)
+    status = Status.OK if res.status is BeltStatus.OK else Status.DIVERGED
+    series = dict(res.series)
+    return RunResult(status=status, message=res.message, metrics=metrics, sim_time_s=res.t, steps=res.steps,
+                     positions=res.rod.x.copy(), twist=res.rod.theta.copy(), trace=res.trace, series=series)

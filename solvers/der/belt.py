@@ -1,0 +1,369 @@
+"""A rod injected from a nozzle onto a moving belt (Jawed et al. 2014, SI S7), on top of the DER core.
+
+Geometry: the nozzle is at (0, 0, H) and feeds the rod downwards (-z) at speed v; the belt is the plane
+z = 0 moving at vb along +x. Node 0 is the oldest (deposited) end, the last node is at the nozzle.
+
+Injector (SI S7, "three nodes and two edges"): the last three nodes are prescribed to move down at v and
+the last two edges have their material frame fixed with m1 = +x, so the natural curvature (along m1)
+keeps pointing along the belt velocity. The lowest constrained node is the clamp point; it travels
+from H + dl/2 down to H - dl/2, is then released with its edge, and a new node and edge are added at the
+top. Discretisation error: the clamp height is a sawtooth H +/- dl/2 of period dl/v (mean exactly H);
+the injected length is exact.
+
+Belt contact (SI S7 predictor-corrector): each step is first taken ignoring the belt; free nodes that
+end at z <= r0 form the new contact set; the step is then redone with z = r0 imposed on them (x, y
+free). At the end of a step a vertically constrained node whose speed relative to the belt is below
+stick_speed becomes stuck (all three coordinates then move with the belt); a vertically constrained
+node pulled upwards by the rod (negative reaction) is freed. Sticking is kept in material order: when a
+node sticks, every vertically constrained node before it sticks too. The stuck node with the largest
+index is the contact point. Edges more than alpha*L_gb of arclength behind it have their twist angle
+frozen, and nodes further behind than that (plus two edges) are removed from the model: they are fully
+fixed and their joints carry constant energy, so removing them changes nothing but the cost. The
+deposited rod is kept as the trace (positions in the belt frame, x_belt = x - vb t, in node order).
+Self-contact on the belt is neglected, as in the paper.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import scales
+from .errors import DERParameterError, check_number
+from .params import Environment, NewtonSettings, RodMaterial
+from .rod import Rod
+from .stepper import Constraints, StepStatus, elastic_gradient, step
+
+_MAX_CORRECTIONS = 4
+
+
+@dataclass(frozen=True, kw_only=True)
+class BeltParams:
+    """Deployment, belt and numerics (SI units).
+
+    height [m] nozzle height H > 0; speed [m/s] injection speed v > 0; belt_speed [m/s] vb in [0, v];
+    stick_speed [m/s] sticking threshold on the speed relative to the belt (> 0);
+    alpha [-] frozen-twist distance behind the contact point in units of L_gb (>= 0.5);
+    dl [m] segment length; dt [s] time step; seed [-] of the symmetry-breaking perturbation;
+    perturbation [m] amplitude of the seeded lateral displacement of the initial rod's nodes (>= 0);
+    gravity [m/s^2]; damping [1/s]; newton_tol [-] relative to the weight of a length H of rod;
+    newton_max_iter [-]; twist [-] False removes the twist DOFs; record_every [-] steps between samples of
+    the time series; initial_shape 'arc' (vertical, then a quarter circle of radius initial_radius_lgb L_gb
+    [-] tangent to the belt) or 'vertical'; nozzle_jitter [m]: each newly injected node is offset laterally
+    (x and y) by nozzle_jitter times a seeded standard normal number, a persistent symmetry-breaking noise.
+    """
+    height: float
+    speed: float
+    belt_speed: float
+    dl: float
+    dt: float
+    stick_speed: float = 1e-8
+    alpha: float = 5.0
+    seed: int = 0
+    perturbation: float = 1e-5
+    gravity: float = 9.81
+    damping: float = 0.0
+    newton_tol: float = 1e-8
+    newton_max_iter: int = 25
+    twist: bool = True
+    record_every: int = 10
+    initial_shape: str = "vertical"
+    initial_radius_lgb: float = 2.0
+    nozzle_jitter: float = 0.0
+
+    def __post_init__(self):
+        check_number("height", self.height, "m", lo=0.0, lo_open=True)
+        check_number("speed", self.speed, "m/s", lo=0.0, lo_open=True)
+        check_number("belt_speed", self.belt_speed, "m/s", lo=0.0, hi=self.speed)
+        check_number("dl", self.dl, "m", lo=0.0, lo_open=True, hi=0.5 * self.height)
+        check_number("dt", self.dt, "s", lo=0.0, lo_open=True)
+        check_number("stick_speed", self.stick_speed, "m/s", lo=0.0, lo_open=True)
+        check_number("alpha", self.alpha, "-", lo=0.5)
+        check_number("perturbation", self.perturbation, "m", lo=0.0)
+        check_number("newton_tol", self.newton_tol, "-", lo=0.0, lo_open=True)
+        if self.initial_shape not in ("arc", "vertical"):
+            raise DERParameterError(f"initial_shape: must be one of 'arc', 'vertical' [-], got {self.initial_shape!r}")
+        check_number("initial_radius_lgb", self.initial_radius_lgb, "-", lo=0.0, lo_open=True)
+        check_number("nozzle_jitter", self.nozzle_jitter, "m", lo=0.0)
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise DERParameterError(f"seed: must be an integer in [0, inf) [-], got {self.seed!r}")
+
+
+class BeltStatus(str, enum.Enum):
+    OK = "ok"
+    DIVERGED = "diverged"
+
+
+@dataclass
+class BeltResult:
+    """status/message; t [s] reached; steps; trace (n, 2) [m] deposited centreline in the belt frame in
+    deposition order; series: dict of arrays sampled every record_every steps (t [s], heel_twist_bar [-],
+    n_active [-], contact_x/contact_y [m] in the belt frame, deposited_m [m]); n_active_max; rod: final
+    rod (active window)."""
+    status: BeltStatus
+    message: str
+    t: float
+    steps: int
+    trace: np.ndarray
+    series: dict = field(default_factory=dict)
+    n_active_max: int = 0
+    newton_iterations: int = 0
+    corrector_steps: int = 0
+    rod: Rod | None = None
+
+
+class BeltSimulation:
+    """Rod + injector + belt. Call :meth:`advance` per step or :meth:`run` for a duration."""
+
+    def __init__(self, material: RodMaterial, params: BeltParams):
+        self.mat = material
+        self.p = params
+        p = params
+        self.lgb = scales.gravito_bending_length(material.radius, material.young, material.density,
+                                                 p.gravity if p.gravity > 0 else scales.G_STANDARD)
+        self.env = Environment(gravity=p.gravity, damping=p.damping)
+        weight = material.density * material.area * p.gravity * p.height
+        self.settings = NewtonSettings(force_tol=p.newton_tol * max(weight, material.EI / p.height ** 2),
+                                       max_iter=p.newton_max_iter, twist=p.twist)
+        self.t = 0.0
+        self.steps = 0
+        self.n_inj = 3  # constrained injector nodes
+        r0 = material.radius
+        x = self._initial_centreline(r0)
+        rng = np.random.default_rng(p.seed)
+        self._rng = rng
+        free = slice(1, x.shape[0] - self.n_inj)
+        x[free, 0] += p.perturbation * rng.standard_normal(x[free].shape[0])
+        x[free, 1] += p.perturbation * rng.standard_normal(x[free].shape[0])
+        d1 = self._initial_directors(x)
+        self.rod = Rod(x, material=material, d1=d1, l_rest=np.full(x.shape[0] - 1, p.dl))
+        self.rod.l_rest[0] = np.linalg.norm(x[1] - x[0])
+        self.rod._update_rest_derived()
+        self.rod.set_natural_curvature(material.kappa_n)
+        # node states: 0 free, 1 z-constrained (sliding on the belt), 2 stuck
+        self.state = np.zeros(self.rod.n_nodes, dtype=np.int8)
+        self.state[0] = 2
+        self.stuck_x = {0: x[0].copy()}  # lab position at the last update
+        self.trace: list[np.ndarray] = [np.array([x[0, 0], x[0, 1]])]
+        self.deposited = 1
+        self.n_active_max = self.rod.n_nodes
+        self.n_dropped = 0  # nodes (with their edges) removed from the model behind the contact point
+        self.dropped_length = 0.0  # their rest length [m]
+        self.newton_iterations = 0
+        self.corrector_steps = 0
+
+    def _initial_centreline(self, r0):
+        """Nodes (n, 3) from the belt (node 0, z = r0) up to the top injector node (clamp point at H).
+
+        initial_shape 'arc': vertical below the nozzle, then a quarter circle of radius
+        initial_radius_lgb * L_gb ending tangent to the belt along +x (the heel's shape, so that the
+        transient is short); 'vertical': a straight vertical rod.
+        """
+        p = self.p
+        z_top = p.height + 2 * p.dl  # the clamp (lowest injector node) starts at H
+        R = min(p.initial_radius_lgb * self.lgb, 0.5 * (p.height - r0)) if p.initial_shape == "arc" else 0.0
+        straight = z_top - (r0 + R)
+        total = straight + 0.5 * math.pi * R
+        n_edges = int(math.floor(total / p.dl))
+        s = p.dl * np.arange(n_edges + 1)  # arclength down from the top node
+        if total - s[-1] > 0.5 * p.dl:
+            s = np.append(s, total)
+        else:
+            s[-1] = total
+        pts = np.empty((s.size, 3))
+        for k, sk in enumerate(s):
+            if sk <= straight:
+                pts[k] = (0.0, 0.0, z_top - sk)
+            else:
+                phi = (sk - straight) / R
+                pts[k] = (R * (1 - math.cos(phi)), 0.0, r0 + R - R * math.sin(phi))
+        return np.ascontiguousarray(pts[::-1])
+
+    @staticmethod
+    def _initial_directors(x):
+        """d1 (n_edges, 3): +x on the top edges, parallel-transported down the rod (in-plane normal)."""
+        from ._kernels import _transport
+        t = np.diff(x, axis=0)
+        t /= np.linalg.norm(t, axis=1)[:, None]
+        d1 = np.empty_like(t)
+        d1[-1] = (1.0, 0.0, 0.0)
+        for j in range(t.shape[0] - 2, -1, -1):
+            u = _transport(d1[j + 1], t[j + 1], t[j])
+            u -= (u @ t[j]) * t[j]
+            d1[j] = u / np.linalg.norm(u)
+        return d1
+
+    # ------------------------------------------------------------------ constraints of one step
+    def _constraints(self, dt: float) -> Constraints:
+        rod, p = self.rod, self.p
+        c = Constraints.for_rod(rod)
+        n = rod.n_nodes
+        for i in range(n - self.n_inj, n):
+            c.fix_node(rod, i, position=rod.x[i] - np.array([0.0, 0.0, p.speed * dt]))
+        for j in range(n - self.n_inj, n - 1):
+            c.fix_edge(rod, j, 0.0)
+        r0 = self.mat.radius
+        for i in np.flatnonzero(self.state == 1):
+            c.fix_dofs(4 * i + 2, r0)
+        stuck = np.flatnonzero(self.state == 2)
+        for i in stuck:
+            c.fix_node(rod, i, position=rod.x[i] + np.array([p.belt_speed * dt, 0.0, 0.0]))
+        if stuck.size:
+            ic = int(stuck.max())
+            s_behind = np.cumsum(rod.l_rest[:ic][::-1])[::-1]  # arclength from edge j's start to node ic
+            for j in np.flatnonzero(s_behind > p.alpha * self.lgb):
+                c.fix_edge(rod, j)
+        return c
+
+    def contact_index(self) -> int:
+        stuck = np.flatnonzero(self.state == 2)
+        return int(stuck.max()) if stuck.size else -1
+
+    # ------------------------------------------------------------------ one step
+    def advance(self) -> tuple[bool, str]:
+        """One step of dt with the predictor-corrector contact. Returns (ok, message)."""
+        p, rod = self.p, self.rod
+        dt = p.dt
+        r0 = self.mat.radius
+        saved = {k: getattr(rod, k).copy() for k in ("x", "theta", "v", "omega", "d1", "d2", "tangent",
+                                                     "ref_twist")}
+        for attempt in range(_MAX_CORRECTIONS + 1):
+            c = self._constraints(dt)
+            rep = step(rod, dt, constraints=c, env=self.env, settings=self.settings)
+            self.newton_iterations += rep.iterations
+            if rep.status != StepStatus.CONVERGED:
+                return False, rep.message
+            new = np.flatnonzero((self.state == 0) & (rod.x[:, 2] <= r0))
+            new = new[new < rod.n_nodes - self.n_inj]
+            if new.size == 0:
+                break
+            # corrector: rewind and constrain z on the new contacts
+            for k, v in saved.items():
+                setattr(rod, k, v.copy())
+            self.state[new] = 1
+            self.corrector_steps += 1
+        else:
+            return False, f"contact set still growing after {_MAX_CORRECTIONS} corrector steps"
+        self.t += dt
+        self.steps += 1
+        self._update_contacts()
+        self._inject()
+        self._drop_deposited()
+        self.n_active_max = max(self.n_active_max, rod.n_nodes)
+        return True, ""
+
+    def _update_contacts(self):
+        rod, p = self.rod, self.p
+        zc = np.flatnonzero(self.state == 1)
+        if zc.size == 0:
+            return
+        rel = np.hypot(rod.v[zc, 0] - p.belt_speed, rod.v[zc, 1])
+        stick = zc[rel < p.stick_speed]
+        if stick.size:
+            top = int(stick.max())
+            for i in zc[zc <= top]:
+                self._stick(int(i))
+        # free vertically constrained nodes that the rod pulls off the belt
+        zc = np.flatnonzero(self.state == 1)
+        if zc.size:
+            g = elastic_gradient(rod, twist=p.twist)
+            reaction = g[4 * zc + 2] + rod.node_mass[zc] * p.gravity  # upward force the belt must supply
+            self.state[zc[reaction < 0]] = 0
+
+    def _stick(self, i: int):
+        self.state[i] = 2
+        self.rod.v[i] = [self.p.belt_speed, 0.0, 0.0]
+        self.rod.x[i, 2] = self.mat.radius
+
+    def _inject(self):
+        rod, p = self.rod, self.p
+        n = rod.n_nodes
+        clamp = n - self.n_inj
+        if rod.x[clamp, 2] > p.height - 0.5 * p.dl:
+            return
+        top = rod.x[-1].copy()
+        new = np.array([0.0, 0.0, top[2] + p.dl])
+        if p.nozzle_jitter > 0:
+            new[0:2] = p.nozzle_jitter * self._rng.standard_normal(2)
+        k_rest = 2.0 * math.tan(0.5 * self.mat.kappa_n * p.dl)
+        rod.append_edge(new, theta_new=0.0, d1_new=np.array([1.0, 0.0, 0.0]), l_rest_new=p.dl,
+                        v_new=np.array([0.0, 0.0, -p.speed]), kappa1_rest_new=k_rest)
+        self.state = np.append(self.state, np.int8(0))
+
+    def _drop_deposited(self):
+        rod, p = self.rod, self.p
+        ic = self.contact_index()
+        if ic < 0:
+            return
+        # record newly stuck nodes into the trace (node order); trace index = global node id
+        stuck = np.flatnonzero(self.state == 2)
+        # global ids: self.deposited counts stuck nodes already in the trace (they are a prefix)
+        n_prefix = 0
+        while n_prefix < self.state.size and self.state[n_prefix] == 2:
+            n_prefix += 1
+        offset = self.n_dropped
+        while self.deposited - offset < n_prefix:
+            i = self.deposited - offset
+            self.trace.append(np.array([rod.x[i, 0] - p.belt_speed * self.t, rod.x[i, 1]]))
+            self.deposited += 1
+        del stuck
+        # remove nodes beyond the frozen-twist zone (keep two fixed edges as the clamp)
+        s_behind = np.cumsum(rod.l_rest[:ic][::-1])[::-1] if ic > 0 else np.zeros(0)
+        far = np.flatnonzero(s_behind > p.alpha * self.lgb + 2.5 * p.dl)
+        if far.size:
+            k = int(far.max())  # nodes 0..k-1 can go (node k starts a fully fixed edge)
+            k = min(k, n_prefix - 2)
+            if k > 0:
+                self.dropped_length += float(np.sum(rod.l_rest[:k]))
+                rod.drop_first(k)
+                self.state = self.state[k:]
+                self.n_dropped = offset + k
+
+    # ------------------------------------------------------------------ diagnostics
+    def heel_twist_bar(self) -> float:
+        """Mean twist rate of the suspended heel (contact point -> clamp) times L_gb [-]."""
+        rod = self.rod
+        ic = max(self.contact_index(), 0)
+        clamp = rod.n_nodes - self.n_inj
+        if clamp - ic < 2:
+            return 0.0
+        _, _, tw = rod.curvatures()
+        length = float(np.sum(rod.l_rest[ic:clamp]))
+        return float(np.sum(tw[ic + 1:clamp]) / length * self.lgb)
+
+    def trace_array(self) -> np.ndarray:
+        return np.array(self.trace).reshape(-1, 2)
+
+    def run(self, duration: float, *, progress=None, on_step=None) -> BeltResult:
+        """Run for duration [s]. progress(fraction, text) and on_step(sim) are optional callbacks."""
+        check_number("duration", duration, "s", lo=0.0, lo_open=True)
+        n_steps = int(round(duration / self.p.dt))
+        ser = {k: [] for k in ("t", "heel_twist_bar", "n_active", "contact_x", "contact_y", "deposited_m")}
+        status, msg = BeltStatus.OK, f"ran {n_steps} steps"
+        for k in range(n_steps):
+            ok, why = self.advance()
+            if not ok:
+                strain = self.rod.max_strain()
+                status = BeltStatus.DIVERGED
+                msg = (f"step {self.steps + 1} at t = {self.t:.4g} s failed: {why}; largest strain {strain:.3g}; "
+                       "try a smaller numerics.dt or numerics.dl, or add run.damping")
+                break
+            if self.steps % self.p.record_every == 0:
+                ic = self.contact_index()
+                ser["t"].append(self.t)
+                ser["heel_twist_bar"].append(self.heel_twist_bar())
+                ser["n_active"].append(self.rod.n_nodes)
+                cx = self.rod.x[ic, 0] - self.p.belt_speed * self.t if ic >= 0 else np.nan
+                ser["contact_x"].append(cx)
+                ser["contact_y"].append(self.rod.x[ic, 1] if ic >= 0 else np.nan)
+                ser["deposited_m"].append(self.deposited * self.p.dl)
+            if on_step is not None:
+                on_step(self)
+            if progress is not None and (k % 100 == 0):
+                progress(k / n_steps, f"t = {self.t:.2f} s, {self.rod.n_nodes} active nodes")
+        series = {k: np.asarray(v, dtype=float) for k, v in ser.items()}
+        return BeltResult(status=status, message=msg, t=self.t, steps=self.steps, trace=self.trace_array(),
+                          series=series, n_active_max=self.n_active_max, newton_iterations=self.newton_iterations,
+                          corrector_steps=self.corrector_steps, rod=self.rod)
