@@ -16,9 +16,9 @@ from ..schema import ConfigError
 
 # name -> (module, scene kinds, one-line description)
 BACKENDS: dict[str, tuple[str, tuple[str, ...], str]] = {
-    "der": ("coilbench.backends.der", ("cantilever", "belt", "perversion"),
+    "der": ("coilbench.backends.der", ("cantilever", "belt"),
             "discrete elastic rods reference solver (solvers.der)"),
-    "mujoco": ("coilbench.backends.mujoco4", ("cantilever", "belt", "perversion", "whip"),
+    "mujoco": ("coilbench.backends.mujoco4", ("cantilever", "belt"),
                "MuJoCo 4.x 1D flexcomp rod with <elasticity>"),
     "mujoco-cable": ("coilbench.backends.mujoco_cable", ("belt", "cantilever"),
                      "MuJoCo 3.x composite cable with the mujoco.elasticity.cable plugin"),
