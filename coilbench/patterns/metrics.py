@@ -7,7 +7,8 @@ never NaN.
 Conventions
 -----------
 * The trace is resampled uniformly in arclength (step ``ds_bar`` L_gb) and lightly smoothed
-  (Savitzky-Golay over ``smooth_bar`` L_gb) before tangents and curvatures are taken, so that a trace
+  (Savitzky-Golay over ``smooth_bar`` L_gb) before tangents are taken; the curvature is the
+  Savitzky-Golay derivative of the tangent angle over ``kappa_smooth_bar`` L_gb, so that a trace
   extracted from an image (pixel noise) and a solver trace give the same numbers.
 * Drift frame: ``u`` is the coordinate along the mean drift of the steady part (end minus start, or the
   principal axis when the trace barely drifts), ``w`` the lateral coordinate, positive to the LEFT of the
@@ -32,23 +33,31 @@ Conventions
   cursive loops and trochoids the loop also lies on that side of the centreline.
 * Turning: the unwrapped tangent angle theta(s) is split into monotone runs with a hysteresis of pi
   (wiggles smaller than that do not end a run). A "coiling run" turns by at least 1.5 pi. ``turns`` is
-  the total |turning| of the coiling runs over 2 pi. ``inversions`` counts the sign changes between
-  successive coiling runs (reversals of the coiling direction); ``inversion_length_bar`` is the mean
-  arclength between successive reversals (None with fewer than two).
+  the total |turning| of the coiling runs over 2 pi.
+* Inversions (reversals of the coiling direction): when the trace has at least two loops and they are
+  well separated (at most two self-crossings per loop), a reversal is a change of sense between
+  successive loops, placed midway between them (``inversion_source`` = "loops"; alternating loops
+  reverse at every loop). Otherwise (coils lying on top of each other, as in static coiling, where
+  crossings are many and degenerate) a reversal is a sign change between successive coiling runs,
+  placed at the extremum of theta (``inversion_source`` = "turning"). ``inversion_length_bar`` is the
+  mean arclength between successive reversals (None with fewer than two).
 * ``coil_radius_bar``: for static coiling (``drift_ratio`` < 0.15 and ``turns`` >= 1) the radius of a
   least-squares circle fitted to the steady part. ``loop_radius_bar``: the median equivalent radius
   sqrt(|area|/pi) of the loops. ``curvature_regularity``: the fraction of the steady arclength whose
   |curvature| is within 35 % of the median |curvature| (1 for a circle; low for irregular wandering).
 * ``loop_length_bar``, ``loop_length_cv``: median arclength of the loops and its coefficient of
   variation; ``crossings_per_loop``: self-crossings over loops (1 when each loop only crosses itself).
+  ``side_consistency``: the fraction of loops whose centroid lies on the side of the centreline (the
+  least-squares line w(u)) given by their sense (left for counter-clockwise).
 * ``coil_spacing_bar``: median distance along the drift between the centroids of successive loops
-  (needs >= 2 loops). ``straight_gap_bar``: median arclength of the nearly straight (|curvature| <
-  ``straight_kappa_bar``/L_gb and heading within 30 degrees of the drift) stretches between successive
+  (needs >= 2 loops). ``straight_gap_bar``: median over successive loop pairs of the total arclength
+  between them that is nearly straight (|curvature| <
+  ``straight_kappa_bar``/L_gb and heading within 15 degrees of the drift) stretches between successive
   loops; ``straight_fraction``: the fraction of the steady arclength in straight stretches at least 1 L_gb
   long.
 * ``excursion_bar``: half the peak-to-peak lateral range of w about its least-squares line in u.
-* ``drift_ratio``: the norm of the least-squares slope of position against arclength over the steady
-  part (the mean drift velocity over the laying speed). For an inextensible rod laid at
+* ``drift_ratio``: the norm of the Hann-weighted least-squares slope of position against arclength
+  over the steady part (the mean drift velocity over the laying speed). For an inextensible rod laid at
   speed v on a belt at vb it tends to vb/v = 1 - epsilon.
 """
 from __future__ import annotations
@@ -67,9 +76,9 @@ METRIC_KEYS = (
     "amplitude_bar", "amplitude_fit_bar", "amplitude_spec_bar", "amplitude_pp_bar",
     "wavelength_bar", "wavelength_fit_bar", "wavelength_spec_bar", "meander_r2", "max_heading_deg",
     "coil_radius_bar", "loop_radius_bar", "loop_length_bar", "loop_length_cv", "crossings_per_loop",
-    "curvature_regularity", "coil_spacing_bar", "straight_gap_bar", "straight_fraction",
+    "side_consistency", "curvature_regularity", "coil_spacing_bar", "straight_gap_bar", "straight_fraction",
     "loop_count", "loops_left", "loops_right", "loop_alternation", "turns", "coiling_runs",
-    "inversions", "inversion_length_bar", "self_crossings",
+    "inversions", "inversion_length_bar", "inversion_source", "self_crossings",
 )
 
 
@@ -337,7 +346,8 @@ def _meander(u: np.ndarray, w: np.ndarray) -> dict:
 
 
 def trace_metrics(trace_xy, lgb: float, *, steady_from: float = 0.3, ds_bar: float = 0.02,
-                  smooth_bar: float = 0.2, min_loop_bar: float = 0.5, straight_kappa_bar: float = 0.1,
+                  smooth_bar: float = 0.2, kappa_smooth_bar: float = 1.0, min_loop_bar: float = 0.5,
+                  straight_kappa_bar: float = 0.2,
                   with_details: bool = False) -> dict:
     """Dimensionless metrics of a deposited trace.
 
@@ -345,6 +355,7 @@ def trace_metrics(trace_xy, lgb: float, *, steady_from: float = 0.3, ds_bar: flo
     lgb: gravito-bending length L_gb [m] (lengths are returned over it).
     steady_from: fraction of the arclength (at the start) discarded as transient, in [0, 1).
     ds_bar, smooth_bar, min_loop_bar: resampling step, smoothing window and shortest loop [L_gb].
+    kappa_smooth_bar: window of the Savitzky-Golay derivative giving the curvature [L_gb].
     straight_kappa_bar: curvature below which the trace counts as straight [1/L_gb].
     with_details: also return "_loops" (list of loop dicts) and "_runs" (coiling runs) for plots.
     Returns a dict with the keys of METRIC_KEYS (None where a metric does not apply).
@@ -356,6 +367,7 @@ def trace_metrics(trace_xy, lgb: float, *, steady_from: float = 0.3, ds_bar: flo
     if not (0.0 <= sf < 1.0):
         raise ConfigError(f"steady_from: must be a finite number in [0, 1) [-], got {steady_from!r}")
     for name, val in (("ds_bar", ds_bar), ("smooth_bar", smooth_bar), ("min_loop_bar", min_loop_bar),
+                      ("kappa_smooth_bar", kappa_smooth_bar),
                       ("straight_kappa_bar", straight_kappa_bar)):
         _check_positive(name, val, "L_gb" if name != "straight_kappa_bar" else "1/L_gb")
     pts_all, ds = prepare_trace(trace_xy, lgb, ds_bar=ds_bar, smooth_bar=smooth_bar)
@@ -369,9 +381,11 @@ def trace_metrics(trace_xy, lgb: float, *, steady_from: float = 0.3, ds_bar: flo
     m.update(length_total_bar=float(total), length_bar=float(length), n_points=int(np.asarray(trace_xy).shape[0]))
 
     # drift frame: least-squares velocity of the position against arclength
+    # (Hann-weighted, so that a periodic pattern cut at an arbitrary phase does not tilt the drift)
     sl = np.arange(len(pts)) * ds
-    sc = sl - sl.mean()
-    vel = (sc @ (pts - pts.mean(axis=0))) / float(sc @ sc)
+    wt = np.hanning(len(pts) + 2)[1:-1]
+    sc = sl - np.average(sl, weights=wt)
+    vel = ((wt * sc) @ (pts - np.average(pts, axis=0, weights=wt))) / float((wt * sc) @ sc)
     vnorm = float(np.hypot(*vel))
     m["drift_ratio"] = vnorm
     if vnorm >= 0.1:
@@ -393,7 +407,13 @@ def trace_metrics(trace_xy, lgb: float, *, steady_from: float = 0.3, ds_bar: flo
     theta = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
     heading = theta - math.atan2(e[1], e[0])
     heading -= 2 * math.pi * round(float(np.median(heading)) / (2 * math.pi))
-    kappa = np.gradient(theta, ds)
+    # curvature: Savitzky-Golay derivative of theta over kappa_smooth_bar (loops have radii ~ L_gb)
+    from scipy.signal import savgol_filter
+    kw = int(round(kappa_smooth_bar / ds)) | 1
+    if kw >= 5 and len(theta) > kw:
+        kappa = savgol_filter(theta, kw, 2, deriv=1, delta=ds, mode="nearest")
+    else:
+        kappa = np.gradient(theta, ds)
     m["max_heading_deg"] = float(np.degrees(np.max(np.abs(heading))))
     kabs = np.abs(kappa)
     kmed = float(np.median(kabs))
@@ -412,6 +432,12 @@ def trace_metrics(trace_xy, lgb: float, *, steady_from: float = 0.3, ds_bar: flo
         m["loop_length_bar"] = float(np.median(lens))
         m["loop_length_cv"] = float(np.std(lens) / np.mean(lens))
         m["crossings_per_loop"] = float(len(cr) / len(loops))
+        line = np.polyfit(u, w, 1) if np.ptp(u) > 0 else np.array([0.0, float(np.mean(w))])
+        side = []
+        for lp in loops:
+            cu_, cw_ = (lp["centroid"] - pts[0]) @ e, (lp["centroid"] - pts[0]) @ nrm
+            side.append(np.sign(cw_ - np.polyval(line, cu_)) == np.sign(lp["area"]))
+        m["side_consistency"] = float(np.mean(side))
     if len(loops) >= 2:
         signs = np.sign([lp["area"] for lp in loops])
         m["loop_alternation"] = float(np.mean(signs[1:] != signs[:-1]))
@@ -420,39 +446,40 @@ def trace_metrics(trace_xy, lgb: float, *, steady_from: float = 0.3, ds_bar: flo
 
     # straight stretches
     wrapped = np.angle(np.exp(1j * (theta - math.atan2(e[1], e[0]))))
-    straight = (np.abs(kappa) < straight_kappa_bar) & (np.abs(wrapped) < math.radians(30))
-    runs_straight = []
-    k = 0
-    n = len(straight)
-    while k < n:
-        if straight[k]:
-            j = k
-            while j < n and straight[j]:
-                j += 1
-            runs_straight.append((k, j - 1))
-            k = j
-        else:
-            k += 1
+    straight = (np.abs(kappa) < straight_kappa_bar) & (np.abs(wrapped) < math.radians(15))
+    edges = np.diff(np.concatenate([[0], straight.astype(np.int8), [0]]))
+    runs_straight = list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist()))
     long_runs = [(a, b) for a, b in runs_straight if (b - a) * ds >= 1.0]
     m["straight_fraction"] = float(sum((b - a) * ds for a, b in long_runs) / length) if length > 0 else 0.0
     if len(loops) >= 2:
         gaps = []
         for la, lb in zip(loops[:-1], loops[1:]):
             ia, ib = int(la["s_end"] / ds), int(lb["s_start"] / ds)
-            best = 0.0
+            tot = 0.0
             for a, b in runs_straight:
                 lo, hi = max(a, ia), min(b, ib)
                 if hi > lo:
-                    best = max(best, (hi - lo) * ds)
-            gaps.append(best)
+                    tot += (hi - lo) * ds
+            gaps.append(tot)
         m["straight_gap_bar"] = float(np.median(gaps))
 
     # turning runs, coiling direction, inversions
-    runs = turning_runs(theta)
+    # (on theta every ~0.1 L_gb: the hysteresis is pi, so the subsampling loses nothing)
+    sub = max(1, int(round(0.1 / ds)))
+    idx = np.arange(0, len(theta), sub)
+    if idx[-1] != len(theta) - 1:
+        idx = np.append(idx, len(theta) - 1)
+    runs = [(int(idx[a]), int(idx[b])) for a, b in turning_runs(theta[idx])]
     coil = [(a, b, theta[b] - theta[a]) for a, b in runs if abs(theta[b] - theta[a]) >= 1.5 * math.pi]
     m["coiling_runs"] = len(coil)
     m["turns"] = float(sum(abs(t) for _, _, t in coil) / (2 * math.pi))
-    rev = [coil[q][1] for q in range(len(coil) - 1) if np.sign(coil[q][2]) != np.sign(coil[q + 1][2])]
+    if len(loops) >= 2 and len(cr) <= 2 * len(loops):
+        rev = [0.5 * (la["s_end"] + lb["s_start"]) / ds for la, lb in zip(loops[:-1], loops[1:])
+               if np.sign(la["area"]) != np.sign(lb["area"])]
+        m["inversion_source"] = "loops"
+    else:
+        rev = [coil[q][1] for q in range(len(coil) - 1) if np.sign(coil[q][2]) != np.sign(coil[q + 1][2])]
+        m["inversion_source"] = "turning"
     m["inversions"] = len(rev)
     if len(rev) >= 2:
         m["inversion_length_bar"] = float(np.mean(np.diff(rev)) * ds)

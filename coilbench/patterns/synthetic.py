@@ -9,7 +9,7 @@ Families (label: construction):
 * meandering: y = A sin(2 pi x / lambda) (+ a small second harmonic), or, near folding, a
   sine-generated curve theta(s) = Theta sin(2 pi s / l) with Theta up to 2.0 rad (no self-crossing).
 * alternating loops: x = a t + b sin 2t, y = c sin t (b > a/2), loops at the crests, alternate senses.
-* translated coiling: a prolate trochoid x = a t - R sin t, y = R (1 - cos t), R > a, one sense.
+* translated coiling: a prolate trochoid x = a t - R sin t, y = +-R (1 - cos t), R > a, one sense.
 * stretched coiling: a straight catenary interrupted by loops, built from the heading: theta constant
   on the stretches, theta = 2 pi sigma - g sin(2 pi sigma) (sigma in [0, 1], g in [0.6, 1.6]) on
   each loop, which then crosses itself transversally.
@@ -30,8 +30,14 @@ from .classify import LABELS
 __all__ = ["make_trace", "make_dataset", "sine_trace", "trochoid_trace", "alternating_trace"]
 
 
-def _noise(xy: np.ndarray, rng, sigma: float) -> np.ndarray:
-    return xy + rng.normal(0.0, sigma, xy.shape) if sigma > 0 else xy
+def _noise(xy: np.ndarray, rng, sigma: float, spacing: float) -> np.ndarray:
+    """Resample every ``spacing`` in arclength, then add white noise of standard deviation ``sigma``."""
+    if sigma <= 0:
+        return xy
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    si = np.arange(0.0, s[-1], spacing)
+    xy = np.column_stack([np.interp(si, s, xy[:, 0]), np.interp(si, s, xy[:, 1])])
+    return xy + rng.normal(0.0, sigma, xy.shape)
 
 
 def sine_trace(*, amplitude: float, wavelength: float, periods: float = 8.0, lgb: float = 0.033,
@@ -42,12 +48,16 @@ def sine_trace(*, amplitude: float, wavelength: float, periods: float = 8.0, lgb
     return np.column_stack([x, y]) * lgb
 
 
-def trochoid_trace(*, drift: float, radius: float, loops: float = 8.0, lgb: float = 0.033,
+def trochoid_trace(*, drift: float, radius: float, loops: int = 8, lgb: float = 0.033,
                    n_per_loop: int = 300, sense: int = 1) -> np.ndarray:
-    """Prolate trochoid x = a t - R sin t, y = sense R (1 - cos t): ``loops`` loops, drift a*2pi per loop."""
-    t = np.linspace(0.0, 2 * np.pi * loops, int(loops * n_per_loop) + 1)
+    """Prolate trochoid x = a t - R sin t, y = -sense R (1 - cos t), t in [pi, pi + 2 pi loops].
+
+    drift a and radius R [L_gb] (R > a for loops); exactly ``loops`` complete loops, centred 2 pi a
+    apart, counter-clockwise (to the left) for sense = +1, clockwise for sense = -1.
+    """
+    t = np.linspace(np.pi, np.pi + 2 * np.pi * loops, int(loops * n_per_loop) + 1)
     x = drift * t - radius * np.sin(t)
-    y = sense * radius * (1 - np.cos(t))
+    y = -sense * radius * (1 - np.cos(t))
     return np.column_stack([x, y]) * lgb
 
 
@@ -195,16 +205,18 @@ _GEN = {"straight": _straight, "meandering": _meander, "alternating loops": _alt
 
 
 def make_trace(label: str, rng: np.random.Generator, *, lgb: float = 0.033, hard: bool = False,
-               noise_bar: float = 0.0, rotate: bool = True) -> np.ndarray:
+               noise_bar: float = 0.0, noise_spacing_bar: float = 0.05, rotate: bool = True) -> np.ndarray:
     """One random trace of class ``label`` (one of LABELS), (n, 2) [m].
 
-    noise_bar: standard deviation of white position noise added to each point [L_gb].
+    noise_bar: standard deviation of white position noise [L_gb], added after resampling the trace every
+    noise_spacing_bar [L_gb] (default 0.05: about one pixel of a typical line-scan, whose extracted
+    trace has one point per pixel column).
     rotate: apply a random rigid rotation and translation (the metrics must not depend on them).
     """
     if label not in _GEN:
         raise ValueError(f"label: must be one of {', '.join(LABELS)} [-], got {label!r}")
     xy = _GEN[label](rng, hard)
-    xy = _noise(xy, rng, noise_bar)
+    xy = _noise(xy, rng, noise_bar, noise_spacing_bar)
     if rotate:
         a = rng.uniform(0, 2 * np.pi)
         c, s = math.cos(a), math.sin(a)
