@@ -96,6 +96,45 @@ def rod_belt_points(backend: str = "der", *, full: bool = False, base: str = "be
     return pts
 
 
+def whip_points(*, full: bool = False, base: str = "whip-crack") -> list[Point]:
+    """The whip extremes of issue 10: taper to a tip area 1/20 and 1/100 of the handle's (A = 0.95, 0.99),
+    loop speed c near 0 and near 1 (0.01 c0, 0.99 c0; c < 1 is required), and the handle tension of
+    case II from 0 to large (1e5 N, 6.6 E pi R0^2 for the leather preset). Without ``full`` the preset is
+    shortened (200 segments, 5 ms) to the CI size; ``full`` runs the preset."""
+    ov = {} if full else {"whip.n_segments": 200, "run.duration": 0.005}
+    pts = []
+    for a, lab in ((0.95, "taper: tip area 1/20 (A = 0.95)"), (0.99, "taper: tip area 1/100 (A = 0.99)")):
+        pts.append(Point("whip taper", lab, base, "whip", {**ov, "whip.taper": a}))
+    for c in (0.01, 0.99):
+        pts.append(Point("whip c", f"c = {c:g} c0", base, "whip", {**ov, "whip.loop_speed": c}))
+    for t in (0.0, 1e3, 1e5):
+        pts.append(Point("whip tension", f"case II, tension = {t:g} N", base, "whip",
+                         {**ov, "whip.case": "II", "whip.handle_tension": t}))
+    pts.append(Point("whip c", "c = 1 c0 (must be refused: supersonic loop)", base, "whip",
+                     {**ov, "whip.loop_speed": 1.0}))
+    pts.append(Point("whip taper", "taper A = 1 (must be refused: zero tip area)", base, "whip",
+                     {**ov, "whip.taper": 1.0}))
+    return pts
+
+
+def perversion_points(*, full: bool = False, base: str = "perversion") -> list[Point]:
+    """The perversion extremes of issue 10: the reported orbit at T = 1e-3 T_c up to (1 - 1e-4) T_c,
+    Gamma = 2/3 and 1, A = 0.5 and 2. Without ``full`` the family has 6 orbits (CI size). Points below
+    the self-contact limit of the rod must be refused or reported, never silently solved as if the rod
+    could pass through itself."""
+    ov = {} if full else {"perversion.n_orbits": 6}
+    pts = []
+    for f in (1e-3, 0.5, 1 - 1e-4):
+        pts.append(Point("perversion T", f"T = {f:g} T_c", base, "perversion",
+                         {**ov, "perversion.tension_fraction": f, "perversion.contact_limit": False,
+                          "perversion.T_stop_fraction": min(f, 0.05)}))
+    for g, lab in ((2.0 / 3.0, "2/3"), (1.0, "1")):
+        pts.append(Point("perversion Gamma", f"Gamma = {lab}", base, "perversion", {**ov, "perversion.Gamma": g}))
+    for a in (0.5, 2.0):
+        pts.append(Point("perversion A", f"A = {a:g}", base, "perversion", {**ov, "perversion.A": a}))
+    return pts
+
+
 def check_invariants(scene, summary: dict, out_dir: Path) -> list[str]:
     bad = []
     m = summary.get("metrics", {})
@@ -110,15 +149,20 @@ def check_invariants(scene, summary: dict, out_dir: Path) -> list[str]:
                 bad.append("final positions contain NaN/inf")
             elif scene.kind in ("belt", "cantilever") and "max_stretch" not in m and len(pos) > 1:
                 lengths = np.linalg.norm(np.diff(pos, axis=0), axis=1)
-                strain = float(np.max(np.abs(lengths / scene["numerics.dl"] - 1.0)))
-                if strain > 0.01:
-                    bad.append(f"largest edge strain {strain:.3g} > 1% (final state)")
+                if scene.kind == "belt":
+                    # the end edges of a belt rod have partial rest lengths (the first one is cut at the
+                    # initial state, the nozzle one is being injected): only interior edges are dl long
+                    lengths = lengths[1:-1]
+                if lengths.size:
+                    strain = float(np.max(np.abs(lengths / scene["numerics.dl"] - 1.0)))
+                    if strain > 0.01:
+                        bad.append(f"largest edge strain {strain:.3g} > 1% (final state, interior edges)")
     if isinstance(m.get("max_stretch"), (int, float)) and m["max_stretch"] > 0.01:
         bad.append(f"max_stretch {m['max_stretch']:.3g} > 1%")
     ser = out_dir / "series.npz"
     if ser.exists():
         with np.load(ser) as z:
-            for key in ("energy_total", "energy"):
+            for key in ("energy_total", "energy", "energy_J"):
                 if key in z.files:
                     e = np.asarray(z[key], dtype=float)
                     if not np.all(np.isfinite(e)):
@@ -130,7 +174,7 @@ def check_invariants(scene, summary: dict, out_dir: Path) -> list[str]:
                             bad.append(f"{key} grew {b / max(a, 1e-300):.3g}x from the first to the second half")
     if scene.kind == "whip" and isinstance(m.get("energy_drift_rel"), (int, float)) and abs(m["energy_drift_rel"]) > 1e-3:
         bad.append(f"whip energy drift {m['energy_drift_rel']:.3g} > 1e-3")
-    drift = m.get("max_invariant_drift")
+    drift = m.get("max_invariant_drift", m.get("invariant_drift"))  # the perversion backend: invariant_drift
     if scene.kind == "perversion" and isinstance(drift, (int, float)) and drift > 1e-6:
         bad.append(f"first-integral drift {drift:.3g} > 1e-6")
     return bad

@@ -1,27 +1,44 @@
 """Speed/accuracy trade: run one scene at a ladder of fidelity levels and compare.
 
 Each level is a set of ``--set`` overrides. Every level runs in its own child process
-(``python -m coilbench run``), so the wall time (the run's own ``wall_time_s``, which
-excludes start-up) and the peak memory (the child's maximum resident set size) of each
-level are measured separately and side by side.
+(``python -m coilbench.tradeoff --child ...``): the child first runs a short warm-up of the
+coarsest level (so that loading numba's on-disk cache, about 0.8 s, and other first-call costs are
+not charged to the level), then the level itself. The wall time is that run's ``wall_time_s``
+(excluding start-up and warm-up), and its process CPU time is reported beside it (steadier than the
+wall time on a shared machine); the peak memory is the child's maximum resident set size [MB]
+(which includes the imports and the smaller warm-up run).
 
-Errors: for every numeric metric, the relative difference to the reference level
-(the finest, i.e. the last level), ``|m - m_ref| / |m_ref|``. Where a backend reports a
-closed form beside a metric (``X`` and ``X_theory``), the error of ``X`` is measured
-against ``X_theory`` instead, for every level including the finest. Categorical metrics
-(``pattern``) count as an error of 0 when equal to the reference and 1 otherwise.
+Errors: only the accuracy metrics of the scene (``accuracy_metrics``: bookkeeping such as iteration
+counts, segment counts and step costs is not an accuracy) are compared, each as the relative
+difference ``|m - m_ref| / |m_ref|`` to a reference:
 
-Ladders: a backend may define ``fidelity_levels(scene, n) -> list[dict]`` (coarse to
-fine). Otherwise the default ladder halves ``numerics.dl`` and ``numerics.dt`` from the
-scene's values ``n - 1`` times (level 0 is the scene as given).
+* a closed form where the backend reports one and it is valid for the scene (``THEORY``; e.g. the
+  cantilever's small-deflection sag ``q L^4 / 8EI`` only while it is below 1 % of the length, where the
+  neglected geometric nonlinearity is below ~1e-4 relative). Then every level, the finest included,
+  has a true error;
+* otherwise the finest (last) level. Its own error is unknown (``None``, shown as ``ref``), so it is
+  never recommended; the others' errors are estimates, and underestimate the true error by the
+  finest level's own error.
+
+Metrics that are errors themselves (``ERROR_METRICS``, e.g. the whip's relative energy drift) count
+with their absolute value. Categorical metrics (``pattern``) count as 0 when equal to the reference,
+1 otherwise.
+
+Ladders (coarse to fine): a backend may define ``fidelity_levels(scene, n) -> list[dict]``;
+otherwise ``LADDERS[(backend, scene kind)]`` gives one here (for backends whose authors have not
+added theirs yet); otherwise ``numerics.dl`` and ``numerics.dt`` are halved ``n - 1`` times from the
+scene's values (level 0 is the scene as given).
 """
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
+import re
 import subprocess
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,27 +48,115 @@ from .schema import ConfigError
 
 @dataclass
 class LevelResult:
+    """One level: ``overrides`` (dotted key -> SI value), ``status`` of the run, ``wall_time_s`` [s],
+    ``peak_rss_mb`` [MB], ``metrics`` (the run's), ``errors`` (metric -> relative error [-], None for the
+    reference itself), ``reference`` (metric -> 'closed form: KEY' or 'finest level')."""
     index: int
     overrides: dict[str, Any]
     status: str
     wall_time_s: float
     peak_rss_mb: float
     metrics: dict[str, Any]
-    errors: dict[str, float] = field(default_factory=dict)
+    errors: dict[str, float | None] = field(default_factory=dict)
+    reference: dict[str, str] = field(default_factory=dict)
     out_dir: str = ""
+    cpu_time_s: float = float("nan")
 
     @property
     def max_error(self) -> float:
+        """Largest known error [-]; nan if none is known (the reference level without a closed form)."""
         vals = [v for v in self.errors.values() if v is not None and math.isfinite(v)]
+        if any(v is not None and not math.isfinite(v) for v in self.errors.values()):
+            return math.inf
         return max(vals) if vals else float("nan")
+
+    @property
+    def is_reference(self) -> bool:
+        return any(v is None for v in self.errors.values())
+
+
+# bookkeeping and derived quantities that are not accuracies (matched against metric names)
+_NOT_ACCURACY = re.compile(r"(^n_|_segments$|iterations|load_steps|corrector_steps|^steps$|step_cost|cost_per|"
+                           r"timestep|_rel_error|_error_over|_theory|closed_form|confidence|_initial|_exact|"
+                           r"^scaled_|^settled$|^case$|_error$|^time_of_|supersonic|max_strain|max_stretch)")
+
+# metrics that are themselves errors (absolute value counts), per backend and scene kind
+ERROR_METRICS: dict[tuple[str, str], tuple[str, ...]] = {
+    ("whip", "whip"): ("energy_drift_rel",),
+}
+
+# closed forms: (backend, kind) -> {metric: (theory metric, validity(metrics, scene) -> bool, why)}
+def _small_deflection(metrics, scene) -> bool:
+    th = metrics.get("tip_deflection_theory_m", metrics.get("closed_form_small_deflection_m"))
+    if scene.params.get("cantilever.load") == "end-moment":
+        return True  # the DER's end-moment closed form is the exact elastica
+    return isinstance(th, (int, float)) and abs(th) <= 0.01 * scene.params["rod.length"]
+
+
+THEORY: dict[tuple[str, str], dict[str, tuple[str, Any]]] = {
+    ("der", "cantilever"): {"tip_deflection_m": ("tip_deflection_theory_m", _small_deflection)},
+    ("mujoco", "cantilever"): {"tip_deflection_m": ("closed_form_small_deflection_m", _small_deflection)},
+    ("mujoco-cable", "cantilever"): {"tip_deflection_m": ("closed_form_small_deflection_m", _small_deflection)},
+    # case I: the exact travelling loop (thesis 4.24-4.28) keeps its speed and its energy
+    ("whip", "whip"): {"loop_speed_measured": ("loop_speed_initial", lambda m, s: s.params["whip.case"] == "I"),
+                       "energy_initial_J": ("loop_energy_exact_J", lambda m, s: s.params["whip.case"] == "I")},
+}
+
+
+def accuracy_metrics(metrics: dict, backend: str, kind: str) -> list[str]:
+    """Names of the metrics that measure the result (not the cost or the bookkeeping)."""
+    err = ERROR_METRICS.get((backend, kind), ())
+    theory = THEORY.get((backend, kind), {})
+    out = []
+    for k, v in metrics.items():
+        if k in err or (k in theory and isinstance(v, (int, float)) and not isinstance(v, bool)):
+            out.append(k)
+        elif isinstance(v, bool) or isinstance(v, (list, dict)) or v is None:
+            continue
+        elif isinstance(v, (int, float, str)) and not _NOT_ACCURACY.search(k) and not k.endswith("_drift_rel"):
+            out.append(k)
+    return out
+
+
+def _ladder_dl_only(scene, n):
+    """Static solves: dt plays no role; halve the segment length."""
+    dl = scene.params["numerics.dl"]
+    return [{"numerics.dl": dl / 2 ** i} for i in range(n)]
+
+
+def _ladder_mujoco(scene, n):
+    """MuJoCo: halve numerics.dl and the (derived) MuJoCo timestep together; the edge stiffness and the
+    contact time constant are re-derived from them at each level (see coilbench.schema.mujoco)."""
+    from .mujoco.settings import derive_settings
+    dt = derive_settings(scene).timestep
+    dl = scene.params["numerics.dl"]
+    return [{"numerics.dl": dl / 2 ** i, "mujoco.timestep": dt / 2 ** i} for i in range(n)]
+
+
+# default ladders for backends that do not define fidelity_levels themselves
+LADDERS: dict[tuple[str, str], Any] = {
+    ("der", "cantilever"): _ladder_dl_only,
+    ("mujoco", "cantilever"): _ladder_mujoco,
+    ("mujoco", "belt"): _ladder_mujoco,
+}
 
 
 def default_levels(scene, n: int) -> list[dict[str, Any]]:
+    """The backend's ladder of ``n`` levels (coarse to fine) for ``scene`` (whose ``backend`` is set)."""
     from .backends import BACKENDS
     import importlib
-    mod = importlib.import_module(BACKENDS[scene.backend][0]) if scene.backend in BACKENDS else None
+    if n < 2:
+        raise ConfigError(f"--n-levels: must be an integer >= 2 [-], got {n}")
+    mod = None
+    if scene.backend in BACKENDS:
+        try:
+            mod = importlib.import_module(BACKENDS[scene.backend][0])
+        except ModuleNotFoundError:
+            mod = None
     if mod is not None and hasattr(mod, "fidelity_levels"):
         return mod.fidelity_levels(scene, n)
+    if (scene.backend, scene.kind) in LADDERS:
+        return LADDERS[(scene.backend, scene.kind)](scene, n)
     p = scene.params
     if "numerics.dl" not in p:
         raise ConfigError(f"--levels: scene kind '{scene.kind}' has no numerics.dl/numerics.dt and its backend "
@@ -61,149 +166,276 @@ def default_levels(scene, n: int) -> list[dict[str, Any]]:
 
 def parse_levels(text: str) -> list[dict[str, Any]]:
     """``"k1=v1,k2=v2;k1=v3,k2=v4"`` -> list of override dicts (coarse to fine)."""
-    from .scene import parse_set
+    import tomllib
     levels = []
     for chunk in text.split(";"):
         chunk = chunk.strip()
-        if chunk:
-            levels.append(parse_set([s for s in chunk.split(",") if s.strip()]))
+        if not chunk:
+            continue
+        lv: dict[str, Any] = {}
+        for item in (s.strip() for s in chunk.split(",")):
+            if not item:
+                continue
+            if "=" not in item or not item.split("=", 1)[0].strip():
+                raise ConfigError(f"--levels: each level must be KEY=VALUE items separated by ',' (levels "
+                                  f"separated by ';'), got {item!r} in {text!r}")
+            k, v = (s.strip() for s in item.split("=", 1))
+            try:
+                lv[k] = tomllib.loads(f"x = {v}")["x"]
+            except tomllib.TOMLDecodeError:
+                lv[k] = v
+        levels.append(lv)
     if len(levels) < 2:
-        raise ConfigError(f"--levels: need at least 2 levels separated by ';', got {text!r}")
+        raise ConfigError(f"--levels: need at least 2 levels separated by ';' [-], got {text!r}")
     return levels
 
 
 def parse_budget(text: str) -> float:
-    t = text.strip()
+    """``"2%"`` or ``"0.02"`` -> 0.02 (a relative error, 0 < budget <= 1)."""
+    t = str(text).strip()
     try:
         val = float(t[:-1]) / 100.0 if t.endswith("%") else float(t)
     except ValueError:
         raise ConfigError(f"--budget: must be a relative error such as 2% or 0.02 [-], got {text!r}") from None
-    if not (math.isfinite(val) and val > 0):
-        raise ConfigError(f"--budget: must be a finite number > 0 (e.g. 2%) [-], got {text!r}")
+    if not (math.isfinite(val) and 0 < val <= 1):
+        raise ConfigError(f"--budget: must be in (0, 100%] (e.g. 2% or 0.02) [-], got {text!r}")
     return val
 
 
-def _run_child(scene_spec: str, backend: str, overrides: dict[str, Any], out_dir: Path) -> tuple[dict, float]:
-    from .scene import toml_value
-    args = [sys.executable, "-m", "coilbench", "run", scene_spec, "--backend", backend, "--out", str(out_dir), "-q"]
-    for k, v in overrides.items():
-        args += ["--set", f"{k}={toml_value(v)}"]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _, status, rusage = os.wait4(proc.pid, 0)
-    out, err = proc.stdout.read(), proc.stderr.read()
+def _warmup_overrides(scene, first_level: dict) -> dict:
+    """The coarsest level, shortened: 2 % of run.duration for time-dependent scenes."""
+    ov = dict(first_level)
+    if scene.kind != "cantilever" and "run.duration" in scene.params:
+        ov["run.duration"] = 0.02 * scene.params["run.duration"]
+    return ov
+
+
+def _child_main(argv: list[str]) -> int:
+    """``python -m coilbench.tradeoff --child SPEC``: warm-up then the level (run in a fresh process)."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--child", required=True)
+    spec = json.loads(ap.parse_args(argv).child)
+    from .cli import run_scene
+    from .scene import load_scene
+    out = Path(spec["out"])
+    try:
+        if spec.get("warmup") is not None:
+            run_scene(load_scene(spec["scene"], spec["warmup"]), spec["backend"], out / "warmup", quiet=True)
+        c0 = time.process_time()
+        run_scene(load_scene(spec["scene"], spec["overrides"]), spec["backend"], out, quiet=True)
+        (out / "cpu_time_s.txt").write_text(f"{time.process_time() - c0!r}\n")
+    except ConfigError as exc:
+        print(f"coilbench: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _run_child(scene_spec: str, backend: str, overrides: dict[str, Any], out_dir: Path,
+               warmup: dict | None = None) -> tuple[dict, float]:
+    spec = {"scene": scene_spec, "backend": backend, "overrides": overrides, "out": str(out_dir),
+            "warmup": warmup}
+    args = [sys.executable, "-m", "coilbench.tradeoff", "--child", json.dumps(spec)]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with open(out_dir / "child_stdout.txt", "w") as fo, open(out_dir / "child_stderr.txt", "w") as fe:
+        proc = subprocess.Popen(args, stdout=fo, stderr=fe, text=True)
+        _, status, rusage = os.wait4(proc.pid, 0)  # reap it ourselves to get its peak RSS
     proc.returncode = os.waitstatus_to_exitcode(status)
+    err = (out_dir / "child_stderr.txt").read_text()
     if proc.returncode == 2:
         raise ConfigError(f"level {overrides}: {err.strip()}")
     summ_path = out_dir / "summary.json"
     if not summ_path.exists():
         raise RuntimeError(f"level {overrides} wrote no summary (exit {proc.returncode}): {err[-2000:]}")
-    peak_mb = rusage.ru_maxrss / 1024.0  # Linux: kilobytes
-    return json.loads(summ_path.read_text()), peak_mb
+    summ = json.loads(summ_path.read_text())
+    cpu = out_dir / "cpu_time_s.txt"
+    summ["cpu_time_s"] = float(cpu.read_text()) if cpu.exists() else float("nan")
+    return summ, _peak_mb(rusage)
 
 
-def _errors(metrics: dict, ref: dict) -> dict[str, float]:
-    errs: dict[str, float] = {}
-    for k, v in metrics.items():
-        if k.endswith("_theory") or isinstance(v, (list, dict)):
+def _peak_mb(rusage) -> float:
+    return rusage.ru_maxrss / 1024.0 if rusage is not None else float("nan")  # Linux: kilobytes
+
+
+def _errors(metrics: dict, ref: dict | None, scene, backend: str, *, use_theory: bool = True) -> tuple[dict, dict]:
+    """Relative errors of the accuracy metrics against the closed form (when valid and ``use_theory``)
+    or ``ref`` (None: this is the reference level)."""
+    theory = THEORY.get((backend, scene.kind), {}) if use_theory else {}
+    err_metrics = ERROR_METRICS.get((backend, scene.kind), ())
+    errs: dict[str, float | None] = {}
+    refs: dict[str, str] = {}
+    for k in accuracy_metrics(metrics, backend, scene.kind):
+        v = metrics[k]
+        if k in err_metrics:
+            if isinstance(v, (int, float)):
+                errs[k], refs[k] = abs(v), "itself an error"
             continue
-        theory = metrics.get(k + "_theory")
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
-            target = theory if isinstance(theory, (int, float)) else ref.get(k)
-            if isinstance(target, (int, float)) and not isinstance(target, bool) and target != 0:
-                errs[k] = abs(v - target) / abs(target)
-        elif isinstance(v, str):
-            if k in ref:
-                errs[k] = 0.0 if v == ref[k] else 1.0
-    return errs
+        if k in theory:
+            tkey, valid = theory[k]
+            t = metrics.get(tkey)
+            if isinstance(t, (int, float)) and t != 0 and valid(metrics, scene):
+                errs[k], refs[k] = abs(v - t) / abs(t), f"closed form {tkey}"
+                continue
+        refs[k] = "finest level"
+        if ref is None:
+            errs[k] = None
+            continue
+        r = ref.get(k)
+        if isinstance(v, str):
+            errs[k] = 0.0 if v == r else 1.0
+        elif isinstance(r, (int, float)) and not isinstance(r, bool) and r != 0:
+            errs[k] = abs(v - r) / abs(r)
+        elif isinstance(r, (int, float)) and r == 0:
+            errs[k] = 0.0 if v == 0 else math.inf
+    return errs, refs
 
 
-def run_tradeoff(scene_spec: str, backend: str | None, *, levels: list[dict] | None, n_levels: int,
-                 base_overrides: dict, out_dir: Path, progress=None) -> list[LevelResult]:
+def _scene_for(scene_spec: str, backend: str | None, base_overrides: dict):
     from .backends import check_backend
     from .scene import load_scene
     scene = load_scene(scene_spec, base_overrides)
     backend = backend or scene.backend
     check_backend(backend, scene.kind)
-    scene = type(scene)(**{**scene.__dict__, "backend": backend})
+    return type(scene)(**{**scene.__dict__, "backend": backend}), backend
+
+
+def run_tradeoff(scene_spec: str, backend: str | None, *, levels: list[dict] | None, n_levels: int,
+                 base_overrides: dict, out_dir: Path, progress=None, warmup: bool = True) -> list[LevelResult]:
+    """Run every level (each in a child process) and compute the errors. Every level is validated
+    (ConfigError) before any runs."""
+    from .scene import load_scene
+    scene, backend = _scene_for(scene_spec, backend, base_overrides)
     if levels is None:
         levels = default_levels(scene, n_levels)
+    if len(levels) < 2:
+        raise ConfigError(f"--levels: need at least 2 levels [-], got {len(levels)}")
     for lv in levels:  # validate every level before running any
-        load_scene(scene_spec, {**base_overrides, **lv})
+        try:
+            load_scene(scene_spec, {**base_overrides, **lv})
+        except ConfigError as exc:
+            raise ConfigError(f"--levels: level {lv}: {exc}") from None
+    wu = _warmup_overrides(scene, {**base_overrides, **levels[0]}) if warmup else None
     results = []
     for i, lv in enumerate(levels):
         if progress:
             progress(i / len(levels), f"level {i + 1}/{len(levels)} {lv}")
-        summ, peak = _run_child(scene_spec, backend, {**base_overrides, **lv}, out_dir / f"level{i}")
+        summ, peak = _run_child(scene_spec, backend, {**base_overrides, **lv}, out_dir / f"level{i}", wu)
         results.append(LevelResult(index=i, overrides=lv, status=summ["status"], wall_time_s=summ["wall_time_s"],
-                                   peak_rss_mb=peak, metrics=summ["metrics"], out_dir=str(out_dir / f"level{i}")))
+                                   peak_rss_mb=peak, metrics=summ["metrics"], out_dir=str(out_dir / f"level{i}"),
+                                   cpu_time_s=summ["cpu_time_s"]))
     if progress:
         progress(1.0, "done")
     ref = results[-1].metrics
     for r in results:
-        r.errors = _errors(r.metrics, ref)
+        lv_scene = load_scene(scene_spec, {**base_overrides, **r.overrides})
+        r.errors, r.reference = _errors(r.metrics, None if r is results[-1] else ref, lv_scene, backend)
     return results
 
 
 def recommend(results: list[LevelResult], budget: float) -> LevelResult | None:
-    ok = [r for r in results if r.status == "ok" and math.isfinite(r.max_error) and r.max_error <= budget]
-    # the reference level has zero error by construction unless a closed form exists; prefer real levels
+    """The cheapest level (wall time) whose run is 'ok' and whose every known error is within ``budget``.
+    A level with an unknown error (the reference without a closed form) is never recommended."""
+    ok = [r for r in results if r.status == "ok" and not r.is_reference and math.isfinite(r.max_error)
+          and r.max_error <= budget]
     return min(ok, key=lambda r: r.wall_time_s) if ok else None
 
 
+def _fmt_err(v) -> str:
+    if v is None:
+        return "ref"
+    return f"{100 * v:.3g}%"
+
+
 def write_report(results: list[LevelResult], out_dir: Path, *, budget: float, title: str) -> dict:
+    """tradeoff.md (table), tradeoff.json and tradeoff.png (Pareto plot) in ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    keys = sorted({k for r in results for k in r.errors})
+    keys = list(dict.fromkeys(k for r in results for k in r.errors))
     rec = recommend(results, budget)
+    refs = {k: next((r.reference[k] for r in results if k in r.reference), "") for k in keys}
     lines = [f"# Speed/accuracy trade: {title}", "",
-             f"Reference: level {results[-1].index} (finest) or the closed form where the backend gives one. "
-             f"Budget: {100 * budget:g}% max relative error.", "",
-             "| level | overrides | status | wall [s] | peak RSS [MB] | max err | " + " | ".join(keys) + " |",
-             "|" + "---|" * (6 + len(keys))]
+             f"Budget: {100 * budget:g}% max relative error over the accuracy metrics. References: " +
+             "; ".join(f"{k}: {refs[k]}" for k in keys) + ".", "",
+             "| level | overrides | status | wall [s] | CPU [s] | peak RSS [MB] | max err | " + " | ".join(keys) + " |",
+             "|" + "---|" * (7 + len(keys))]
     for r in results:
         ov = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in r.overrides.items())
-        errs = " | ".join(f"{100 * r.errors[k]:.3g}%" if k in r.errors else "-" for k in keys)
-        lines.append(f"| {r.index} | {ov} | {r.status} | {r.wall_time_s:.3g} | {r.peak_rss_mb:.0f} | "
-                     f"{100 * r.max_error:.3g}% | {errs} |")
+        errs = " | ".join(_fmt_err(r.errors[k]) if k in r.errors else "-" for k in keys)
+        mx = "ref" if r.is_reference else _fmt_err(r.max_error)
+        lines.append(f"| {r.index} | {ov} | {r.status} | {r.wall_time_s:.3g} | {r.cpu_time_s:.3g} | {r.peak_rss_mb:.0f} | {mx} | {errs} |")
     lines.append("")
-    lines.append(f"Recommended (cheapest within {100 * budget:g}%): " +
-                 (f"level {rec.index} ({rec.overrides}), {rec.wall_time_s:.3g} s" if rec else "none within budget"))
+    if rec:
+        lines.append(f"Recommended (cheapest within {100 * budget:g}%): level {rec.index} ({rec.overrides}), "
+                     f"{rec.wall_time_s:.3g} s, max error {100 * rec.max_error:.3g}%")
+    else:
+        lines.append(f"Recommended (cheapest within {100 * budget:g}%): none within budget among the levels "
+                     "with a known error; refine the ladder")
     (out_dir / "tradeoff.md").write_text("\n".join(lines) + "\n")
-    data = {"budget": budget, "recommended": rec.index if rec else None,
-            "levels": [{**r.__dict__, "max_error": r.max_error} for r in results]}
+    data = {"title": title, "budget": budget, "recommended": rec.index if rec else None,
+            "levels": [{**r.__dict__, "max_error": None if r.is_reference else r.max_error} for r in results]}
     from .result import _jsonable
     (out_dir / "tradeoff.json").write_text(json.dumps(_jsonable(data), indent=2) + "\n")
-    _pareto_png(results, out_dir / "tradeoff.png", budget=budget, title=title)
+    _pareto_png(results, out_dir / "tradeoff.png", budget=budget, title=title, rec=rec)
     return data
 
 
-def _pareto_png(results, path: Path, *, budget: float, title: str) -> None:
+def _pareto_png(results, path: Path, *, budget: float, title: str, rec=None) -> None:
     from .plots import plt
     fig, ax = plt.subplots(figsize=(6, 4.2))
-    xs = [r.wall_time_s for r in results]
-    ys = [max(r.max_error, 1e-16) if math.isfinite(r.max_error) else float("nan") for r in results]
-    ax.loglog(xs, ys, "o-", color="k")
-    for r, x, y in zip(results, xs, ys):
+    known = [r for r in results if not r.is_reference and math.isfinite(r.max_error)]
+    xs = [r.wall_time_s for r in known]
+    ys = [max(r.max_error, 1e-16) for r in known]
+    ax.loglog(xs, ys, "o-", color="k", label="levels (max error)")
+    for r, x, y in zip(known, xs, ys):
         ax.annotate(str(r.index), (x, y), textcoords="offset points", xytext=(4, 4), fontsize=8)
+    refs = [r for r in results if r.is_reference]
+    for r in refs:
+        ax.axvline(r.wall_time_s, color="0.5", ls=":", lw=1.0, label=f"reference level {r.index} (error unknown)")
+    if rec is not None:
+        ax.loglog([rec.wall_time_s], [max(rec.max_error, 1e-16)], "s", ms=10, mfc="none", mec="tab:green",
+                  label=f"recommended: level {rec.index}")
     ax.axhline(budget, color="r", ls="--", lw=0.8, label=f"budget {100 * budget:g}%")
+    from matplotlib import ticker
+    for axis in (ax.xaxis, ax.yaxis):  # readable labels also when the data span less than a decade
+        axis.set_major_locator(ticker.LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        axis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        axis.set_minor_formatter(ticker.NullFormatter())
     ax.set_xlabel("wall time [s]")
     ax.set_ylabel("max relative error [-]")
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", lw=0.3, alpha=0.5)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
 def run_shortcuts(scene_spec: str, backend: str, shortcuts: list[dict], base_overrides: dict,
-                  out_dir: Path) -> list[dict]:
-    """Each shortcut as a pair (time saved, metric change) against the scene without it."""
-    base, _ = _run_child(scene_spec, backend, base_overrides, out_dir / "baseline")
+                  out_dir: Path, warmup: bool = True) -> list[dict]:
+    """Each shortcut as a pair (time saved, metric change) against the scene without it.
+
+    Returns one dict per shortcut: ``shortcut`` (overrides), ``status``, ``wall_time_s`` and
+    ``baseline_wall_time_s`` [s], ``time_saved_frac`` [-] (1 - t/t_baseline), ``metric_change``
+    (accuracy metric -> relative change [-] against the baseline run)."""
+    from .scene import load_scene
+    scene, backend = _scene_for(scene_spec, backend, base_overrides)
+    for sc in shortcuts:  # validate before running any
+        try:
+            load_scene(scene_spec, {**base_overrides, **sc})
+        except ConfigError as exc:
+            raise ConfigError(f"--shortcut: {sc}: {exc}") from None
+    wu = _warmup_overrides(scene, base_overrides) if warmup else None
+    base, _ = _run_child(scene_spec, backend, base_overrides, out_dir / "baseline", wu)
     rows = []
     for i, sc in enumerate(shortcuts):
-        s, _ = _run_child(scene_spec, backend, {**base_overrides, **sc}, out_dir / f"shortcut{i}")
-        errs = _errors(s["metrics"], base["metrics"])
+        s, _ = _run_child(scene_spec, backend, {**base_overrides, **sc}, out_dir / f"shortcut{i}", wu)
+        sc_scene = load_scene(scene_spec, {**base_overrides, **sc})
+        errs, _ = _errors(s["metrics"], base["metrics"], sc_scene, backend, use_theory=False)
         rows.append({"shortcut": sc, "status": s["status"], "wall_time_s": s["wall_time_s"],
-                     "baseline_wall_time_s": base["wall_time_s"],
+                     "baseline_wall_time_s": base["wall_time_s"], "cpu_time_s": s["cpu_time_s"],
+                     "baseline_cpu_time_s": base["cpu_time_s"],
                      "time_saved_frac": 1 - s["wall_time_s"] / base["wall_time_s"] if base["wall_time_s"] else None,
                      "metric_change": errs})
     return rows
+
+
+if __name__ == "__main__":
+    sys.exit(_child_main(sys.argv[1:]))

@@ -48,6 +48,22 @@ def _setup(scene):
     return units, kw, p
 
 
+def fidelity_levels(scene, n: int) -> list[dict]:
+    """Speed/accuracy ladder (coilbench tradeoff): ``whip.n_segments`` doubled level to level, at the
+    scene's Courant number (so the time step halves too), coarse to fine; the preset's N is the
+    second-finest level, so that its error is measured against a finer one. The coarsest level keeps
+    at least the resolution the scene requires (loop_gamma >= 2 h); levels are dropped from the coarse end
+    if needed."""
+    p = scene.params
+    n_min = math.ceil(p["whip.length"] / (0.5 * p["whip.loop_gamma"]) - 1e-9)
+    n0 = int(p["whip.n_segments"])
+    levels = [n0 * 2.0 ** (i - (n - 2)) for i in range(n)]
+    levels = [int(round(x)) for x in levels if x >= n_min]
+    if len(levels) < 2:
+        levels = [n0, 2 * n0]
+    return [{"whip.n_segments": k} for k in levels]
+
+
 def run(scene, out_dir, *, recorder=None, progress=None) -> RunResult:
     from solvers import whip
     from solvers.whip.shock import shock_fronts

@@ -32,10 +32,10 @@ def _cmd(args) -> int:
     out = Path(args.out or f"runs/tradeoff-{Path(args.scene).stem}-{args.backend or 'default'}")
     res = T.run_tradeoff(args.scene, args.backend, levels=levels, n_levels=args.n_levels, base_overrides=base,
                          out_dir=out, progress=Progress("tradeoff"))
-    data = T.write_report(res, out, budget=budget, title=f"{args.scene} / {args.backend or 'default'}")
+    backend = args.backend or load_scene(args.scene, base).backend
+    data = T.write_report(res, out, budget=budget, title=f"{args.scene} / {backend}")
     print((out / "tradeoff.md").read_text())
     if args.shortcut:
-        backend = args.backend or load_scene(args.scene, base).backend
         rows = T.run_shortcuts(args.scene, backend,
                                [parse_set(s.split(",")) for s in args.shortcut], base, out / "shortcuts")
         (out / "shortcuts.json").write_text(json.dumps(rows, indent=2) + "\n")

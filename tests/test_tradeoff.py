@@ -1,0 +1,183 @@
+"""coilbench tradeoff (issue 10): the speed/accuracy ladder, its errors, the recommendation, the PNG,
+and the up-front refusal of bad input.
+
+End-to-end: the DER cantilever (closed form q L^4 / 8EI, second-order convergence in dl) and the whip's
+exact travelling loop (case I; closed-form loop energy, second order in N). Timing is never asserted.
+"""
+import json
+import math
+
+import pytest
+
+from coilbench import cli
+from coilbench import tradeoff as T
+from coilbench.schema import ConfigError
+from coilbench.scene import load_scene
+
+
+# ------------------------------------------------------------------------------------------ input
+
+@pytest.mark.parametrize("text, val", [("2%", 0.02), ("0.02", 0.02), (" 5 % ".replace(" %", "%"), 0.05), ("100%", 1.0)])
+def test_budget_parses(text, val):
+    assert T.parse_budget(text) == pytest.approx(val)
+
+
+@pytest.mark.parametrize("text, msg", [
+    ("abc", r"--budget: must be a relative error such as 2% or 0.02 \[-\], got 'abc'"),
+    ("0", r"--budget: must be in \(0, 100%\] .*got '0'"),
+    ("-1%", r"--budget: must be in \(0, 100%\] .*got '-1%'"),
+    ("150%", r"--budget: must be in \(0, 100%\] .*got '150%'"),
+    ("nan", r"--budget: must be in \(0, 100%\] .*got 'nan'"),
+])
+def test_bad_budget_is_refused(text, msg):
+    with pytest.raises(ConfigError, match=msg):
+        T.parse_budget(text)
+
+
+def test_levels_parse():
+    lv = T.parse_levels("numerics.dl=4e-4,numerics.newton_tol=1e-6; numerics.dl=2e-4;")
+    assert lv == [{"numerics.dl": 4e-4, "numerics.newton_tol": 1e-6}, {"numerics.dl": 2e-4}]
+
+
+@pytest.mark.parametrize("text, msg", [
+    ("numerics.dl=4e-4", r"--levels: need at least 2 levels separated by ';' \[-\], got 'numerics.dl=4e-4'"),
+    ("numerics.dl=4e-4;numerics.dl", r"--levels: each level must be KEY=VALUE items .*got 'numerics.dl'"),
+    ("=3;numerics.dl=1e-4", r"--levels: each level must be KEY=VALUE items .*got '=3'"),
+])
+def test_bad_levels_text_is_refused(text, msg):
+    with pytest.raises(ConfigError, match=msg):
+        T.parse_levels(text)
+
+
+def test_cli_refuses_bad_input_before_any_work(tmp_path, capsys):
+    out = tmp_path / "tr"
+    assert cli.main(["tradeoff", "cantilever", "--backend", "der", "--budget", "two", "--out", str(out)]) == 2
+    assert "--budget: must be a relative error" in capsys.readouterr().err
+    # an out-of-range level value is refused (naming the key, unit and range) before any level runs
+    assert cli.main(["tradeoff", "cantilever", "--backend", "der", "--levels",
+                     "numerics.dl=4e-4;numerics.dl=-1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--levels: level {'numerics.dl': -1}: numerics.dl" in err and "[m]" in err and "got -1" in err
+    assert cli.main(["tradeoff", "cantilever", "--backend", "der", "--levels",
+                     "numerics.dl=4e-4;numerics.dx=1", "--out", str(out)]) == 2
+    assert "numerics.dx" in capsys.readouterr().err
+    assert cli.main(["tradeoff", "cantilever", "--backend", "der", "--n-levels", "1", "--out", str(out)]) == 2
+    assert "--n-levels: must be an integer >= 2 [-], got 1" in capsys.readouterr().err
+    assert cli.main(["tradeoff", "cantilever", "--backend", "whip", "--out", str(out)]) == 2
+    assert "--backend whip cannot run a scene of kind 'cantilever'" in capsys.readouterr().err
+    assert not out.exists()
+
+
+# ---------------------------------------------------------------------------------- pure logic
+
+def test_accuracy_metrics_exclude_bookkeeping():
+    m = {"tip_deflection_m": 1e-5, "tip_deflection_theory_m": 1e-5, "tip_deflection_rel_error": 1e-4,
+         "tip_error_over_length": 1e-6, "n_segments": 50, "newton_iterations": 3, "load_steps": 1}
+    assert T.accuracy_metrics(m, "der", "cantilever") == ["tip_deflection_m"]
+    mj = {"tip_deflection_m": 1e-5, "tip_x_m": 0.01, "closed_form_small_deflection_m": 1e-5, "max_strain": 1e-4,
+          "n_nodes": 51, "settled": True, "tip_deflection_rel_error_vs_small_deflection": 1e-2,
+          "timestep_s": 1e-4, "step_cost_ms": 0.1, "cost_per_sim_second_s": 1.0}
+    assert T.accuracy_metrics(mj, "mujoco", "cantilever") == ["tip_deflection_m", "tip_x_m"]
+    w = {"max_tip_speed": 1.0, "energy_drift_rel": 1e-12, "angmom_drift_rel": 1e-3, "energy_initial_J": 400.0,
+         "loop_energy_exact_J": 399.0, "newton_iterations_mean": 2.0, "scaled_length": 80.0, "case": "I",
+         "tip_supersonic": False, "loop_speed_initial": 0.5}
+    assert T.accuracy_metrics(w, "whip", "whip") == ["max_tip_speed", "energy_drift_rel", "energy_initial_J"]
+
+
+def test_closed_form_used_only_where_valid():
+    sc = load_scene("cantilever")  # 1 cm: sag/L = 1.7e-3, small deflection
+    L = sc["rod.length"]
+    e, ref = T._errors({"tip_deflection_m": 1.01e-5, "tip_deflection_theory_m": 1e-5}, None, sc, "der")
+    assert e["tip_deflection_m"] == pytest.approx(0.01) and ref["tip_deflection_m"].startswith("closed form")
+    # a large sag: the linear closed form is not a reference; the finest level is
+    big = {"tip_deflection_m": 0.5 * L, "tip_deflection_theory_m": 3 * L}
+    e, ref = T._errors(big, {"tip_deflection_m": 0.4 * L}, sc, "der")
+    assert e["tip_deflection_m"] == pytest.approx(0.25) and ref["tip_deflection_m"] == "finest level"
+    e, _ = T._errors(big, None, sc, "der")
+    assert e["tip_deflection_m"] is None
+
+
+def _lv(i, wall, err, status="ok"):
+    return T.LevelResult(index=i, overrides={}, status=status, wall_time_s=wall, peak_rss_mb=1.0, metrics={},
+                         errors={"a": err})
+
+
+def test_recommendation_is_the_cheapest_level_within_budget():
+    res = [_lv(0, 1.0, 0.10), _lv(1, 2.0, 0.015), _lv(2, 1.5, 0.019), _lv(3, 0.5, 0.01, "diverged"),
+           _lv(4, 8.0, None)]
+    assert T.recommend(res, 0.02).index == 2      # 1 and 2 qualify; 2 is cheaper
+    assert T.recommend(res, 0.016).index == 1
+    assert T.recommend(res, 0.2).index == 0
+    assert T.recommend(res, 0.005) is None        # the diverged level and the reference never count
+    assert math.isnan(res[4].max_error) and res[4].is_reference
+
+
+# ---------------------------------------------------------------------------------- end to end
+
+@pytest.fixture(scope="module")
+def cantilever_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tr_cant")
+    res = T.run_tradeoff("cantilever", "der", levels=[{"numerics.dl": 4e-4}, {"numerics.dl": 2e-4},
+                                                      {"numerics.dl": 1e-4}],
+                         n_levels=3, base_overrides={}, out_dir=out)
+    return out, res
+
+
+def test_cantilever_errors_against_the_closed_form_converge_at_second_order(cantilever_run):
+    out, res = cantilever_run
+    assert [r.status for r in res] == ["ok"] * 3
+    sc = load_scene("cantilever")
+    from coilbench.backends.der import cantilever_theory
+    theory = cantilever_theory(sc.params)
+    errs = [r.errors["tip_deflection_m"] for r in res]
+    for r, e in zip(res, errs):  # recomputed here from the run's own metric
+        assert e == pytest.approx(abs(r.metrics["tip_deflection_m"] - theory) / theory, rel=1e-12)
+        assert r.reference["tip_deflection_m"] == "closed form tip_deflection_theory_m"
+    order = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
+    assert all(1.6 < q < 2.4 for q in order), order
+    assert set(res[0].errors) == {"tip_deflection_m"}  # no bookkeeping metric is counted as an error
+    assert all(r.wall_time_s > 0 and r.peak_rss_mb > 10 for r in res)
+
+
+def test_cantilever_report_table_recommendation_and_png(cantilever_run, tmp_path):
+    out, res = cantilever_run
+    errs = [r.errors["tip_deflection_m"] for r in res]
+    budget = math.sqrt(errs[0] * errs[1])  # levels 1 and 2 are within it, level 0 is not
+    data = T.write_report(res, tmp_path, budget=budget, title="cantilever / der")
+    cheapest = min(res[1:], key=lambda r: r.wall_time_s)
+    assert data["recommended"] == cheapest.index
+    md = (tmp_path / "tradeoff.md").read_text()
+    rows = [ln for ln in md.splitlines() if ln.startswith("| ") and not ln.startswith("| level")]
+    assert len(rows) == 3
+    assert "| wall [s] | CPU [s] | peak RSS [MB] | max err | tip_deflection_m |" in md
+    assert f"{100 * errs[0]:.3g}%" in rows[0]
+    assert f"Recommended (cheapest within {100 * budget:g}%): level {cheapest.index}" in md
+    j = json.loads((tmp_path / "tradeoff.json").read_text())
+    assert j["levels"][2]["errors"]["tip_deflection_m"] == pytest.approx(errs[2])
+    png = (tmp_path / "tradeoff.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    T.write_report(res, tmp_path, budget=0.1 * errs[2], title="cantilever / der")
+    assert "none within budget" in (tmp_path / "tradeoff.md").read_text()
+
+
+def test_default_ladders():
+    sc = load_scene("cantilever")
+    sc = type(sc)(**{**sc.__dict__, "backend": "der"})
+    assert T.default_levels(sc, 3) == [{"numerics.dl": 2e-4}, {"numerics.dl": 1e-4}, {"numerics.dl": 5e-5}]
+    w = load_scene("whip-loop")  # N = 320; the loop needs N >= 40
+    assert T.default_levels(w, 4) == [{"whip.n_segments": n} for n in (80, 160, 320, 640)]
+    assert T.default_levels(w, 6) == [{"whip.n_segments": n} for n in (40, 80, 160, 320, 640)]
+
+
+def test_whip_loop_ladder_in_n(tmp_path):
+    res = T.run_tradeoff("whip-loop", "whip", levels=[{"whip.n_segments": 40}, {"whip.n_segments": 80}],
+                         n_levels=2, base_overrides={"run.duration": 2.5e-4}, out_dir=tmp_path)
+    assert [r.status for r in res] == ["ok", "ok"]
+    e = [r.errors["energy_initial_J"] for r in res]  # against the exact loop energy (thesis 4.28)
+    assert res[0].reference["energy_initial_J"] == "closed form loop_energy_exact_J"
+    assert 1.6 < math.log2(e[0] / e[1]) < 2.4, e
+    assert res[1].errors["max_tip_speed"] is None and res[1].is_reference   # the finest level is the reference
+    assert res[0].errors["energy_drift_rel"] < 1e-9  # energy-conserving scheme
+    T.write_report(res, tmp_path, budget=0.05, title="whip-loop / whip")
+    md = (tmp_path / "tradeoff.md").read_text()
+    assert "| 1 | whip.n_segments=80 | ok |" in md and "| ref |" in md

@@ -1,0 +1,178 @@
+#!/usr/bin/env python3
+"""Peers benchmark (issue 10): the hanging cantilever, measured side by side in one run.
+
+    nice python tools/peers_cantilever.py [--accuracy 1e-3] [--quick] [--out runs/peers]
+
+The rod: L = 1 m, E = 1.3 MPa, r0 = 1.6 mm, rho = 1180 kg/m^3, nu = 0.5, clamped horizontally at the
+origin along +x, gravity 9.81 m/s^2 along -z (L / L_gb ~ 30: it hangs almost vertically).
+
+Converged reference: the planar extensible, unshearable Kirchhoff rod under its own weight as a
+boundary-value problem (scipy.integrate.solve_bvp, tolerance 1e-10, in the rest arclength s):
+    theta' = M / EI,  M' = -(1 + eps) q (L - s) cos(theta),  eps = q (L - s) sin(theta) / EA,
+    x' = (1 + eps) cos(theta),  z' = -(1 + eps) sin(theta),
+    theta(0) = 0, M(L) = 0, x(0) = z(0) = 0,  q = rho A g,
+with theta the tangent angle below the horizontal. Accuracy measure: |tip - tip_ref| / L.
+
+Contestants, each at a ladder of resolutions (segments N), cost = process CPU time of the solve:
+    * coilbench DER (coilbench.backends.der.run_cantilever: static Newton with load continuation);
+    * PyElastica 1.0 (CosseratRod, OneEndFixedBC, GravityForces, AnalyticalLinearDamper, PositionVerlet),
+      dynamic relaxation for a fixed simulated time;
+    * MuJoCo 4 (coilbench.backends.mujoco4 on the cantilever scene: dynamic relaxation, settings derived by
+      coilbench.mujoco).
+The cost to reach the stated accuracy is the cheapest level whose tip error is within it. Ratios are
+printed against the DER. Writes OUT/peers_cantilever.md and .json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+L, E, R0, RHO, NU, G = 1.0, 1.3e6, 1.6e-3, 1180.0, 0.5, 9.81
+A = math.pi * R0 ** 2
+EI = E * math.pi * R0 ** 4 / 4
+Q = RHO * A * G
+
+
+def reference_tip() -> np.ndarray:
+    """(x, z) [m] of the tip of the converged extensible elastica."""
+    from scipy.integrate import solve_bvp
+
+    def f(s, y):
+        th, m, x, z = y
+        eps = Q * (L - s) * np.sin(th) / (E * A)
+        return np.vstack([m / EI, -(1 + eps) * Q * (L - s) * np.cos(th), (1 + eps) * np.cos(th),
+                          -(1 + eps) * np.sin(th)])
+
+    def bc(ya, yb):
+        return np.array([ya[0], yb[1], ya[2], ya[3]])
+
+    s = np.linspace(0, L, 4001)
+    # initial guess: vertical hang after a short bend near the clamp
+    th0 = 0.5 * math.pi * (1 - np.exp(-s / 0.03))
+    y0 = np.vstack([th0, Q * (L - s) * 0.01, np.cumsum(np.cos(th0)) * (s[1] - s[0]),
+                    -np.cumsum(np.sin(th0)) * (s[1] - s[0])])
+    sol = solve_bvp(f, bc, s, y0, tol=1e-10, max_nodes=200000)
+    if not sol.success:
+        raise RuntimeError(f"reference BVP failed: {sol.message}")
+    return np.array([sol.sol(L)[2], sol.sol(L)[3]])
+
+
+def run_der(n: int) -> dict:
+    from coilbench.backends.der import run_cantilever
+    from coilbench.scene import load_scene
+    sc = load_scene("cantilever", {"rod.length": L, "rod.radius": R0, "rod.young": E, "rod.density": RHO,
+                                   "rod.poisson": NU, "numerics.dl": L / (n - 0.5)})
+    c0 = time.process_time()
+    r = run_cantilever(sc)
+    cpu = time.process_time() - c0
+    tip = r.positions[-1]
+    return {"status": r.status.value, "message": r.message, "cpu_s": cpu, "tip": [float(tip[0]), float(tip[2])]}
+
+
+def run_pyelastica(n: int, t_end: float, damping: float) -> dict:
+    import elastica as ea
+
+    class Sim(ea.BaseSystemCollection, ea.Constraints, ea.Forcing, ea.Damping):
+        pass
+
+    sim = Sim()
+    rod = ea.CosseratRod.straight_rod(n, np.zeros(3), np.array([1.0, 0, 0]), np.array([0, 0, 1.0]), L, R0, RHO,
+                                      youngs_modulus=E, shear_modulus=E / (2 * (1 + NU)))
+    sim.append(rod)
+    sim.constrain(rod).using(ea.OneEndFixedBC, constrained_position_idx=(0,), constrained_director_idx=(0,))
+    sim.add_forcing_to(rod).using(ea.GravityForces, acc_gravity=np.array([0, 0, -G]))
+    dl = L / n
+    # explicit scheme: the axial wave (dl / sqrt(E/rho)) and the shear-rotation mode of one element
+    # (omega ~ 2 sqrt(G/rho) / r0, independent of dl: this is what makes a thin rod expensive here)
+    dt = min(0.02 * dl, 0.25 * R0 / math.sqrt(E / (2 * (1 + NU)) / RHO))
+    # uniform rate [1/s] for translations and rotations: the legacy damping_constant protocol scales the
+    # rotational rate by the element mass (PyElastica issue 354) and freezes the bending of this thin rod
+    sim.dampen(rod).using(ea.AnalyticalLinearDamper, uniform_damping_constant=damping, time_step=dt)
+    sim.finalize()
+    steps = int(math.ceil(t_end / dt))
+    c0 = time.process_time()
+    ea.integrate(ea.PositionVerlet(), sim, t_end, steps, progress_bar=False)
+    cpu = time.process_time() - c0
+    tip = rod.position_collection[:, -1]
+    ok = bool(np.all(np.isfinite(rod.position_collection)))
+    return {"status": "ok" if ok else "diverged", "message": f"{steps} steps of {dt:.3g} s", "cpu_s": cpu,
+            "tip": [float(tip[0]), float(tip[2])]}
+
+
+def run_mujoco(n: int, t_end: float, damping: float) -> dict:
+    from coilbench.mujoco.cantilever import run_cantilever
+    from coilbench.scene import load_scene
+    sc = load_scene("cantilever", {"rod.length": L, "rod.radius": R0, "rod.young": E, "rod.density": RHO,
+                                   "rod.poisson": NU, "numerics.dl": L / n, "run.duration": t_end,
+                                   "run.damping": damping})
+    c0 = time.process_time()
+    r = run_cantilever(sc)
+    cpu = time.process_time() - c0
+    return {"status": "ok" if r["finite"] else "diverged", "message": f"settled={r['settled']}, {r['steps']} steps",
+            "cpu_s": cpu, "tip": [r["tip_x_m"], -r["tip_deflection_m"]]}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--accuracy", type=float, default=1e-3, help="tip error / L to reach [-] (default 1e-3)")
+    ap.add_argument("--quick", action="store_true", help="fewer levels, shorter relaxation")
+    ap.add_argument("--t-relax", type=float, default=10.0, help="dynamic-relaxation time [s] (default 10)")
+    ap.add_argument("--damping", type=float, default=4.0, help="relaxation damping rate [1/s] (default 4)")
+    ap.add_argument("--out", default="runs/peers")
+    a = ap.parse_args()
+    if not (0 < a.accuracy < 1):
+        raise SystemExit(f"--accuracy: must be in (0, 1) [-], got {a.accuracy}")
+    ns = (10, 20, 40) if a.quick else (20, 40, 80, 160)
+    t_relax = 0.5 * a.t_relax if a.quick else a.t_relax
+    ref = reference_tip()
+    print(f"reference tip (extensible elastica BVP): x = {ref[0]:.6f} m, z = {ref[1]:.6f} m")
+    rows = []
+    for name, fn in (("der", lambda n: run_der(n)), ("pyelastica", lambda n: run_pyelastica(n, t_relax, a.damping)),
+                     ("mujoco4", lambda n: run_mujoco(n, t_relax, a.damping))):
+        for n in ns:
+            try:
+                r = fn(n)
+            except Exception as exc:  # a contestant's failure is a result, not a crash of the benchmark
+                r = {"status": "failed", "message": f"{type(exc).__name__}: {exc}", "cpu_s": float("nan"),
+                     "tip": [float("nan")] * 2, "traceback": traceback.format_exc()}
+            tip = np.array(r["tip"])
+            r["tip_error_over_L"] = float(np.linalg.norm(tip - ref) / L) if r["status"] == "ok" else float("nan")
+            r.update(peer=name, n_segments=n)
+            rows.append(r)
+            print(f"{name:10s} N={n:4d} {r['status']:8s} cpu {r['cpu_s']:.3g} s  tip err/L {r['tip_error_over_L']:.3g}"
+                  f"  ({r['message'][:120]})", flush=True)
+    best = {}
+    for name in ("der", "pyelastica", "mujoco4"):
+        ok = [r for r in rows if r["peer"] == name and r["tip_error_over_L"] <= a.accuracy]
+        best[name] = min(ok, key=lambda r: r["cpu_s"]) if ok else None
+    lines = [f"# Peers: hanging cantilever (1 m, E = 1.3 MPa, r0 = 1.6 mm, rho = 1180 kg/m^3)", "",
+             f"Reference tip (extensible elastica BVP): ({ref[0]:.6f}, {ref[1]:.6f}) m. Target: tip error <= "
+             f"{a.accuracy:g} L. Dynamic relaxation: {t_relax:g} s at damping {a.damping:g} 1/s.", "",
+             "| peer | N | status | CPU [s] | tip error / L | note |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['peer']} | {r['n_segments']} | {r['status']} | {r['cpu_s']:.3g} | "
+                     f"{r['tip_error_over_L']:.3g} | {r['message'][:150].replace('|', '/')} |")
+    lines += ["", "Cost to reach the target:"]
+    d = best["der"]
+    for name, b in best.items():
+        if b is None:
+            lines.append(f"- {name}: target not reached at any level")
+        else:
+            ratio = f", {b['cpu_s'] / d['cpu_s']:.3g} x the DER" if d is not None and name != "der" else ""
+            lines.append(f"- {name}: N = {b['n_segments']}, {b['cpu_s']:.3g} s CPU{ratio}")
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "peers_cantilever.md").write_text("\n".join(lines) + "\n")
+    (out / "peers_cantilever.json").write_text(json.dumps({"reference_tip": ref.tolist(), "rows": rows}, indent=2))
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
