@@ -36,7 +36,8 @@ def default_out_dir(scene_name: str, backend: str) -> Path:
     return Path("runs") / f"{scene_name}-{backend}"
 
 
-def run_scene(scene, backend: str, out_dir: Path, *, record=None, quiet: bool = False, initial_state=None):
+def run_scene(scene, backend: str, out_dir: Path, *, record=None, quiet: bool = False, initial_state=None,
+              record_options=None):
     """Run one scene on one backend, write outputs, return the summary dict.
 
     initial_state: a previous run's output folder to start from (sweep hysteresis mode); passed to the
@@ -50,9 +51,10 @@ def run_scene(scene, backend: str, out_dir: Path, *, record=None, quiet: bool = 
     recorder = None
     if record is not None:
         from .record import make_recorder
-        recorder = make_recorder(record, scene=scene, backend=backend)
+        recorder = make_recorder(record, scene=scene, backend=backend, options=record_options)
     progress = Progress(f"{scene.name}/{backend}", quiet=quiet)
     t0 = time.perf_counter()
+    result = None
     try:
         extra = {} if initial_state is None else {"initial_state": initial_state}
         result = mod.run(scene, out_dir, recorder=recorder, progress=progress, **extra)
@@ -64,6 +66,8 @@ def run_scene(scene, backend: str, out_dir: Path, *, record=None, quiet: bool = 
                            extra={"traceback": traceback.format_exc()})
     finally:
         if recorder is not None:
+            if result is not None:
+                recorder.finish(result)  # the final state and the run's status, metrics
             recorder.close()
     wall = time.perf_counter() - t0
     summary = write_outputs(out_dir, scene=scene, backend=backend, result=result, wall_time_s=wall)
@@ -87,10 +91,14 @@ def _cmd_run(args) -> int:
         from .backends import load_backend
         load_backend(backend, scene.kind).save_model(scene, Path(args.save_model))
         print(f"model written to {args.save_model}")
-    record = None
+    record = record_options = None
     if args.record is not None:
         record = Path(args.record) if args.record != "" else out / "recording.rrd"
-    summary = run_scene(scene, backend, out, record=record, quiet=args.quiet)
+        from .rerun_sink import RecordOptions
+        record_options = RecordOptions.from_spec(args.record_options)
+    elif args.record_options is not None:
+        raise ConfigError("--record-options: only used with --record")
+    summary = run_scene(scene, backend, out, record=record, quiet=args.quiet, record_options=record_options)
     print(f"status: {summary['status']}  ({summary['message']})")
     for k, v in summary["metrics"].items():
         if not isinstance(v, (list, dict)):
@@ -116,6 +124,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", "-o", help="output folder (default runs/SCENE-BACKEND)")
     p.add_argument("--record", nargs="?", const="", default=None, metavar="PATH",
                    help="write a rerun .rrd recording (default OUT/recording.rrd)")
+    p.add_argument("--record-options", metavar="K=V,...", default=None,
+                   help="what to record, e.g. 'stride=5,directors=false,director_every=2,float64=true' "
+                        "(keys of coilbench.rerun_sink.RecordOptions)")
     p.add_argument("--save-model", metavar="PATH", help="MuJoCo backends: save the generated MJCF")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_run)

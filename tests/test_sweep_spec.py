@@ -155,3 +155,16 @@ def test_packaged_examples_parse_and_expand():
         spec = load_spec(n)
         pts = expand(spec)
         assert len(pts) >= 1, n
+
+
+@pytest.mark.parametrize("lgb", [0.005, 0.033, 0.1])
+def test_the_scales_inverses_used_by_the_axes_round_trip(lgb):
+    r0, E, rho = 1.6e-3, 1.3e6, 1180.0
+    assert scales.gravito_bending_length(r0, scales.young_for_lgb(lgb, r0, rho), rho) == pytest.approx(lgb, rel=1e-12)
+    assert scales.gravito_bending_length(r0, E, scales.density_for_lgb(lgb, r0, E)) == pytest.approx(lgb, rel=1e-12)
+    assert scales.gravito_bending_length(scales.radius_for_lgb(lgb, E, rho), E, rho) == pytest.approx(lgb, rel=1e-12)
+    assert scales.rescaled_height(scales.height_for_h_bar(15.0, lgb), lgb) == pytest.approx(15.0, rel=1e-12)
+    assert scales.rescaled_curvature(scales.kappa_n_for_bar(0.3, lgb), lgb) == pytest.approx(0.3, rel=1e-12)
+    # the paper's two rods (EQUATIONS.md C.1): 3.30 cm and 1.79 cm
+    assert scales.gravito_bending_length(1.6e-3, 1.3e6, 1180.0) == pytest.approx(0.0330, rel=0.01)
+    assert scales.gravito_bending_length(1.6e-3, 0.18e6, 1020.0) == pytest.approx(0.0179, rel=0.01)

@@ -9,11 +9,11 @@ import sqlite3
 import subprocess
 import sys
 import textwrap
-import time
 
 import pytest
 
-from coilbench.sweep import ResultStore, StoreBusyError, StoreError, expand, parse_spec, run_sweep
+from coilbench.schema import ConfigError
+from coilbench.sweep import ResultStore, StoreBusyError, StoreError, parse_spec, run_sweep
 
 SPEC = """
 [sweep]
@@ -166,7 +166,7 @@ def test_export_csv_and_parquet_flatten_params_derived_and_metrics(tmp_path):
         st.export(tmp_path / "x.parquet")
         t = pq.read_table(tmp_path / "x.parquet")
         assert t.num_rows == 3 and "metric.wavelength_bar" in t.column_names
-        with pytest.raises(StoreError, match=r"--export: the file must end in .csv or .parquet"):
+        with pytest.raises(ConfigError, match=r"--export: the file must end in .csv or .parquet"):
             st.export(tmp_path / "x.xlsx")
 
 

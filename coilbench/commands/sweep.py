@@ -53,8 +53,13 @@ def print_status(store, sweep: str | None = None, out=None) -> None:
         total = sum(c.values())
         fin = c.get("ok", 0) + c.get("diverged", 0)
         detail = ", ".join(f"{k} {v}" for k, v in c.items() if v)
+        walls = [r[0] for r in store.db.execute("SELECT wall_time_s FROM runs WHERE sweep=? AND status IN "
+                                                 "('ok','diverged') AND wall_time_s IS NOT NULL", (s["name"],))]
+        left = total - fin
+        cost = (f"; {sum(walls) / len(walls):.1f} s per run, ~{left * sum(walls) / len(walls) / 60:.1f} "
+                "core-minutes left") if walls and left else ""
         out.write(f"  {s['name']:<24} {_bar(fin / total if total else 0)} {fin}/{total} finished  "
-                  f"({detail}; {s['mode']}, scene {s['scene']}, backend {s['backend']})\n")
+                  f"({detail}; {s['mode']}, scene {s['scene']}, backend {s['backend']}{cost})\n")
 
 
 def _cmd_sweep(args) -> int:

@@ -36,7 +36,7 @@ class SweepStatus(str, enum.Enum):
 @dataclass(frozen=True, kw_only=True)
 class SweepReport:
     """How a sweep call ended. counts: rows of this sweep by status after the call; ran: runs executed
-    by this call; skipped: points already finished; adopted: runs found finished on disk but not yet in
+    and recorded by this call; skipped: points already finished; adopted: runs found finished on disk but not yet in
     the store (recorded without re-running); wall_time_s [s]."""
     status: SweepStatus
     message: str
@@ -125,12 +125,14 @@ def execute_point(task: dict, prev: dict | None = None) -> dict:
 # ------------------------------------------------------------------------------- client side
 
 def run_sweep(spec: SweepSpec, store_path: str | Path, *, workers: int | None = None,
-              scheduler: str | None = None, output: TextIO | None = None, quiet: bool = False) -> SweepReport:
+              scheduler: str | None = None, output: TextIO | None = None, quiet: bool = False,
+              connect_timeout_s: float = 20.0) -> SweepReport:
     """Run (or resume) a sweep into the store at ``store_path``.
 
     workers: local Dask workers (default: the cores available; 0 = plain in-process loop);
     scheduler: address of an existing Dask scheduler (tcp://host:port), instead of a local cluster;
-    output: where the progress bar goes (default stderr). Raises ConfigError (bad spec, unavailable
+    output: where the progress bar goes (default stderr); connect_timeout_s [s]: how long to try to reach
+    ``scheduler``. Raises ConfigError (bad spec, unavailable
     backend, store busy) before any run starts.
     """
     if workers is not None and scheduler is not None:
@@ -196,6 +198,7 @@ def run_sweep(spec: SweepSpec, store_path: str | Path, *, workers: int | None = 
             for a, b in zip(chain_pts, chain_pts[1:]):
                 prev_of[b.key] = a
         todo_keys = {pt.key for pt in todo}
+        ok_keys = {r["run_key"] for r in store.rows(spec.name, status=("ok",))}
         total = len(points)
         done0 = skipped + adopted + exhausted
         from ..progress import Progress
@@ -216,18 +219,26 @@ def run_sweep(spec: SweepSpec, store_path: str | Path, *, workers: int | None = 
                          f"from disk, {exhausted} failed twice (not retried), {len(todo)} to run\n")
         interrupted = False
         if todo:
+            conn = None if workers == 0 else _connect(workers, scheduler, connect_timeout_s)
             store.mark_running(spec.name, [pt.key for pt in todo])
             try:
-                if workers == 0:
-                    _run_serial(todo, task_for, prev_of, todo_keys, out_dirs, on_result)
+                if conn is None:
+                    _run_serial(todo, task_for, prev_of, todo_keys, out_dirs, ok_keys, on_result)
                 else:
-                    _run_dask(todo, task_for, prev_of, todo_keys, out_dirs, on_result, workers=workers,
-                              scheduler=scheduler, name=spec.name)
+                    _run_dask(conn, todo, task_for, prev_of, todo_keys, out_dirs, ok_keys, on_result, name=spec.name)
             except KeyboardInterrupt:
                 interrupted = True
                 store.reset_interrupted(spec.name)
-        counts = store.counts(spec.name).get(spec.name, {})
-        n_fin = sum(counts.get(s, 0) for s in FINISHED)
+            except BaseException:
+                store.reset_interrupted(spec.name)
+                raise
+        current = {pt.key for pt in points}
+        final = {r["run_key"]: r["status"] for r in store.rows(spec.name) if r["run_key"] in current}
+        counts = {s: 0 for s in ("pending", "running", "ok", "diverged", "failed", "error")}
+        for st_ in final.values():
+            counts[st_] += 1
+        n_fin = sum(counts[s] for s in FINISHED)
+        stale = len(store.rows(spec.name)) - len(final)
         if interrupted:
             status, msg = SweepStatus.INTERRUPTED, "interrupted; re-run the same command to resume"
         elif n_fin == total:
@@ -236,10 +247,13 @@ def run_sweep(spec: SweepSpec, store_path: str | Path, *, workers: int | None = 
             status = SweepStatus.INCOMPLETE
             msg = (f"{n_fin}/{total} points finished; {total - n_fin} failed (each failed run is retried once "
                    "on the next invocation; see `coilbench sweep --status`)")
+        if stale:
+            msg += (f"; {stale} rows of an earlier version of spec '{spec.name}' are kept in the store "
+                    "(not part of this sweep)")
         restart = spec.mode == "hysteresis" and not supports
         if restart:
             msg += f"; hysteresis runs restarted from scratch: backend '{backend}' has no initial_state hook"
-        return SweepReport(status=status, message=msg, counts=counts, ran=len(todo), skipped=skipped,
+        return SweepReport(status=status, message=msg, counts=counts, ran=counter["done"] - done0, skipped=skipped,
                            adopted=adopted, exhausted=exhausted, wall_time_s=time.perf_counter() - t_start,
                            restart_from_scratch=restart)
     finally:
@@ -262,21 +276,22 @@ def _adopt(store: ResultStore, spec: SweepSpec, pt: Point, row: dict) -> bool:
     return True
 
 
-def _chain_source(pt: Point, prev_of, todo_keys, out_dirs) -> tuple[str | None, bool]:
-    """(chain_from out_dir, depends_on_todo) for a point."""
+def _chain_source(pt: Point, prev_of, todo_keys, out_dirs, ok_keys) -> tuple[str | None, bool]:
+    """(chain_from out_dir, depends_on_todo) for a point: the previous run of its chain, if that
+    finished ok in an earlier call, or a dependency on its future if it runs in this call."""
     pp = prev_of.get(pt.key)
     if pp is None:
         return None, False
     if pp.key in todo_keys:
         return None, True
-    return out_dirs[pp.index], False
+    return (out_dirs[pp.index] if pp.key in ok_keys else None), False
 
 
-def _run_serial(todo, task_for, prev_of, todo_keys, out_dirs, on_result) -> None:
+def _run_serial(todo, task_for, prev_of, todo_keys, out_dirs, ok_keys, on_result) -> None:
     results: dict[str, dict] = {}
     for pt in sorted(todo, key=lambda p: (p.chain or "", p.chain_pos or 0, p.index)):
         task = task_for(pt)
-        src, dep = _chain_source(pt, prev_of, todo_keys, out_dirs)
+        src, dep = _chain_source(pt, prev_of, todo_keys, out_dirs, ok_keys)
         task["chain_from"] = src
         prev = results.get(prev_of[pt.key].key) if dep else None
         res = execute_point(task, prev)
@@ -284,25 +299,33 @@ def _run_serial(todo, task_for, prev_of, todo_keys, out_dirs, on_result) -> None
         on_result(res)
 
 
-def _run_dask(todo, task_for, prev_of, todo_keys, out_dirs, on_result, *, workers, scheduler, name) -> None:
-    from dask.distributed import Client, LocalCluster, as_completed
-    cluster = None
+def _connect(workers, scheduler, timeout_s):
+    """(client, cluster or None): an existing scheduler, or a local cluster of ``workers`` processes."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise ConfigError("sweep: Dask distributed is not installed (pip install 'coilbench[sweep]'), "
+                          "or use --workers 0 to run in this process") from None
     if scheduler is not None:
         try:
-            client = Client(scheduler, timeout="20s")
+            return Client(scheduler, timeout=f"{timeout_s}s"), None
         except (OSError, TimeoutError) as exc:
             raise ConfigError(f"--scheduler: cannot reach a Dask scheduler at '{scheduler}' ({exc})") from None
-    else:
-        n = workers if workers is not None else default_workers()
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
-        client = Client(cluster)
+    n = workers if workers is not None else default_workers()
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def _run_dask(conn, todo, task_for, prev_of, todo_keys, out_dirs, ok_keys, on_result, *, name) -> None:
+    from dask.distributed import as_completed
+    client, cluster = conn
     futures = {}
     try:
         fut_of: dict[str, Any] = {}
         for pt in sorted(todo, key=lambda p: (p.chain or "", p.chain_pos or 0, p.index)):
             task = task_for(pt)
-            src, dep = _chain_source(pt, prev_of, todo_keys, out_dirs)
+            src, dep = _chain_source(pt, prev_of, todo_keys, out_dirs, ok_keys)
             task["chain_from"] = src
             prev = fut_of[prev_of[pt.key].key] if dep else None
             f = client.submit(execute_point, task, prev, key=f"{name}-{pt.index:05d}-{pt.key[:8]}", pure=False)
@@ -320,6 +343,11 @@ def _run_dask(todo, task_for, prev_of, todo_keys, out_dirs, on_result, *, worker
         client.cancel([f for f, _ in futures.values()])
         raise
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        # every result is already in the store; a slow shutdown (busy machine) must not fail the sweep
+        for closer in (client.close, cluster.close if cluster is not None else None):
+            if closer is None:
+                continue
+            try:
+                closer()
+            except Exception as exc:  # pragma: no cover - depends on machine load
+                logging.getLogger(__name__).warning("closing Dask: %s: %s", type(exc).__name__, exc)

@@ -8,6 +8,8 @@ A spec file::
     backend = "der"               # default: the scene's own backend
     mode = "grid"                 # "grid" (Cartesian product), "list" or "hysteresis"
     lgb_via = "young"             # which of rod.young / rod.density / rod.radius an Lgb axis changes
+    description = "..."           # optional
+    out_root = "runs/x"           # optional: run folders (default: STORE-runs/NAME beside the store)
 
     [set]                         # overrides applied to every point (canonical dotted keys, SI units)
     "run.duration" = 20.0

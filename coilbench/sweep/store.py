@@ -23,6 +23,7 @@ import json
 import os
 import socket
 import sqlite3
+import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterable, Iterator
@@ -80,20 +81,34 @@ class ResultStore:
         if not create and not self.path.is_file():
             raise StoreError(f"--store: no results store at '{self.path}'")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            self.db = sqlite3.connect(self.path, timeout=60.0, isolation_level=None)
-            self.db.row_factory = sqlite3.Row
-            self.db.execute("PRAGMA journal_mode=WAL")
-            self.db.execute("PRAGMA synchronous=FULL")
-            with self.tx():
-                for stmt in SCHEMA.strip().split(";"):
-                    if stmt.strip():
-                        self.db.execute(stmt)
-                self.db.execute("INSERT OR IGNORE INTO meta(key, value) VALUES ('schema_version', ?)",
-                                (SCHEMA_VERSION,))
-        except sqlite3.DatabaseError as exc:
-            raise StoreError(f"--store: '{self.path}' is not a coilbench results store ({exc})") from None
         self._lock_fd: int | None = None
+        self.db = sqlite3.connect(self.path, timeout=60.0, isolation_level=None)
+        self.db.row_factory = sqlite3.Row
+        deadline = time.monotonic() + 60.0
+        while True:
+            try:
+                self._init_schema()
+                break
+            except sqlite3.OperationalError as exc:
+                # switching to WAL needs a moment of exclusive access; another process may be starting up
+                if "locked" in str(exc) and time.monotonic() < deadline:
+                    time.sleep(0.02)
+                    continue
+                self.db.close()
+                raise StoreError(f"--store: cannot open '{self.path}' ({exc})") from None
+            except sqlite3.DatabaseError as exc:
+                self.db.close()
+                raise StoreError(f"--store: '{self.path}' is not a coilbench results store ({exc})") from None
+
+    def _init_schema(self) -> None:
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.execute("PRAGMA synchronous=FULL")
+        with self.tx():
+            for stmt in SCHEMA.strip().split(";"):
+                if stmt.strip():
+                    self.db.execute(stmt)
+            self.db.execute("INSERT OR IGNORE INTO meta(key, value) VALUES ('schema_version', ?)",
+                            (SCHEMA_VERSION,))
 
     # ------------------------------------------------------------------ transactions and locking
     @contextmanager
@@ -261,7 +276,7 @@ class ResultStore:
         """Integrity check: a list of problems (empty if the store is sound).
 
         SQLite's own integrity check; foreign keys; one row per (sweep, idx) and per (sweep, run_key);
-        finished rows have summary.json in out_dir with the same parameters; JSON columns decode;
+        one row per output folder; finished rows have summary.json in out_dir with the same parameters; JSON columns decode;
         no 'running' row unless a sweep holds the lock.
         """
         problems = []
@@ -272,6 +287,8 @@ class ResultStore:
             problems.append(f"foreign key: {tuple(r)}")
         for r in self.db.execute("SELECT sweep, idx, COUNT(*) n FROM runs GROUP BY sweep, idx HAVING n > 1"):
             problems.append(f"sweep '{r['sweep']}': {r['n']} rows for point {r['idx']}")
+        for r in self.db.execute("SELECT out_dir, COUNT(*) n FROM runs GROUP BY out_dir HAVING n > 1"):
+            problems.append(f"{r['n']} rows share the output folder {r['out_dir']}")
         locked = self.is_locked()
         for r in self.db.execute("SELECT sweep, idx, status, out_dir, params_json, metrics_json, files_json, "
                                  "versions_json, values_json, derived_json FROM runs"):

@@ -5,8 +5,10 @@ parallel speed-ups are meaningful), then returns made-up metrics with known clos
 the sweep, store, figures and fits can be tested end to end without the DER:
 
 * belt scenes: ``amplitude_bar = A0 sqrt(eps)``, ``wavelength_bar = A0 (C1 eps + C2)`` with
-  ``A0 = (D1 ln H_bar + beta)/C2`` (Eqs. 4-6 with the paper's constants), and ``pattern`` from
-  fixed eps thresholds (:data:`TOY_BOUNDARIES`);
+  ``A0 = lambda_0/C2`` and lambda_0 from :func:`toy_onset_wavelength` (Eqs. 4-8 with the paper's
+  constants), ``decay_length_bar = 3 eps^-0.49``, ``pattern`` from fixed eps thresholds
+  (:data:`TOY_BOUNDARIES`); at vb = 0 also ``coil_radius_bar`` (Eq. 3) and, for kappa_n_bar >= 0.3,
+  ``inversion_length_bar = 0.9 H_bar``;
 * cantilever scenes: ``tip_deflection_m = q L^4 / (8 EI)``.
 
 Failure injection through ``run.seed``: 13 fails the first time in a folder and succeeds on the retry;
@@ -33,8 +35,9 @@ NAME = "sweep-toy"
 SCENE_KINDS = ("cantilever", "belt")
 CPU_S_PER_SIM_S = 0.01
 TOY_D1, TOY_BETA, TOY_C1, TOY_C2 = 1.22, 7.14, -2.48, 3.20
-TOY_BOUNDARIES = ((0.0, "straight"), (0.3, "meandering"), (0.45, "stretched coiling"),
-                  (0.6, "alternating loops"), (0.95, "translated coiling"), (1.01, "static coiling"))
+# pattern = the first name whose upper eps bound exceeds eps (bounds off the usual grids' points)
+TOY_BOUNDARIES = ((0.0, "straight"), (0.32, "meandering"), (0.47, "stretched coiling"),
+                  (0.62, "alternating loops"), (0.93, "translated coiling"), (1.01, "static coiling"))
 
 
 def register() -> None:
@@ -56,6 +59,17 @@ def burn(seconds: float) -> int:
             x += math.sin(i * 1e-3)
         n += 1
     return n
+
+
+TOY_TAU_C, TOY_TAU_A = 3.0, 0.49
+TOY_B1, TOY_B2 = 1.76, 11.2
+TOY_LINV_SLOPE = 0.9
+
+
+def toy_onset_wavelength(h_bar: float, kappa_n_bar: float) -> float:
+    """lambda_0 = D1 ln H_bar + beta below kappa_c, -B1^2 kappa + B2 above (Eqs. 6-8, continuous)."""
+    lam00 = TOY_D1 * math.log(h_bar) + TOY_BETA
+    return min(lam00, -TOY_B1 ** 2 * kappa_n_bar + TOY_B2) if kappa_n_bar > 0 else lam00
 
 
 def toy_pattern(eps: float) -> str:
@@ -85,10 +99,18 @@ def run(scene, out_dir, *, recorder=None, progress=None, initial_state=None) -> 
     d = scene.derived()
     metrics: dict = {}
     if scene.kind == "belt":
-        eps, hbar = d["epsilon"], d["H_bar"]
-        a0 = (TOY_D1 * math.log(hbar) + TOY_BETA) / TOY_C2
+        eps, hbar, kn = d["epsilon"], d["H_bar"], d["kappa_n_bar"]
+        lam0 = toy_onset_wavelength(hbar, kn)
+        a0 = lam0 / TOY_C2
         metrics.update(pattern=toy_pattern(eps), amplitude_bar=a0 * math.sqrt(max(eps, 0.0)),
                        wavelength_bar=a0 * (TOY_C1 * eps + TOY_C2))
+        if eps > 0:
+            metrics["decay_length_bar"] = TOY_TAU_C * eps ** (-TOY_TAU_A)
+        if p["belt.speed"] == 0.0:
+            from ..fits import coil_radius_eq3
+            metrics["coil_radius_bar"] = float(coil_radius_eq3(kn)[0])
+            if kn >= 0.3:
+                metrics["inversion_length_bar"] = TOY_LINV_SLOPE * hbar
     else:
         q = p["rod.density"] * math.pi * p["rod.radius"] ** 2 * p["run.gravity"]
         metrics["tip_deflection_m"] = q * p["rod.length"] ** 4 / (8 * scales.bending_stiffness(p["rod.radius"], p["rod.young"]))

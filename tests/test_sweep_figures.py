@@ -1,0 +1,143 @@
+"""`coilbench figure`: every figure draws from a store, and the numbers it fits are the constants put in.
+
+The store is filled by the synthetic `sweep-toy` backend, whose metrics follow the paper's equations with
+known constants (coilbench/sweep/testing.py), so the data path store -> groups -> fits is checked exactly.
+"""
+from __future__ import annotations
+
+import math
+import re
+
+import pytest
+
+from coilbench import figures
+from coilbench.cli import main
+from coilbench.schema import ConfigError
+from coilbench.sweep import parse_spec, run_sweep
+from coilbench.sweep import testing as toy
+
+H = '[sweep]\nname = "{n}"\nscene = "{sc}"\nbackend = "sweep-toy"\nmode = "{m}"\n'
+SPECS = [
+    H.format(n="hyst", sc="belt-meander", m="hysteresis")
+    + '[set]\n"run.duration" = 0.01\nH_bar = 15.0\n[hysteresis]\nspeeds = [0.01, 0.02, 0.04]\n',
+    H.format(n="kappa", sc="belt-meander", m="grid")
+    + '[set]\n"run.duration" = 0.01\nH_bar = 15.0\n"deploy.speed" = 0.02\n'
+      '[grid]\nkappa_n_bar = [0.0, 0.15, 0.3, 0.4, 0.5]\neps = [0.05, 0.1, 0.2, 0.8]\n',
+    H.format(n="onset", sc="belt-meander", m="grid")
+    + 'lgb_via = "density"\n[set]\n"run.duration" = 0.01\n"deploy.speed" = 0.02\n'
+      '[grid]\nLgb = [0.01, 0.033]\nH_bar = [15.0, 61.0, 121.0]\neps = [0.05, 0.1, 0.2]\n',
+    H.format(n="static", sc="belt-static", m="grid")
+    + '[set]\n"run.duration" = 0.01\n[grid]\nkappa_n_bar = [0.0, 0.2, 0.5, 1.0]\nH_bar = [15.0, 30.0]\n',
+]
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    path = tmp_path_factory.mktemp("fig") / "toy.sqlite"
+    for text in SPECS:
+        rep = run_sweep(parse_spec(text), path, workers=0, quiet=True)
+        assert rep.status.value == "complete", rep.message
+    return path
+
+
+def _num(text: str) -> float:
+    return float(re.search(r"=\s*(-?[\d.]+)", text).group(1))
+
+
+def _is_png(path) -> bool:
+    with open(path, "rb") as fh:
+        return fh.read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_phase_figures_draw_a_png_from_their_runs(store, tmp_path):
+    # (the other figures are drawn, and their numbers checked, by the tests below)
+    assert set(figures.FIGURES) == {"phase-v-vb", "phase-kappa-eps", "phase-h-eps", "coil-radius",
+                                    "inversion-length", "meander-eps", "tau-eps", "onset-lgb-h", "curvature"}
+    for name in ("phase-kappa-eps", "phase-h-eps"):
+        res = figures.draw(name, store, tmp_path / f"{name}.png")
+        assert _is_png(res.path) and res.path.stat().st_size > 20_000, name
+        assert res.n_runs > 0, name
+    res = figures.draw("phase-kappa-eps", store, tmp_path / "k.png")
+    # at kappa_n_bar = 0.15 the toy's grid puts meandering up to 0.2 and translated coiling at 0.8
+    assert "kappa_n_bar=0.15: eps boundary meandering | translated coiling" in res.numbers
+
+
+def test_onset_figure_recovers_d1_and_beta(store, tmp_path):
+    res = figures.draw("onset-lgb-h", store, tmp_path / "o.png")
+    assert _num(res.numbers["D1 (paper 1.22 ± 0.01)"]) == pytest.approx(toy.TOY_D1, abs=1e-3)
+    assert _num(res.numbers["beta (paper 7.14 ± 0.02)"]) == pytest.approx(toy.TOY_BETA, abs=1e-3)
+    # lambda_0 is the same for both L_gb at one H_bar (Fig. 4F: independent of L_gb)
+    l0 = {k: _num(v) for k, v in res.numbers.items() if k.startswith("lambda_0 at")}
+    assert len(l0) == 6
+    assert l0["lambda_0 at Lgb=1 cm, H_bar=15"] == pytest.approx(l0["lambda_0 at Lgb=3.3 cm, H_bar=15"], abs=1e-9)
+
+
+def test_curvature_figure_recovers_b1_b2_kappa_c(store, tmp_path):
+    res = figures.draw("curvature", store, tmp_path / "c.png")
+    kc = (toy.TOY_B2 - (toy.TOY_D1 * math.log(15.0) + toy.TOY_BETA)) / toy.TOY_B1 ** 2
+    assert _num(res.numbers["Lgb=3.3 cm, H̄=15: B1"]) == pytest.approx(toy.TOY_B1, abs=1e-3)
+    assert _num(res.numbers["Lgb=3.3 cm, H̄=15: B2"]) == pytest.approx(toy.TOY_B2, abs=1e-3)
+    assert _num(res.numbers["Lgb=3.3 cm, H̄=15: kappa_c"]) == pytest.approx(kc, abs=1e-3)
+
+
+def test_meander_tau_inversion_and_coil_figures_recover_their_constants(store, tmp_path):
+    m = figures.draw("meander-eps", store, tmp_path / "m.png").numbers
+    c1c2 = m["Lgb=3.3 cm, H̄=15: C1, C2 (paper -2.48, 3.20)"]
+    assert [float(x) for x in c1c2.split(",")] == pytest.approx([toy.TOY_C1, toy.TOY_C2], abs=1e-3)
+    assert _num(m["Lgb=3.3 cm, H̄=15: amplitude exponent (paper 1/2)"]) == pytest.approx(0.5, abs=1e-3)
+    t = figures.draw("tau-eps", store, tmp_path / "t.png").numbers
+    assert all(_num(v) == pytest.approx(toy.TOY_TAU_A, abs=1e-3) for v in t.values()) and t
+    inv = figures.draw("inversion-length", store, tmp_path / "i.png").numbers
+    assert inv and all(_num(v) == pytest.approx(toy.TOY_LINV_SLOPE, abs=1e-3) for v in inv.values())
+    cr = figures.draw("coil-radius", store, tmp_path / "r.png").numbers
+    assert float(cr["R_C at kappa_n = 0 (Eq. 3: 2)"].split()[0]) == pytest.approx(2.0, abs=1e-6)
+
+
+def test_phase_diagram_boundaries_bracket_the_true_thresholds(store, tmp_path):
+    res = figures.draw("phase-v-vb", store, tmp_path / "p.png", sweep="hyst")
+    assert res.n_runs == 3 * 41
+    got = {k: v for k, v in res.numbers.items() if k.startswith("eps boundary")}
+    cuts = dict(zip(["meandering | stretched coiling", "stretched coiling | alternating loops",
+                     "alternating loops | translated coiling"], [0.32, 0.47, 0.62]))
+    for pair, true in cuts.items():
+        mid, half = (float(x) for x in re.findall(r"[\d.]+", got[f"eps boundary {pair}"])[:2])
+        assert abs(mid - true) <= half + 1e-9 and half <= 0.025 + 1e-9, pair
+    # boundaries are lines through the origin (the toy's pattern depends on eps only)
+    lines = [k for k in res.numbers if k.startswith("line ")]
+    assert len(lines) == 5
+    for k, v in res.numbers.items():
+        if k.startswith("line "):
+            assert abs(float(v.split()[0])) < 1e-9, (k, v)
+
+
+def test_figures_from_an_empty_store_still_draw_the_paper_curves(tmp_path):
+    path = tmp_path / "empty.sqlite"
+    run_sweep(parse_spec(SPECS[0].replace('"hyst"', '"e"').replace("[0.01, 0.02, 0.04]", "[0.01]")),
+              path, workers=0, quiet=True)
+    res = figures.draw("onset-lgb-h", path, tmp_path / "x.png", sweep="no-such-sweep")
+    assert res.n_runs == 0 and _is_png(res.path)
+
+
+def test_figure_cli_and_errors(store, tmp_path, capsys):
+    assert main(["figure", "--list"]) == 0
+    assert "phase-v-vb" in capsys.readouterr().out
+    assert main(["figure", "tau-eps", "--store", str(store), "--out", str(tmp_path / "t.png")]) == 0
+    assert "tau exponent a" in capsys.readouterr().out
+    assert main(["figure", "tau-epz", "--store", str(store)]) == 2
+    assert "unknown figure 'tau-epz'; did you mean 'tau-eps'?" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match=r"--out: figures are PNG files"):
+        figures.draw("tau-eps", store, tmp_path / "t.jpg")
+    with pytest.raises(ConfigError, match=r"no results store"):
+        figures.draw("tau-eps", tmp_path / "none.sqlite")
+
+
+def test_a_run_without_a_pattern_metric_is_classified_from_its_trace(tmp_path):
+    import numpy as np
+    lgb = 0.033
+    x = np.linspace(0, 60 * lgb, 3000)
+    tr = np.column_stack([x, 1.5 * lgb * np.sin(2 * np.pi * x / (10 * lgb))])  # A = 3 Lgb peak to peak, lambda = 10 Lgb
+    f = tmp_path / "trace.csv"
+    np.savetxt(f, tr, delimiter=",", header="x_m,y_m", comments="")
+    row = {"metrics": {}, "files": {"trace": str(f)}, "derived": {"Lgb_m": lgb}}
+    assert figures._metric(row, "pattern") == "meandering"
+    assert figures._metric({"metrics": {}, "files": {}, "derived": {"Lgb_m": lgb}}, "pattern") is None
