@@ -40,27 +40,9 @@ Q = RHO * A * G
 
 
 def reference_tip() -> np.ndarray:
-    """(x, z) [m] of the tip of the converged extensible elastica."""
-    from scipy.integrate import solve_bvp
-
-    def f(s, y):
-        th, m, x, z = y
-        eps = Q * (L - s) * np.sin(th) / (E * A)
-        return np.vstack([m / EI, -(1 + eps) * Q * (L - s) * np.cos(th), (1 + eps) * np.cos(th),
-                          -(1 + eps) * np.sin(th)])
-
-    def bc(ya, yb):
-        return np.array([ya[0], yb[1], ya[2], ya[3]])
-
-    s = np.linspace(0, L, 4001)
-    # initial guess: vertical hang after a short bend near the clamp
-    th0 = 0.5 * math.pi * (1 - np.exp(-s / 0.03))
-    y0 = np.vstack([th0, Q * (L - s) * 0.01, np.cumsum(np.cos(th0)) * (s[1] - s[0]),
-                    -np.cumsum(np.sin(th0)) * (s[1] - s[0])])
-    sol = solve_bvp(f, bc, s, y0, tol=1e-10, max_nodes=200000)
-    if not sol.success:
-        raise RuntimeError(f"reference BVP failed: {sol.message}")
-    return np.array([sol.sol(L)[2], sol.sol(L)[3]])
+    """(x, z) [m] of the tip of the converged extensible elastica (solvers.elastica)."""
+    from solvers.elastica import hanging_cantilever_tip
+    return hanging_cantilever_tip(length=L, radius=R0, young=E, density=RHO, g=G)
 
 
 def run_der(n: int) -> dict:

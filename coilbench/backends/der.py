@@ -91,9 +91,14 @@ def run_cantilever(scene, *, recorder=None, progress=None) -> RunResult:
         steps = max(1, int(math.ceil(mat.density * mat.area * g * L ** 3 / mat.EI / 0.5)))
     if mat.kappa_n > 0:
         steps = max(steps, int(math.ceil(mat.kappa_n * L / 0.3)))
+    # The static Newton is globalised (energy line search, displacement-capped steps), so load continuation
+    # is only an aid: a few increments suffice even for a rod hanging far beyond L_gb.
+    steps = min(steps, 20)
     weight = mat.density * mat.area * L * max(g, 0.0)
     scale = max(weight, abs(p["cantilever.tip_force"]), mat.EI / L ** 2)
-    settings = NewtonSettings(force_tol=p["numerics.newton_tol"] * scale, max_iter=p["numerics.newton_max_iter"],
+    # Statics from the straight state may need many capped steps (at most dl/2 per iteration).
+    static_iter = max(p["numerics.newton_max_iter"], int(4 * n) + 50)
+    settings = NewtonSettings(force_tol=p["numerics.newton_tol"] * scale, max_iter=static_iter,
                               twist=p["run.twist"])
     if progress:
         progress(0.0, f"static Newton, {n} segments, {steps} load steps")

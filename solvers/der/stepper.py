@@ -302,6 +302,20 @@ def solve_static(rod: Rod, *, constraints: Constraints, env: Environment, settin
         rod.kappa1_rest, rod.kappa2_rest = k1_full, k2_full
 
 
+def _step_cap(dq, free, *, cap_x: float, cap_theta: float) -> float:
+    """Largest factor <= 1 that keeps every nodal displacement below cap_x [m] and every angle change
+    below cap_theta [rad] for the step dq over the free DOFs."""
+    is_theta = (free % 4) == 3
+    dx = np.abs(dq[~is_theta]).max(initial=0.0)
+    dth = np.abs(dq[is_theta]).max(initial=0.0)
+    f = 1.0
+    if dx > cap_x:
+        f = min(f, cap_x / dx)
+    if dth > cap_theta:
+        f = min(f, cap_theta / dth)
+    return f
+
+
 def _solve_static(rod, constraints, env, settings, loads, load_steps, rest_full):
     loads = loads or Loads()
     fixed = constraints.fixed.copy()
@@ -330,6 +344,10 @@ def _solve_static(rod, constraints, env, settings, loads, load_steps, rest_full)
             r = (w.grad - fext)[w.free]
             return r, float(np.max(np.abs(r * w.scale[w.free]))) if r.size else 0.0
 
+        def potential(qq):
+            _evaluate(rod, qq, w, GJ, False, loads, lam)
+            return float(np.sum(w.en) - fext @ qq)
+
         r, res = resid(q, True)
         converged = res < tol
         it = 0
@@ -339,12 +357,26 @@ def _solve_static(rod, constraints, env, settings, loads, load_steps, rest_full)
                 dq = solve_banded((K.BAND, K.BAND), w.ab, -r, overwrite_ab=True, check_finite=False)
             except (np.linalg.LinAlgError, ValueError) as exc:
                 return StepReport(StepStatus.FAILED, total + it, 0, res, f"singular stiffness matrix ({exc})")
-            alpha = 1.0
+            # Trust region: a Newton step of a soft (bending-dominated) rod from a far-off state can predict
+            # displacements many times the rod length (the linear cantilever sag qL^4/8EI), which no line
+            # search along it recovers from. Cap the largest nodal displacement at half the shortest edge
+            # and the largest angle change at 0.5 rad; near the solution the cap is inactive (full Newton).
+            # Merit: the total potential energy (Armijo) when the loads are conservative and dq descends,
+            # else the largest residual force.
+            alpha = min(1.0, _step_cap(dq, w.free, cap_x=0.5 * float(np.min(rod.l_rest)), cap_theta=0.5))
+            slope = float(r @ dq)
+            use_energy = not (loads is not None and loads.moments) and slope < 0
+            if use_energy:
+                pot0 = potential(q)
             for _ in range(12):
                 qt = q.copy()
                 qt[w.free] += alpha * dq
                 rt, rest = resid(qt, False)
-                if np.isfinite(rest) and rest < res * (1 - 1e-4 * alpha) + 1e-300:
+                if use_energy:
+                    pot = float(np.sum(w.en) - fext @ qt)
+                    if np.isfinite(pot) and np.isfinite(rest) and pot <= pot0 + 1e-4 * alpha * slope:
+                        break
+                elif np.isfinite(rest) and rest < res * (1 - 1e-4 * alpha) + 1e-300:
                     break
                 alpha *= 0.5
             q = qt
