@@ -9,7 +9,8 @@
   <include file="scene.xml"/>
   <compiler autolimits="true"/>
   <!-- discrete integrator: required by 1D flex elasticity in MuJoCo 4; timestep [s] -->
-  <option timestep="0.0029" integrator="discrete" solver="Newton" gravity="0 0 -9.81"/>
+  <option timestep="0.0029" integrator="discrete" solver="Newton" cone="elliptic" impratio="10"
+          gravity="0 0 -9.81"/>
   <worldbody>
     <!-- the feeder: moved kinematically down at the injection speed v; held vertices are tied to it.
          Its own geom has no collisions; mass [kg] is large against the rod's. -->
@@ -26,8 +27,9 @@
              0 0 0.0700  0 0 0.0725  0 0 0.0750  0 0 0.0775  0 0 0.0800  0 0 0.0825  0 0 0.0850  0 0 0.0875
              0 0 0.0900  0 0 0.0925  0 0 0.0950  0 0 0.0975  0 0 0.1000  0 0 0.1025  0 0 0.1050  0 0 0.1075
              0 0 0.1100">
-      <!-- rod-belt contact: solref = (2 * timestep [s], damping ratio 1); no self-collision (as in the DER) -->
-      <contact condim="6" friction="0.5 0.0008 0.0008" solref="0.0058 1" solimp="0.95 0.99 0.0001"
+      <!-- rod-belt contact: solref = (2 * timestep [s], damping ratio 1), stiff solimp (with the elliptic cone and
+           impratio 10 it limits the creep of static friction); no self-collision (as in the DER) -->
+      <contact condim="6" friction="0.5 0.0008 0.0008" solref="0.0058 1" solimp="0.99 0.999 0.0001"
                selfcollide="none"/>
       <!-- inextensibility: direct stiffness solref (-k [1/s^2], -2 sqrt(k) [1/s]) -->
       <edge equality="true" solref="-1e9 -63246" solimp="0.99 0.999 0.0001"/>

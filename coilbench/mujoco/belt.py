@@ -35,6 +35,8 @@ from .rod import RodIndex
 from .settings import MujocoSettings, derive_settings
 
 CONTACT_TOL = 0.25   # a vertex touches the belt when z < r0 (1 + CONTACT_TOL)
+FREEZE_CHECK_STEPS = 10   # steps between updates of the frozen set
+FREEZE_SLIP = 1e-3        # a lying vertex counts as stuck when it slips over the belt slower than this * v
 
 
 @dataclass
@@ -95,14 +97,27 @@ class BeltSim:
         self.hold_eq = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"hold_{k}") for k in range(K)]
         self.twist_eq = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"twist_hold_{k}")
                          for k in range(K + 1)]
+        # run.damping c [1/s]: a viscous force -c m v on every vertex, as in the DER
+        c = p.get("run.damping", 0.0)
+        if c > 0:
+            ok = self.idx.vert_dadr[:, 0] >= 0
+            m.dof_damping[self.idx.vert_dadr[ok].ravel()] = c * np.repeat(m.body_mass[self.idx.body[ok]], 3)
         self.idx.set_start_pose(d, self.layout.start_points)
         self.i_low = self.layout.i_nozzle                # lowest held vertex (the clamp)
+        self.n_frozen = 0                                # vertices 0 .. n_frozen-1 are frozen
+        self.frozen_xy = np.zeros((self.idx.n_nodes, 2))
+        self.frozen_t = np.zeros(self.idx.n_nodes)
+        lgb = self.scene.derived()["Lgb_m"]
+        self.freeze_behind = int(math.ceil(p["belt.alpha"] * lgb / self.dl))   # vertices behind the contact
         # held vertices feel no gravity (their support is the feeder); released ones do
         m.body_gravcomp[self.idx.body[self.i_low:]] = 1.0
         m.body_gravcomp[self.feeder_body] = 1.0
         self.z_top0 = self.layout.start_points[:, 2].copy()
         self._retarget()
         self._drive_held(0.0)
+        # the held part (equality window included) moves with the feeder from the start
+        va = self.idx.vert_dadr[self.i_low:]
+        d.qvel[va[:, 2]] = -self.v
         mujoco.mj_forward(m, d)
 
     def feeder_z(self, t: float) -> float:
@@ -149,22 +164,68 @@ class BeltSim:
     def step(self) -> None:
         import mujoco
         d = self.d
-        # release every held vertex that has passed the release height
+        # release every held vertex that will have passed the release height at the end of this step
         released = False
+        first = self.i_low
         while self.i_low < self.idx.n_nodes - len(self.hold_eq) - 1:
-            z = self.z_top0[self.i_low] + self.feeder_z(d.time)
+            z = self.z_top0[self.i_low] + self.feeder_z(d.time + self.m.opt.timestep)   # at the step's end
             if z > self.release_height:
                 break
             self.i_low += 1
             released = True
         if released:
-            self.m.body_gravcomp[self.idx.body[: self.i_low]] = 0.0
+            self.m.body_gravcomp[self.idx.body[first: self.i_low]] = 0.0   # released vertices feel gravity
             self._retarget()
         self._drive_held(d.time)
+        if self.settings.freeze:
+            self._freeze()
         t0 = time.perf_counter()
         mujoco.mj_step(self.m, d)
         self.wall_step_s += time.perf_counter() - t0
+        if self.settings.freeze and self.n_frozen:
+            self._apply_frozen()        # within the step they answered their neighbours; put them back
         self.steps += 1
+
+    def _freeze(self) -> None:
+        """Freeze the vertices more than ``freeze_behind`` vertices behind the contact point that also stick
+        (slip speed over the belt < FREEZE_SLIP * v, measured over FREEZE_CHECK_STEPS steps), and carry the
+        frozen ones with the belt (x = x_f + vb (t - t_f), y = y_f, z = r0 (1 + lift), twist fixed).
+
+        Frozen vertices stay in the model (MuJoCo cannot remove bodies) but make no contacts. Their state is
+        written before and after every step; within a step they still answer their neighbours' forces (at
+        the freeze boundary by a few 0.01 r0), which is alpha L_gb away from the heel."""
+        d, idx = self.d, self.idx
+        if self.steps % FREEZE_CHECK_STEPS == 0:
+            x = self.positions()
+            prev, self._freeze_prev = getattr(self, "_freeze_prev", None), (d.time, x[:, :2].copy())
+            ic = self.contact_index(x)
+            target = ic - self.freeze_behind
+            if prev is not None and target > self.n_frozen and d.time > prev[0]:
+                # only vertices that really stick: slip speed relative to the belt below FREEZE_SLIP * v
+                rel = (x[:target, :2] - prev[1][:target]) / (d.time - prev[0]) - np.array([self.vb, 0.0])
+                slipping = np.nonzero(np.linalg.norm(rel, axis=1) >= FREEZE_SLIP * self.v)[0]
+                target = min(target, int(slipping[0])) if len(slipping) else target
+            if prev is not None and target > self.n_frozen:
+                new = np.arange(self.n_frozen, target)
+                self.frozen_xy[new] = x[new, :2]
+                self.frozen_t[new] = d.time
+                self.m.body_gravcomp[idx.body[new]] = 1.0
+                self.n_frozen = target
+        if self.n_frozen:
+            self._apply_frozen()
+
+    def _apply_frozen(self) -> None:
+        d, idx, n = self.d, self.idx, self.n_frozen
+        qa, va = idx.vert_qadr[:n], idx.vert_dadr[:n]
+        rest = idx.rest_positions[:n]
+        d.qpos[qa[:, 0]] = self.frozen_xy[:n, 0] + self.vb * (d.time - self.frozen_t[:n]) - rest[:, 0]
+        d.qpos[qa[:, 1]] = self.frozen_xy[:n, 1] - rest[:, 1]
+        d.qpos[qa[:, 2]] = self.r0 * (1.0 + self.settings.freeze_lift) - rest[:, 2]
+        d.qvel[va[:, 0]] = self.vb
+        d.qvel[va[:, 1]] = 0.0
+        d.qvel[va[:, 2]] = 0.0
+        tq = idx.twist_dadr[:n]
+        d.qvel[tq[tq >= 0]] = 0.0
 
     @property
     def t(self) -> float:

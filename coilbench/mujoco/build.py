@@ -24,6 +24,9 @@ from .settings import MujocoSettings, derive_settings
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 CANTILEVER_HEIGHT = 0.3   # [m] height of the cantilever's clamp above the (unused) belt plane
+#: Contact impedance (dmin, dmax, width [m]): the stiff end of MuJoCo's range, as for the edge constraints;
+#: with the default (0.9, 0.95) soft static friction lets a rod stuck on the belt creep (measured 9e-3 v).
+CONTACT_SOLIMP = "0.99 0.999 0.0001"
 
 
 def template_path(name: str) -> Path:
@@ -101,17 +104,20 @@ def belt_layout(scene, settings: MujocoSettings) -> RodLayout:
     top = np.array([0.0, 0.0, H + n_held * dl])
     start = np.zeros((n_nodes, 3))
     start[:, 2] = top[2] - dl * np.arange(n_nodes)[::-1]
-    # symmetry breaking: tilt the free part so the tip is offset laterally by +-perturbation
+    # symmetry breaking: tilt the free part so the tip is offset horizontally by `perturbation` in a seeded
+    # random direction (both the x-z and the y-z mirror symmetries must be broken: with vb = 0 an offset
+    # along y alone keeps the motion in the y-z plane, and the rod folds instead of coiling)
     rng = np.random.default_rng(p["run.seed"])
-    sign = 1.0 if rng.random() < 0.5 else -1.0
+    phi = 2.0 * math.pi * rng.random()
     frac = np.clip((n_free - np.arange(n_nodes)) / max(n_free, 1), 0.0, None)
-    start[:, 1] = sign * settings.perturbation * frac
+    start[:, 0] = math.cos(phi) * settings.perturbation * frac
+    start[:, 1] = math.sin(phi) * settings.perturbation * frac
     kappa = p["rod.kappa_n"]
     if kappa > 0:
         rest = arc_points(n_nodes, dl, kappa) + np.array([0.0, 0.0, start[0, 2]])
     else:
         rest = start.copy()
-        rest[:, 1] = 0.0
+        rest[:, :2] = 0.0
     return RodLayout(rest_points=rest, start_points=start, dl=dl, i_nozzle=n_free)
 
 
@@ -156,6 +162,8 @@ def _option(root: ET.Element, scene, s: MujocoSettings) -> None:
     opt.set("timestep", _fmt(s.timestep))
     opt.set("integrator", "discrete")
     opt.set("solver", s.solver)
+    opt.set("cone", s.cone)
+    opt.set("impratio", _fmt(s.impratio))
     opt.set("gravity", f"0 0 {_fmt(-(scene.params.get('run.gravity', 9.81)))}")
 
 
@@ -182,6 +190,7 @@ def belt_model_xml(scene, settings: MujocoSettings | None = None) -> tuple[str, 
     c.set("condim", "6")
     c.set("friction", fric)
     c.set("solref", f"{_fmt(s.contact_timeconst)} {_fmt(s.contact_dampratio)}")
+    c.set("solimp", CONTACT_SOLIMP)
     # connect equalities for the held vertices nearest the nozzle, and twist-joint equalities for the
     # held edges (activated / released at run time through d.eq_active)
     eq = root.find("equality")
@@ -210,6 +219,35 @@ def cantilever_model_xml(scene, settings: MujocoSettings | None = None) -> tuple
     fc = root.find("worldbody").find("flexcomp")
     _rod_common(fc, scene, s, layout)
     return _tostring(root), layout
+
+
+def lying_rod_xml(scene, *, direction: str, length: float, settings: MujocoSettings | None = None) -> str:
+    """The belt scene's belt and rod settings, with a straight rod of ``length`` [m] lying on the belt along
+    ``direction`` ('x', along the belt velocity, or 'y', across it) and no nozzle: used to test the belt."""
+    if direction not in ("x", "y"):
+        raise ValueError(f"direction: must be 'x' or 'y', got {direction!r}")
+    s = settings or derive_settings(scene)
+    p = scene.params
+    dl = p["numerics.dl"]
+    n = int(round(length / dl)) + 1
+    pts = np.zeros((n, 3))
+    pts[:, 0 if direction == "x" else 1] = dl * np.arange(n) - 0.5 * dl * (n - 1)
+    pts[:, 2] = p["rod.radius"]
+    layout = RodLayout(rest_points=pts, start_points=pts, dl=dl, i_nozzle=-1)
+    root = _load_template("belt")
+    _option(root, scene, s)
+    wb = root.find("worldbody")
+    fric = f"{_fmt(s.friction)} {_fmt(s.torsional_friction)} {_fmt(s.rolling_friction)}"
+    belt = wb.find("geom[@name='belt']")
+    belt.set("surfacevel", f"{_fmt(p['belt.speed'])} 0 0 0 0 0")
+    belt.set("friction", fric)
+    fc = wb.find("flexcomp")
+    _rod_common(fc, scene, s, layout)
+    c = fc.find("contact")
+    c.set("friction", fric)
+    c.set("solref", f"{_fmt(s.contact_timeconst)} {_fmt(s.contact_dampratio)}")
+    c.set("solimp", CONTACT_SOLIMP)
+    return _tostring(root)
 
 
 def free_rod_xml(points: np.ndarray, *, radius: float, density: float, young: float, poisson: float,

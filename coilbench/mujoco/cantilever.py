@@ -19,20 +19,38 @@ from .settings import derive_settings, physical_time
 STILL_SPEED = 1e-7   # [m/s] tip speed below which the rod counts as at rest
 
 
+def check_load(scene, backend: str = "mujoco") -> None:
+    """The MuJoCo cantilevers model cantilever.load = 'gravity' and 'tip-force' (no end moment)."""
+    from ..schema import ConfigError
+    p = scene.params
+    if p.get("cantilever.load", "gravity") == "end-moment":
+        raise ConfigError(f"cantilever.load: must be 'gravity' or 'tip-force' [-] for --backend {backend} "
+                          "(an end moment is not modelled there), got 'end-moment'")
+    if p.get("cantilever.load") == "tip-force" and p["cantilever.tip_force"] == 0:
+        raise ConfigError("cantilever.tip_force: must be nonzero for cantilever.load = 'tip-force' [N], got 0.0")
+
+
 def cantilever_closed_form(scene) -> float:
-    """Small-deflection tip sag [m] of a clamped rod under its own weight, q L^4 / (8 EI)."""
+    """Small-deflection tip sag [m]: q L^4 / (8 EI) under its own weight, P L^3 / (3 EI) under a tip force P
+    (gravity off, as in the DER backend)."""
     p = scene.params
     r, E, rho, L = p["rod.radius"], p["rod.young"], p["rod.density"], p["rod.length"]
+    EI = E * math.pi * r ** 4 / 4.0
+    if p.get("cantilever.load", "gravity") == "tip-force":
+        return p["cantilever.tip_force"] * L ** 3 / (3.0 * EI)
     q = rho * math.pi * r ** 2 * (p.get("run.gravity", 9.81) or 0.0)
-    return q * L ** 4 / (8.0 * E * math.pi * r ** 4 / 4.0)
+    return q * L ** 4 / (8.0 * EI)
 
 
 def build(scene, settings=None):
     import mujoco
+    check_load(scene)
     s = settings or derive_settings(scene)
     xml, layout = cantilever_model_xml(scene, s)
     spec = mujoco.MjSpec.from_string(xml)
     m = spec.compile()
+    if scene.params.get("cantilever.load") == "tip-force":
+        m.opt.gravity[:] = 0.0
     period = physical_time(scene)
     omega1 = 2.0 * math.pi / period
     # Rayleigh bending damping of the flex (time units): critical for the first mode
@@ -50,6 +68,8 @@ def run_cantilever(scene, *, recorder=None, progress=None):
     import mujoco
     m, idx, layout, s, xml = build(scene)
     d = mujoco.MjData(m)
+    if scene.params.get("cantilever.load") == "tip-force":
+        d.xfrc_applied[idx.body[-1], 2] = -scene["cantilever.tip_force"]   # downward for a positive force
     mujoco.mj_forward(m, d)
     period = physical_time(scene)
     n_max = int(math.ceil(scene["run.duration"] / s.timestep))

@@ -48,9 +48,15 @@ class RodIndex:
         self.rest_positions = np.array(m.body_pos[self.body], dtype=float)   # qpos0 vertex positions
 
     def positions(self, d) -> np.ndarray:
-        """Vertex positions (n_nodes, 3) [m]."""
+        """Vertex positions (n_nodes, 3) [m] at the current d.time.
+
+        Computed from qpos (rest position + slide displacements): ``d.flexvert_xpos`` is filled by the
+        kinematics at the start of ``mj_step`` and so lags one step behind after it."""
         adr = int(self.m.flex_vertadr[self.flex])
-        return np.array(d.flexvert_xpos[adr:adr + self.n_nodes], dtype=float)
+        x = np.array(d.flexvert_xpos[adr:adr + self.n_nodes], dtype=float)
+        ok = self.vert_qadr[:, 0] >= 0
+        x[ok] = self.rest_positions[ok] + d.qpos[self.vert_qadr[ok]]
+        return x
 
     def twist(self, d) -> np.ndarray:
         """Material angle of each edge relative to its reference frame (n_edges,) [rad]; 0 if clamped."""

@@ -119,7 +119,8 @@ def run_belt(scene, *, recorder=None, progress=None) -> RunResult:
     fed_err = np.asarray(ser["fed_length"]) - (sim.layout.i_nozzle * sim.dl + scene["deploy.speed"] * tt)
     clamp = np.asarray(ser["clamp_height"]) - sim.H
     metrics = {
-        "n_nodes": sim.idx.n_nodes, "n_free_final": sim.i_low, "timestep_s": s.timestep,
+        "n_nodes": sim.idx.n_nodes, "n_free_final": sim.i_low, "n_frozen_final": sim.n_frozen,
+        "timestep_s": s.timestep, "contacts_final": int(sim.d.ncon), "constraint_rows_final": int(sim.d.nefc),
         "step_cost_ms": 1e3 * sim.wall_step_s / max(sim.steps, 1),
         "cost_per_sim_second_s": sim.wall_step_s / max(sim.t, 1e-12),
         "max_strain": worst_strain,

@@ -32,10 +32,21 @@ SECTIONS = {"mujoco": [
     P("mujoco.torsional_friction", 0.0, "m", "torsional friction (condim 6); 0 = derive: friction * rod.radius",
       lo=0.0, hi=1.0),
     P("mujoco.solver", "Newton", "-", "MuJoCo constraint solver", choices=("Newton", "CG")),
+    P("mujoco.cone", "elliptic", "-", "friction cone; elliptic with impratio > 1 limits the creep of soft "
+      "static friction", choices=("elliptic", "pyramidal")),
+    P("mujoco.impratio", 10.0, "-", "frictional-to-normal constraint impedance ratio: larger = less creep of a "
+      "rod stuck on the belt (measured slip over the belt 9e-3 v at 1 with a pyramidal cone, 4e-4 v at 10 "
+      "elliptic)", lo=1.0, hi=1e3),
     P("mujoco.held_constrained", 3, "-", "held vertices above the nozzle tied to the feeder by equality "
       "constraints; the rest of the held rod is moved kinematically (cheaper)", lo=2, hi=1000),
-    P("mujoco.perturbation", 1e-4, "m", "lateral (y) offset of the rod's free tip at t = 0, breaking the "
-      "x-z mirror symmetry (scaled by a seeded random sign)", lo=0.0, hi=0.1),
+    P("mujoco.perturbation", 1e-4, "m", "horizontal offset of the rod's free tip at t = 0 (the hanging part is "
+      "tilted), in a direction drawn from run.seed; breaks the x-z and y-z mirror symmetries", lo=0.0, hi=0.1),
+    P("mujoco.freeze", False, "-", "freeze the rod lying more than belt.alpha * L_gb behind the contact point "
+      "that sticks (slips < 1e-3 v): it is carried kinematically at vb, lifted clear of the belt by "
+      "mujoco.freeze_lift * rod.radius so that it makes no contacts, and its twist is fixed. Off by default: "
+      "the still-creeping rod next to the frozen part stretches the boundary edge (0.23 % measured)"),
+    P("mujoco.freeze_lift", 0.01, "-", "lift of frozen vertices above the belt, in units of rod.radius",
+      lo=1e-4, hi=1.0),
     P("mujoco.record_stride", 0, "-", "steps between recorded frames; 0 = derive: about 0.05 s of sim time",
       lo=0, hi=10**9),
 ]}

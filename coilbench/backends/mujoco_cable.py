@@ -1,0 +1,44 @@
+"""Backend 'mujoco-cable': MuJoCo 3.x ``<composite type="cable">`` with the ``mujoco.elasticity.cable`` plugin.
+
+Scenes: 'belt' and 'cantilever' (see :mod:`coilbench.mujoco.cable` for the model, the derived time step
+and damping, and the limits). MuJoCo 4 removed composite cables: with MuJoCo 4 installed, ``available()``
+says so and points to ``--backend mujoco``. The tests of this backend run in a second environment with
+mujoco==3.17.0 (``.venv-cable``; ``python3 tools/quickstart.py test`` creates it).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+SCENE_KINDS = ("belt", "cantilever")
+
+
+def available() -> str | None:
+    from ..mujoco import mujoco_version
+    v = mujoco_version()
+    if v is None:
+        return "MuJoCo is not installed (pip install mujoco==3.17.0)"
+    if int(v.split(".")[0]) >= 4:
+        return (f"backend 'mujoco-cable' needs MuJoCo 3.x (composite cable + cable plugin, removed in 4.0); the "
+                f"installed MuJoCo is {v}: use --backend mujoco, or the second environment .venv-cable "
+                "(mujoco==3.17.0)")
+    return None
+
+
+def model_xml(scene) -> str:
+    from ..mujoco.cable import cable_model_xml
+    return cable_model_xml(scene)[0]
+
+
+def save_model(scene, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(model_xml(scene))
+    return path
+
+
+def run(scene, out_dir, *, recorder=None, progress=None):
+    from ..mujoco.cable import run_cable
+    res = run_cable(scene, recorder=recorder, progress=progress)
+    if out_dir is not None:
+        res.files["model"] = str(save_model(scene, Path(out_dir) / "model.xml"))
+    return res

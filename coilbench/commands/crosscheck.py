@@ -1,0 +1,49 @@
+"""``coilbench crosscheck SCENE [--backends der,mujoco] [--set KEY=VALUE ...] [--out DIR]``.
+
+Runs the scene on each backend into DIR/<backend>/ and writes DIR/report.md, DIR/report.json and PNG
+figures comparing them (see :mod:`coilbench.crosscheck`). Exit code 0 when every backend ran and every
+comparison passed, 1 otherwise (the report is written either way), 2 for bad input.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+DEFAULT_BACKENDS = "der,mujoco"
+
+
+def register(sub) -> None:
+    p = sub.add_parser("crosscheck", help="run a scene on several backends and compare them")
+    p.add_argument("scene", help="preset name or path to a .toml scene file")
+    p.add_argument("--backends", default=DEFAULT_BACKENDS,
+                   help=f"comma-separated backends, the first is the reference (default {DEFAULT_BACKENDS})")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one parameter by its dotted key (SI units); repeatable")
+    p.add_argument("--out", "-o", help="output folder (default runs/crosscheck-SCENE)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress output")
+    p.set_defaults(func=_cmd)
+
+
+def _cmd(args) -> int:
+    from ..backends import check_backend
+    from ..scene import load_scene, parse_set
+    from ..schema import ConfigError
+    scene = load_scene(args.scene, parse_set(args.set))
+    backends = [b.strip() for b in args.backends.split(",") if b.strip()]
+    if not backends:
+        raise ConfigError(f"--backends: must name at least one backend, got {args.backends!r}")
+    if len(set(backends)) != len(backends):
+        raise ConfigError(f"--backends: each backend at most once, got {args.backends!r}")
+    for b in backends:
+        check_backend(b, scene.kind)
+    out = Path(args.out) if args.out else Path("runs") / f"crosscheck-{scene.name}"
+    from ..crosscheck import crosscheck
+    rep = crosscheck(scene, backends, out, quiet=args.quiet)
+    status = ", ".join(f"{b['backend']}={b['status']}" for b in rep["backends"])
+    print(f"\ncross-check of {scene.name}: {status}")
+    for c in rep["comparisons"]:
+        res = "info" if c["passed"] is None else ("PASS" if c["passed"] else "FAIL")
+        vals = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in c["values"].items())
+        print(f"  {c['name']:<28} {res:<5} {vals}")
+    print(f"report: {(out / 'report.md').resolve()}")
+    ran = all(b["status"] == "ok" for b in rep["backends"])
+    return 0 if ran and rep["passed"] is not False else 1

@@ -1,0 +1,383 @@
+"""Cross-check one scene on several backends: comparisons, report.md / report.json and figures.
+
+Each backend runs through :func:`coilbench.cli.run_scene` into ``OUT/<backend>/``. The comparison reads
+what every backend writes (summary.json, final_state.npz, trace.csv, series.npz) and recomputes the
+shared quantities the same way for all of them, so that no backend's own conventions leak in:
+
+belt scenes
+- ``pattern``: the label of :func:`coilbench.patterns.classify.classify_trace` on each trace (pass: equal);
+- ``coil_radius_bar``, ``amplitude_bar``, ``wavelength_bar``: :func:`coilbench.patterns.metrics.trace_metrics`
+  (pass: relative difference <= TOL_GEOMETRY);
+- ``contact_distance``: horizontal distance of the contact point from the nozzle axis at the end of the run
+  (pass: relative difference <= TOL_GEOMETRY, or absolute <= 2 dl, the discretisation of both);
+- ``heel_rms``: RMS distance between the suspended centrelines (contact point to nozzle, resampled by
+  arclength) at the final time, over L_gb (pass: <= TOL_HEEL_RMS L_gb);
+- ``heel_twist``: total twist of the suspended part, when both backends report ``heel_twist_final_rad``
+  (pass: absolute difference <= TOL_TWIST rad, relative when large);
+- ``wall_time``, ``cost_per_sim_second``: reported as ratios (information, no pass/fail).
+cantilever scenes
+- ``tip_deflection`` (pass: relative difference <= TOL_TIP) and ``deflection_curve_rms``: the RMS
+  difference of the deflection curves w(x) on 0.1 L <= x <= L over the tip sag (pass: <= TOL_TIP).
+The reference of every relative difference is the first backend (the DER by default).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+TOL_GEOMETRY = 0.10      # relative, on pattern dimensions and the contact point
+TOL_HEEL_RMS = 0.10      # [L_gb]
+TOL_TWIST = 0.5          # [rad] absolute (or relative 10 % when both exceed 5 rad)
+TOL_TIP = 0.02           # relative, cantilever tip sag
+CONTACT_TOL = 0.25       # a node touches the belt when z < r0 (1 + CONTACT_TOL)
+HEEL_SAMPLES = 50
+
+
+@dataclass(frozen=True, kw_only=True)
+class Comparison:
+    """One line of the report. ``values`` maps backend -> value; rel_diff is against the first backend."""
+    name: str
+    unit: str
+    values: dict
+    rel_diff: float | None
+    tolerance: str
+    passed: bool | None          # None: information only, or not comparable
+    note: str = ""
+
+
+@dataclass
+class BackendRun:
+    backend: str
+    status: str
+    message: str
+    summary: dict | None = None
+    positions: np.ndarray | None = None
+    trace: np.ndarray | None = None
+    series: dict | None = None
+    out_dir: Path | None = None
+
+
+# ---------------------------------------------------------------------------- running
+
+def run_backends(scene, backends: list[str], out: Path, *, quiet: bool = False) -> list[BackendRun]:
+    from .backends import load_backend
+    from .cli import run_scene
+    from .schema import ConfigError
+    runs = []
+    for b in backends:
+        d = out / b
+        try:
+            load_backend(b, scene.kind)
+        except ConfigError as exc:
+            runs.append(BackendRun(backend=b, status="unavailable", message=str(exc)))
+            continue
+        summary = run_scene(scene, b, d, quiet=quiet)
+        if not quiet:
+            print(f"\n[crosscheck] {b}: {summary['status']} ({summary['message']}), "
+                  f"wall {summary['wall_time_s']:.1f} s", flush=True)
+        runs.append(load_run(b, d, summary))
+    return runs
+
+
+def load_run(backend: str, d: Path, summary: dict | None = None) -> BackendRun:
+    summary = summary or json.loads((d / "summary.json").read_text())
+    r = BackendRun(backend=backend, status=summary["status"], message=summary["message"], summary=summary, out_dir=d)
+    if (d / "final_state.npz").exists():
+        with np.load(d / "final_state.npz") as z:
+            r.positions = np.array(z["positions"])
+    if (d / "trace.csv").exists():
+        tr = np.loadtxt(d / "trace.csv", delimiter=",", skiprows=1, ndmin=2)
+        r.trace = tr.reshape(-1, 2)
+    if (d / "series.npz").exists():
+        with np.load(d / "series.npz") as z:
+            r.series = {k: np.array(z[k]) for k in z.files}
+    return r
+
+
+# ---------------------------------------------------------------------------- geometry
+
+def resample(x: np.ndarray, n: int) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if len(x) < 2:
+        return np.repeat(x[:1], n, axis=0)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(x, axis=0), axis=1))])
+    u = np.linspace(0.0, s[-1], n)
+    return np.stack([np.interp(u, s, x[:, j]) for j in range(x.shape[1])], axis=1)
+
+
+def heel_from_positions(x: np.ndarray, *, height: float, radius: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """The suspended centreline (k, 3) [m], ordered from the nozzle down to the contact point, and the
+    contact node position (3,) (None if the rod does not touch the belt).
+
+    Works for any node ordering: it starts at the node nearest the nozzle (0, 0, H) and walks towards the
+    end whose first step goes down, stopping at the first node touching the belt."""
+    x = np.asarray(x, dtype=float)
+    i0 = int(np.argmin(np.linalg.norm(x - np.array([0.0, 0.0, height]), axis=1)))
+    down = -1
+    if i0 + 1 < len(x) and (i0 == 0 or x[i0 + 1, 2] < x[i0 - 1, 2]):
+        down = 1
+    idx = range(i0, len(x)) if down == 1 else range(i0, -1, -1)
+    out = []
+    for i in idx:
+        out.append(x[i])
+        if x[i, 2] < radius * (1.0 + CONTACT_TOL):
+            return np.array(out), x[i].copy()
+    return np.array(out), None
+
+
+def _rel(a, b):
+    if a is None or b is None:
+        return None
+    a, b = float(a), float(b)
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return None
+    if a == 0.0:
+        return 0.0 if b == 0.0 else None
+    return (b - a) / abs(a)
+
+
+def _metrics_of(run: BackendRun, lgb: float) -> dict:
+    if run.trace is None or len(run.trace) < 4:
+        return {}
+    out = {}
+    try:
+        from .patterns.metrics import trace_metrics
+        out.update(trace_metrics(run.trace, lgb))
+    except ImportError:
+        pass
+    except Exception as exc:   # a trace too short for the metrics: report, do not fail the cross-check
+        out["_error"] = repr(exc)
+    try:
+        from .patterns.classify import classify_trace
+        c = classify_trace(run.trace, lgb)
+        out["pattern"] = c.label
+        out["pattern_confidence"] = c.confidence
+    except ImportError:
+        pass
+    except Exception as exc:
+        out["_error"] = repr(exc)
+    return out
+
+
+# ---------------------------------------------------------------------------- comparisons
+
+def compare(scene, runs: list[BackendRun]) -> tuple[list[Comparison], dict]:
+    ok = [r for r in runs if r.summary is not None and r.positions is not None]
+    extras: dict = {"per_backend": {}}
+    comps: list[Comparison] = []
+    if len(ok) < 1:
+        return comps, extras
+    names = [r.backend for r in ok]
+    if scene.kind == "belt":
+        lgb = scene.derived()["Lgb_m"]
+        H, r0, dl = scene["deploy.height"], scene["rod.radius"], scene["numerics.dl"]
+        mets = {r.backend: _metrics_of(r, lgb) for r in ok}
+        extras["per_backend"] = {b: {k: v for k, v in m.items() if not k.startswith("_")} for b, m in mets.items()}
+        labels = {b: mets[b].get("pattern") for b in names}
+        comps.append(Comparison(name="pattern", unit="-", values=labels, rel_diff=None, tolerance="equal labels",
+                                passed=(len(set(labels.values())) == 1 and None not in labels.values())
+                                if len(names) > 1 else None))
+        for key, unit in (("coil_radius_bar", "L_gb"), ("amplitude_bar", "L_gb"), ("wavelength_bar", "L_gb"),
+                          ("drift_ratio", "-")):
+            vals = {b: mets[b].get(key) for b in names}
+            if all(v is None for v in vals.values()):
+                continue
+            rd = _rel(vals[names[0]], vals[names[-1]]) if len(names) > 1 else None
+            comps.append(Comparison(name=key, unit=unit, values=vals, rel_diff=rd,
+                                    tolerance=f"abs(rel) <= {TOL_GEOMETRY:.0%}",
+                                    passed=None if rd is None else abs(rd) <= TOL_GEOMETRY,
+                                    note="" if rd is not None or len(names) == 1 else "not defined for every backend"))
+        heels, contacts = {}, {}
+        for r in ok:
+            h, c = heel_from_positions(r.positions, height=H, radius=r0)
+            heels[r.backend], contacts[r.backend] = h, c
+        cd = {b: (float(np.hypot(c[0], c[1])) if c is not None else None) for b, c in contacts.items()}
+        rd = _rel(cd[names[0]], cd[names[-1]]) if len(names) > 1 else None
+        absd = (abs(cd[names[0]] - cd[names[-1]]) if len(names) > 1 and None not in (cd[names[0]], cd[names[-1]])
+                else None)
+        comps.append(Comparison(name="contact_distance", unit="m", values=cd, rel_diff=rd,
+                                tolerance=f"abs(rel) <= {TOL_GEOMETRY:.0%} or abs(diff) <= 2 dl",
+                                passed=None if rd is None else (abs(rd) <= TOL_GEOMETRY or absd <= 2 * dl)))
+        cxy = {b: (None if c is None else [float(c[0]), float(c[1])]) for b, c in contacts.items()}
+        extras["contact_xy_m"] = cxy
+        if len(names) > 1 and all(contacts[b] is not None for b in names):
+            a, b = (resample(heels[n], HEEL_SAMPLES) for n in (names[0], names[-1]))
+            rms = float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1)))) / lgb
+            comps.append(Comparison(name="heel_rms", unit="L_gb", values={f"{names[0]} vs {names[-1]}": rms},
+                                    rel_diff=None, tolerance=f"<= {TOL_HEEL_RMS} L_gb", passed=rms <= TOL_HEEL_RMS,
+                                    note=f"final time t = {ok[0].summary['sim_time_s']:.4g} s"))
+        extras["heels"] = {b: h.tolist() for b, h in heels.items()}
+        tw = {r.backend: r.summary["metrics"].get("heel_twist_final_rad") for r in ok}
+        if len(names) > 1 and all(v is not None for v in tw.values()):
+            a, b = tw[names[0]], tw[names[-1]]
+            big = min(abs(a), abs(b)) > 5.0
+            rd = _rel(a, b)
+            comps.append(Comparison(name="heel_twist", unit="rad", values=tw, rel_diff=rd,
+                                    tolerance=f"abs(diff) <= {TOL_TWIST} rad (abs(rel) <= 10 % above 5 rad)",
+                                    passed=(abs(rd) <= 0.1) if big else abs(b - a) <= TOL_TWIST))
+        elif any(v is not None for v in tw.values()):
+            comps.append(Comparison(name="heel_twist", unit="rad", values=tw, rel_diff=None, tolerance="-",
+                                    passed=None, note="not reported by every backend"))
+    elif scene.kind == "cantilever":
+        tip = {r.backend: r.summary["metrics"].get("tip_deflection_m") for r in ok}
+        if any(v is None for v in tip.values()):   # compute from positions (clamp at the first node)
+            for r in ok:
+                if tip[r.backend] is None:
+                    tip[r.backend] = float(r.positions[0, 2] - r.positions[-1, 2])
+        rd = _rel(tip[names[0]], tip[names[-1]]) if len(names) > 1 else None
+        comps.append(Comparison(name="tip_deflection", unit="m", values=tip, rel_diff=rd,
+                                tolerance=f"abs(rel) <= {TOL_TIP:.0%}", passed=None if rd is None else abs(rd) <= TOL_TIP))
+        try:
+            from .mujoco.cantilever import cantilever_closed_form
+            comps.append(Comparison(name="tip_deflection_small_deflection_closed_form", unit="m",
+                                    values={"qL^4/8EI": cantilever_closed_form(scene)}, rel_diff=None,
+                                    tolerance="-", passed=None, note="reference, valid for sag << L"))
+        except ImportError:
+            pass
+        if len(names) > 1:
+            # deflection curves w(x) = z(x) - z(clamp), on x in [0.1 L, L], RMS over the larger tip sag
+            L = scene["rod.length"]
+            xs = np.linspace(0.1 * L, 0.999 * L, HEEL_SAMPLES)
+            ws = []
+            for r in (ok[0], ok[-1]):
+                x = r.positions
+                zc = np.interp(0.0, x[:, 0], x[:, 2])
+                ws.append(np.interp(xs, x[:, 0], x[:, 2] - zc))
+            scale = max(abs(ws[0][-1]), abs(ws[1][-1]), 1e-300)
+            rms = float(np.sqrt(np.mean((ws[0] - ws[1]) ** 2))) / scale
+            comps.append(Comparison(name="deflection_curve_rms", unit="tip sag",
+                                    values={f"{names[0]} vs {names[-1]}": rms}, rel_diff=None,
+                                    tolerance=f"<= {TOL_TIP} tip sag", passed=rms <= TOL_TIP,
+                                    note="w(x) on 0.1 L <= x <= L"))
+    wall = {r.backend: r.summary["wall_time_s"] for r in ok}
+    cps = {r.backend: (r.summary["wall_time_s"] / r.summary["sim_time_s"] if r.summary["sim_time_s"] > 0 else None)
+           for r in ok}
+    comps.append(Comparison(name="wall_time", unit="s", values=wall,
+                            rel_diff=_rel(wall[names[0]], wall[names[-1]]) if len(names) > 1 else None,
+                            tolerance="information", passed=None))
+    if any(v is not None for v in cps.values()):
+        comps.append(Comparison(name="cost_per_sim_second", unit="s/s", values=cps,
+                                rel_diff=_rel(cps[names[0]], cps[names[-1]]) if len(names) > 1 else None,
+                                tolerance="information", passed=None,
+                                note="" if all(v is not None for v in cps.values()) else
+                                "a static solve has no simulated time"))
+    return comps, extras
+
+
+# ---------------------------------------------------------------------------- report
+
+def _fmt(v) -> str:
+    if v is None:
+        return "n/a"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def figures(scene, runs: list[BackendRun], extras: dict, out: Path) -> dict:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    files = {}
+    ok = [r for r in runs if r.positions is not None]
+    if scene.kind == "belt":
+        lgb = scene.derived()["Lgb_m"]
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+        for r in ok:
+            if r.trace is not None and len(r.trace):
+                ax.plot(r.trace[:, 0] / lgb, r.trace[:, 1] / lgb, lw=1, label=r.backend)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x / L_gb (belt frame)")
+        ax.set_ylabel("y / L_gb")
+        ax.set_title(f"{scene.name}: deposited traces")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(out / "traces.png", dpi=120)
+        plt.close(fig)
+        files["traces"] = str(out / "traces.png")
+        fig, axs = plt.subplots(1, 2, figsize=(9, 4.5))
+        for b, h in extras.get("heels", {}).items():
+            h = np.asarray(h)
+            if len(h):
+                axs[0].plot(h[:, 0] / lgb, h[:, 2] / lgb, label=b)
+                axs[1].plot(h[:, 1] / lgb, h[:, 2] / lgb, label=b)
+        for ax, xl in zip(axs, ("x / L_gb", "y / L_gb")):
+            ax.plot([0], [scene["deploy.height"] / lgb], "kv", label="nozzle")
+            ax.axhline(0.0, color="0.6", lw=0.8)
+            ax.set_xlabel(xl)
+            ax.set_ylabel("z / L_gb")
+            ax.set_aspect("equal", adjustable="datalim")
+        axs[0].legend()
+        axs[0].set_title("heel, side view (x-z)")
+        axs[1].set_title("heel, front view (y-z)")
+        fig.tight_layout()
+        fig.savefig(out / "heel.png", dpi=120)
+        plt.close(fig)
+        files["heel"] = str(out / "heel.png")
+    else:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for r in ok:
+            x = r.positions - r.positions[0]
+            ax.plot(x[:, 0] * 1e3, x[:, 2] * 1e3, label=r.backend)
+        ax.set_xlabel("x [mm]")
+        ax.set_ylabel("z [mm]")
+        ax.set_title(f"{scene.name}: final shape")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(out / "shape.png", dpi=120)
+        plt.close(fig)
+        files["shape"] = str(out / "shape.png")
+    return files
+
+
+def write_report(scene, runs: list[BackendRun], comps: list[Comparison], extras: dict, out: Path) -> dict:
+    from .result import _jsonable, versions
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        figs = figures(scene, runs, extras, out)
+    except Exception as exc:   # never lose the report over a figure
+        figs = {"error": repr(exc)}
+    rep = {
+        "scene": scene.name, "kind": scene.kind, "params": scene.params, "derived": scene.derived(),
+        "backends": [{"backend": r.backend, "status": r.status, "message": r.message,
+                      "out_dir": str(r.out_dir) if r.out_dir else None,
+                      "metrics": (r.summary or {}).get("metrics")} for r in runs],
+        "comparisons": [asdict(c) for c in comps],
+        "passed": all(c.passed for c in comps if c.passed is not None) if comps else None,
+        "figures": figs, "versions": versions(),
+        "per_backend_trace_metrics": extras.get("per_backend", {}), "contact_xy_m": extras.get("contact_xy_m"),
+    }
+    rep = _jsonable(rep)
+    (out / "report.json").write_text(json.dumps(rep, indent=2) + "\n")
+    lines = [f"# Cross-check: {scene.name} ({scene.kind})", "", scene.description, ""]
+    d = scene.derived()
+    if d.get("Lgb_m"):
+        lines += ["Derived: " + ", ".join(f"{k} = {_fmt(v)}" for k, v in d.items()), ""]
+    lines += ["## Backends", "", "| backend | status | message |", "|---|---|---|"]
+    for r in runs:
+        lines.append(f"| {r.backend} | {r.status} | {r.message.replace('|', '/')} |")
+    lines += ["", "## Comparisons", "",
+              "Relative differences are (other - first) / |first|, the first backend being the reference.", "",
+              "| quantity | unit | values | rel. diff | tolerance | result |", "|---|---|---|---|---|---|"]
+    for c in comps:
+        vals = "; ".join(f"{b}: {_fmt(v)}" for b, v in c.values.items())
+        res = "info" if c.passed is None else ("PASS" if c.passed else "FAIL")
+        note = f" ({c.note})" if c.note else ""
+        lines.append(f"| {c.name} | {c.unit} | {vals} | {_fmt(c.rel_diff)} | {c.tolerance} | {res}{note} |")
+    lines += [""]
+    for name, f in figs.items():
+        if name != "error":
+            lines.append(f"![{name}]({Path(f).name})")
+    lines.append("")
+    (out / "report.md").write_text("\n".join(lines))
+    return rep
+
+
+def crosscheck(scene, backends: list[str], out: Path, *, quiet: bool = False) -> dict:
+    runs = run_backends(scene, backends, out, quiet=quiet)
+    comps, extras = compare(scene, runs)
+    return write_report(scene, runs, comps, extras, out)

@@ -1,0 +1,231 @@
+"""MuJoCo 4.x backend 'mujoco': belt, injector, natural curvature, generated models, bad settings."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+if int(mujoco.__version__.split(".")[0]) < 4:
+    pytest.skip("backend 'mujoco' needs MuJoCo 4.x", allow_module_level=True)
+
+from coilbench.mujoco.build import (MODELS_DIR, arc_points, free_rod_xml, lying_rod_xml,  # noqa: E402
+                                    model_xml)
+from coilbench.mujoco.rod import RodIndex, curvature_vectors  # noqa: E402
+from coilbench.scene import load_scene  # noqa: E402
+from coilbench.schema import ConfigError  # noqa: E402
+
+# the tests pin the resolution they were written for, independent of the preset's
+BASE = {"numerics.dl": 2.5e-3}
+# a small belt scene: H = 5 cm, dl = 2.5 mm
+SMALL = {**BASE, "deploy.height": 0.05, "run.duration": 2.0}
+
+
+def belt(**over):
+    """The belt-meander preset at dl = 2.5 mm with dotted-key overrides (keys use '__' for '.')."""
+    return load_scene("belt-meander", {**BASE, **{k.replace("__", "."): v for k, v in over.items()}})
+
+
+def _carried_velocity(scene, direction):
+    """Mean velocity (3,) [m/s] of a rod lying on the belt, and its largest spin rate times r0 [m/s]."""
+    m = mujoco.MjModel.from_xml_string(lying_rod_xml(scene, direction=direction, length=0.05))
+    d = mujoco.MjData(m)
+    idx = RodIndex(m)
+    mujoco.mj_step(m, d, int(0.5 / m.opt.timestep))       # settle onto the belt
+    x0, th0, t0 = idx.positions(d).mean(0), idx.twist(d).copy(), d.time
+    mujoco.mj_step(m, d, int(1.0 / m.opt.timestep))
+    dt = d.time - t0
+    v = (idx.positions(d).mean(0) - x0) / dt
+    spin = np.max(np.abs(idx.twist(d) - th0)) / dt
+    return v, spin * scene["rod.radius"]
+
+
+@pytest.mark.parametrize("direction", ["x", "y"])
+def test_lying_rod_is_carried_at_belt_speed_without_rolling(direction):
+    sc = belt()
+    vb = sc["belt.speed"]
+    v, spin_speed = _carried_velocity(sc, direction)
+    # carried at vb (0.1 %), no lateral drift, no rolling (surface speed from spin < 0.1 % of vb)
+    assert abs(v[0] / vb - 1.0) < 1e-3, v
+    assert abs(v[1]) < 1e-3 * vb and abs(v[2]) < 1e-3 * vb, v
+    assert spin_speed < 1e-3 * vb, spin_speed
+
+
+def test_rolling_friction_is_what_stops_rolling():
+    """Control: with (almost) no rolling friction a rod lying across the belt rolls and lags the belt."""
+    sc = belt(mujoco__rolling_friction=1e-9, mujoco__torsional_friction=1e-9)
+    v, spin_speed = _carried_velocity(sc, "y")
+    assert v[0] < 0.99 * sc["belt.speed"] and spin_speed > 0.01 * sc["belt.speed"]
+
+
+def test_fed_length_matches_v_t_within_one_segment_and_nozzle_error():
+    from coilbench.mujoco.belt import BeltSim
+    sc = load_scene("belt-meander", SMALL)
+    sim = BeltSim.from_scene(sc)
+    dl, v, H = sim.dl, sc["deploy.speed"], sc["deploy.height"]
+    L0 = sim.layout.i_nozzle * dl
+    clamp = []
+    for _ in range(int(round(sc["run.duration"] / sim.m.opt.timestep))):
+        sim.step()
+        fed = sim.fed_length() - L0
+        assert abs(fed - v * sim.t) <= dl, (sim.t, fed, v * sim.t)
+        clamp.append(sim.clamp_height() - H)
+        # the held part is clamped: the lowest held vertex sits where the feeder puts it, to within the
+        # compliance of its constraint (the edges' stiffness, derived for strain max_stretch under the static
+        # weight; x2 for the transient when the window moves up; measured 1.05 max_stretch dl)
+        xh = sim.positions()[sim.i_low]
+        tol = 2.0 * sc["mujoco.max_stretch"] * dl
+        assert abs(xh[2] - sim.clamp_height()) < tol and np.hypot(xh[0], xh[1]) < tol
+    # measured arclength of the free part = released edges (stretch under max_stretch)
+    x = sim.positions()
+    arc = np.sum(np.linalg.norm(np.diff(x[: sim.i_low + 1], axis=0), axis=1))
+    assert abs(arc / (sim.i_low * dl) - 1.0) < sc["mujoco.max_stretch"]
+    # nozzle-height discretisation: a sawtooth in (-dl/2, dl/2]
+    clamp = np.array(clamp)
+    assert clamp.max() <= 0.5 * dl + 1e-12 and clamp.min() > -0.5 * dl - 1e-12
+    assert clamp.max() - clamp.min() > 0.9 * dl          # it does sweep the whole segment
+    assert sim.max_strain() < sc["mujoco.max_stretch"]
+
+
+def test_free_curved_rod_relaxes_to_rest_curvature():
+    kappa, dl, n = 20.0, 2.5e-3, 30
+    rest = arc_points(n, dl, kappa)
+    m = mujoco.MjModel.from_xml_string(free_rod_xml(rest, radius=1.6e-3, density=1180.0, young=1.3e6,
+                                                    poisson=0.5, timestep=2e-3, damping=0.01))
+    d = mujoco.MjData(m)
+    idx = RodIndex(m)
+    straight = np.zeros((n, 3))
+    straight[:, 2] = dl * np.arange(n)
+    idx.set_start_pose(d, straight)
+    mujoco.mj_forward(m, d)
+    assert np.max(np.linalg.norm(curvature_vectors(idx.positions(d)), axis=1)) < 1e-6   # starts straight
+    mujoco.mj_step(m, d, 2000)
+    kv = curvature_vectors(idx.positions(d))
+    # DER discrete curvature of the rest arc (chord dl, turning 2 asin(kappa dl/2)): kappa / sqrt(1 - (kappa dl/2)^2)
+    k_rest = kappa / math.sqrt(1.0 - (0.5 * kappa * dl) ** 2)
+    assert np.allclose(np.linalg.norm(kv, axis=1), k_rest, rtol=1e-3)
+    assert np.max(np.abs(kv[:, 1])) < 1e-6 * kappa          # stays in its plane
+    assert np.max(np.abs(idx.twist(d))) < 1e-6
+
+
+def test_natural_curvature_points_along_belt_velocity_at_the_nozzle():
+    """Fed with no gravity, the rod curls with its rest curvature vector along +x just below the nozzle
+    (the DER's convention: kappa_n along the belt velocity)."""
+    from coilbench.mujoco.belt import BeltSim
+    kappa = 20.0
+    sc = belt(run__duration=1.0, run__gravity=0.0, rod__kappa_n=kappa, deploy__height=0.1)
+    sim = BeltSim.from_scene(sc)
+    sim.m.flex_damping[:] = 0.02
+    for _ in range(int(round(1.0 / sim.m.opt.timestep))):
+        sim.step()
+    x = sim.positions()
+    kv = curvature_vectors(x[: sim.i_low + 1])      # vertex j+1 -> kv[j]
+    below = kv[-6:]
+    assert np.all(below[:, 0] > 0.5 * kappa), below
+    assert np.max(np.abs(below[:, 1])) < 1e-3 * kappa
+    assert x[sim.i_low - 5, 0] > 0.0                 # the rod bends towards +x
+    # the tip, released first, has relaxed to the rest curvature
+    k_rest = kappa / math.sqrt(1.0 - (0.5 * kappa * sim.dl) ** 2)
+    assert np.allclose(np.linalg.norm(kv[:5], axis=1), k_rest, rtol=1e-2)
+
+
+@pytest.mark.parametrize("name", ["belt", "cantilever"])
+def test_templates_load_on_their_own(name):
+    m = mujoco.MjModel.from_xml_path(str(MODELS_DIR / f"{name}.xml"))
+    d = mujoco.MjData(m)
+    mujoco.mj_step(m, d, 20)
+    assert np.all(np.isfinite(d.qpos))
+
+
+@pytest.mark.parametrize("preset", ["belt-meander", "belt-static-curved", "cantilever"])
+def test_generated_models_compile_with_the_scene_parameters(preset):
+    sc = load_scene(preset)
+    xml, layout = model_xml(sc)
+    m = mujoco.MjModel.from_xml_string(xml)
+    idx = RodIndex(m)
+    assert idx.n_nodes == layout.n_nodes
+    r0, rho, dl = sc["rod.radius"], sc["rod.density"], layout.dl
+    free = idx.vert_qadr[:, 0] >= 0                       # (pinned vertices belong to the world body)
+    assert np.allclose(m.body_mass[idx.body[free]], rho * math.pi * r0 ** 2 * dl, rtol=1e-9)
+    assert m.opt.timestep > 0 and m.opt.integrator == mujoco.mjtIntegrator.mjINT_DISCRETE
+    if sc.kind == "belt":
+        gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "belt")
+        assert m.geom_surfacevel[gid][0] == pytest.approx(sc["belt.speed"])
+
+
+def test_save_model_round_trips(tmp_path):
+    from coilbench.backends import mujoco4
+    sc = load_scene("belt-meander", SMALL)
+    p = mujoco4.save_model(sc, tmp_path / "m.xml")
+    m = mujoco.MjModel.from_xml_path(str(p))
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_EQUALITY, i) or "" for i in range(m.neq)]
+    K = sc["mujoco.held_constrained"]
+    assert sum(n.startswith("hold_") for n in names) == K            # vertices tied to the feeder
+    assert sum(n.startswith("twist_hold_") for n in names) == K + 1   # clamped edge frames
+
+
+def test_derived_settings_follow_the_physics():
+    from coilbench.mujoco.settings import derive_settings
+    a = derive_settings(belt())
+    b = derive_settings(belt(numerics__dl=1.25e-3))
+    assert b.edge_stiffness == pytest.approx(4 * a.edge_stiffness)        # k ~ 1/dl^2
+    c = derive_settings(belt(deploy__height=1.0))
+    assert c.edge_stiffness == pytest.approx(2 * a.edge_stiffness)        # k ~ H
+    assert a.contact_timeconst == pytest.approx(2 * a.timestep)
+    lgb = load_scene("belt-meander").derived()["Lgb_m"]
+    assert a.timestep == pytest.approx(min(1e-2, math.sqrt(lgb / 9.81) / 20))
+    assert a.rolling_friction == pytest.approx(0.5 * 1.6e-3)
+
+
+@pytest.mark.parametrize("key,value,match", [
+    ("mujoco.timestep", -1e-3, r"mujoco\.timestep: must be a finite number in \[0, 1\] \[s\], got -0\.001"),
+    ("mujoco.solver", "PGS", r"mujoco\.solver: must be one of 'Newton', 'CG' \[-\], got 'PGS'"),
+    ("mujoco.held_constrained", 1, r"mujoco\.held_constrained: must be an integer in \[2, 1000\] \[-\], got 1"),
+    ("mujoco.timestep", 0.5, r"mujoco\.timestep: must be <= numerics\.dl / deploy\.speed = 0\.1087 \[s\]"),
+])
+def test_bad_mujoco_settings_are_refused(key, value, match):
+    with pytest.raises(ConfigError, match=match):
+        load_scene("belt-meander", {**BASE, key: value})
+
+
+def test_unsupported_scene_kind_is_refused_before_work():
+    from coilbench.backends import check_backend
+    with pytest.raises(ConfigError, match="cannot run a scene of kind 'whip'"):
+        check_backend("mujoco-cable", "whip")
+
+
+def test_cable_backend_is_refused_with_mujoco4_naming_the_fix():
+    from coilbench.backends import load_backend
+    with pytest.raises(ConfigError, match=r"mujoco-cable is not available here: backend 'mujoco-cable' needs "
+                                          r"MuJoCo 3\.x .* use --backend mujoco"):
+        load_backend("mujoco-cable", "belt")
+
+
+def test_frozen_rod_is_carried_at_belt_speed_without_contacts():
+    """Freezing the rod more than alpha L_gb behind the contact point removes its contacts, and frozen
+    vertices keep their belt-frame position. (Whether the trace changes depends on whether the unfrozen
+    lying rod really sticks; at this small size it slides, see tools/mujoco_bench.py.)"""
+    from coilbench.mujoco.belt import BeltSim
+    # a short rod lying on the belt is pushed along by the heel (it slides at about (v - vb)); with
+    # vb = v there is no excess length, the lying rod sticks, and a short run freezes some of it
+    over = dict(SMALL, **{"belt.alpha": 0.5, "run.duration": 6.0, "belt.speed": 0.023, "mujoco.freeze": True})
+    sims = [BeltSim.from_scene(load_scene("belt-meander", dict(over, **{"mujoco.freeze": f}))) for f in (True, False)]
+    n = int(round(6.0 / sims[0].m.opt.timestep))
+    fz, free = sims
+    first = None                        # belt-frame x of the first frozen vertices, when they froze
+    for k in range(n):
+        for s in sims:
+            s.step()
+        if first is None and fz.n_frozen >= 3:
+            first = fz.positions()[:3, 0] - fz.vb * fz.t
+    assert first is not None
+    assert fz.n_frozen > 5 and free.n_frozen == 0
+    assert fz.d.ncon < free.d.ncon
+    x = fz.positions()[: fz.n_frozen]
+    assert np.allclose(x[:, 2], fz.r0 * (1 + fz.settings.freeze_lift))   # lifted clear of the belt
+    assert np.allclose(x[:3, 0] - fz.vb * fz.t, first, atol=1e-9 * fz.dl)   # carried exactly at vb
+    # the frozen part is anchored while the unfrozen lying rod next to it still creeps over the belt (soft
+    # static friction, about 4e-4 v): the boundary edge stretches. Spec: no tear (< 1 %); measured 0.23 %,
+    # above the 0.1 % design stretch of the suspended part, which is why mujoco.freeze is off by default.
+    assert fz.max_strain() < 0.01

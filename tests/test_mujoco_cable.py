@@ -1,0 +1,91 @@
+"""Backend 'mujoco-cable' (MuJoCo 3.x composite cable + mujoco.elasticity.cable plugin).
+
+Run only in the second environment (mujoco==3.17.0): ``.venv-cable/bin/python -m pytest -m cable``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.cable
+
+mujoco = pytest.importorskip("mujoco")
+if int(mujoco.__version__.split(".")[0]) >= 4:
+    pytest.skip("the cable plugin needs MuJoCo 3.x (run in .venv-cable)", allow_module_level=True)
+
+from coilbench.scene import load_scene  # noqa: E402
+from coilbench.schema import ConfigError  # noqa: E402
+
+SMALL_BELT = {"deploy.height": 0.05, "run.duration": 2.0, "numerics.dl": 4e-3}
+
+
+def _elastica_tip_sag(length, q, EI):
+    from scipy.integrate import solve_bvp
+    s = np.linspace(0.0, length, 201)
+    sol = solve_bvp(lambda s, y: np.vstack([y[1], -(q / EI) * (length - s) * np.cos(y[0]), np.sin(y[0])]),
+                    lambda a, b: np.array([a[0], b[1], a[2]]), s, np.zeros((3, s.size)), tol=1e-10, max_nodes=100000)
+    assert sol.success
+    return float(sol.sol(length)[2])
+
+
+def test_backend_availability_follows_the_installed_version():
+    from coilbench.backends import mujoco4, mujoco_cable
+    assert mujoco_cable.available() is None
+    assert "needs MuJoCo 4.x" in mujoco4.available() and "mujoco-cable" in mujoco4.available()
+
+
+def test_cable_cantilever_converges_to_the_elastica():
+    from coilbench.mujoco.cable import run_cable
+    errs = []
+    for dl in (16e-3, 8e-3):
+        sc = load_scene("cantilever", {"rod.length": 0.16, "numerics.dl": dl, "numerics.dt": 1e-2,
+                                       "run.duration": 20.0})
+        r = run_cable(sc)
+        assert r.status.value == "ok" and r.metrics["settled"]
+        q = sc["rod.density"] * math.pi * sc["rod.radius"] ** 2 * 9.81
+        EI = sc["rod.young"] * math.pi * sc["rod.radius"] ** 4 / 4
+        errs.append(r.metrics["tip_deflection_m"] / _elastica_tip_sag(0.16, q, EI) - 1.0)
+    assert abs(errs[-1]) < 0.04                         # measured -3.2 % at dl = L/20 (-1.5 % at L/40)
+    order = math.log2(errs[0] / errs[1])
+    assert 0.8 < order < 1.3, errs
+
+
+@pytest.mark.parametrize("direction", ["x", "y"])
+def test_lying_cable_is_carried_at_belt_speed_without_rolling(direction):
+    from coilbench.mujoco.cable import CableRod, cable_lying_xml
+    sc = load_scene("belt-meander", SMALL_BELT)
+    xml, info = cable_lying_xml(sc, direction=direction, length=0.04)
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    rod = CableRod(m, info["n_nodes"], info["dl"])
+    mujoco.mj_step(m, d, int(0.3 / m.opt.timestep))
+    x0, t0 = rod.positions_top_first(d).mean(0), d.time
+    q0 = d.qpos[3:7].copy()
+    mujoco.mj_step(m, d, int(0.5 / m.opt.timestep))
+    v = (rod.positions_top_first(d).mean(0) - x0) / (d.time - t0)
+    vb = sc["belt.speed"]
+    assert abs(v[0] / vb - 1.0) < 2e-3 and abs(v[1]) < 2e-3 * vb, v
+    # no rolling: the root body's orientation does not change
+    assert np.max(np.abs(d.qpos[3:7] - q0)) < 1e-3
+
+
+def test_cable_injector_feeds_v_t_within_one_segment():
+    from coilbench.mujoco.cable import run_cable
+    sc = load_scene("belt-meander", SMALL_BELT)
+    r = run_cable(sc)
+    assert r.status.value == "ok", r.message
+    assert r.metrics["fed_length_error_max_m"] <= sc["numerics.dl"]
+    assert r.metrics["nozzle_height_error_max_m"] <= 0.5 * sc["numerics.dl"] + sc["deploy.speed"] * r.metrics["timestep_s"]
+    assert r.metrics["contact_x_m"] is not None and r.trace is not None and len(r.trace) >= 3
+    assert np.all(np.isfinite(r.positions))
+
+
+def test_cable_models_compile_and_natural_curvature_is_refused(tmp_path):
+    from coilbench.backends import mujoco_cable
+    for name, over in (("belt-meander", SMALL_BELT), ("cantilever", {})):
+        p = mujoco_cable.save_model(load_scene(name, over), tmp_path / f"{name}.xml")
+        assert mujoco.MjModel.from_xml_path(str(p)).nbody > 3
+    with pytest.raises(ConfigError, match=r"rod\.kappa_n: must be 0 \[1/m\] for --backend mujoco-cable"):
+        mujoco_cable.model_xml(load_scene("belt-static-curved"))
