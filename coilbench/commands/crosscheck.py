@@ -1,8 +1,10 @@
 """``coilbench crosscheck SCENE [--backends der,mujoco] [--set KEY=VALUE ...] [--out DIR]``.
 
 Runs the scene on each backend into DIR/<backend>/ and writes DIR/report.md, DIR/report.json and PNG
-figures comparing them (see :mod:`coilbench.crosscheck`). Exit code 0 when every backend ran and every
-comparison passed, 1 otherwise (the report is written either way), 2 for bad input.
+figures comparing them (see :mod:`coilbench.crosscheck`). Exit code 0 when every backend ran (a
+disagreement between backends is a finding, reported as FAIL lines in the report, not a failed job);
+1 when a backend did not run to the end, or with ``--strict`` when a comparison failed; 2 for bad input.
+The report is written either way.
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ def register(sub) -> None:
                    help="override one parameter by its dotted key (SI units); repeatable")
     p.add_argument("--out", "-o", help="output folder (default runs/crosscheck-SCENE)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress output")
+    p.add_argument("--strict", action="store_true", help="exit 1 when any comparison fails")
     p.set_defaults(func=_cmd)
 
 
@@ -46,4 +49,8 @@ def _cmd(args) -> int:
         print(f"  {c['name']:<28} {res:<5} {vals}")
     print(f"report: {(out / 'report.md').resolve()}")
     ran = all(b["status"] == "ok" for b in rep["backends"])
-    return 0 if ran and rep["passed"] is not False else 1
+    n_fail = sum(1 for c in rep["comparisons"] if c["passed"] is False)
+    print(f"{n_fail} comparison(s) outside tolerance" if n_fail else "all comparisons within tolerance")
+    if not ran:
+        return 1
+    return 1 if (args.strict and rep["passed"] is False) else 0
