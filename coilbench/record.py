@@ -4,20 +4,25 @@ The default sink, :class:`NullRecorder`, does nothing. :func:`make_recorder` ret
 rerun sink (``coilbench.rerun_sink``) writing a ``.rrd`` file with no viewer spawned.
 
 Sink interface (all arrays in SI units; ``step`` is the step index (int >= 0), ``t`` the sim time [s]):
-    rod(step, t, positions (n_nodes, 3) [m], directors (n_edges, 3, 3) or None, name="rod",
-        twist=None)                                             # twist: (n_edges,) [rad] or None
-        directors[e] holds the material frame of edge e as ROWS: directors[e, 0] = d1,
-        directors[e, 1] = d2, directors[e, 2] = tangent (unit vectors, lab frame).
+    rod(step, t, positions (n_nodes, 3) [m], directors (n_edges, 3, 3) or (n_nodes, 3, 3) or None,
+        name="rod", twist=None)                                 # twist: (n_edges,) [rad] or None
+        directors[e] holds the material frame of edge (or node) e as ROWS: directors[e, 0] = d1,
+        directors[e, 1] = d2, directors[e, 2] = tangent (unit vectors, lab frame). The rerun sink checks
+        on the first frame that row 2 is along the centreline and drops the directors (with a warning)
+        if it is not.
     scalars(step, t, name_prefix, values: dict[str, float])     # energies [J], heel twist [rad], ...
     trace(step, t, trace_xy (n, 2) [m])                         # deposited centreline so far, belt frame
     belt(step, t, origin_xyz (3,) [m])                          # lab position of the belt frame's origin
     points(step, t, name, xyz (k, 3) [m])                       # nozzle, contact point, tip, shock fronts
+    trail(step, t, name, xyz (3,) [m])                          # appends to a path drawn so far (tip path)
     strip(step, t, name, xy (n, 2) [m])                         # planar states (whip), drawn at z = 0
     image(step, t, name, image (h, w) or (h, w, 3) uint8)       # line-scan image
     family(index, value, positions (n_nodes, 3) [m], name="orbits", value_name="tension")
         # one member of a family of static states (perversion: one orbit per tension step);
         # index: member number (int >= 0), value: its parameter (e.g. tension [N])
     text(name, text)                                            # static document (scene parameters)
+    finish(result)                                              # called by run_scene with the RunResult:
+        # records its final rod state and trace (if not recorded at that step) and status/metrics
     close()
 ``wants(step)`` tells a backend whether this step is to be recorded (the stride); a backend
 should prepare and pass data only when it is True. The sink records whatever it is given.
@@ -50,6 +55,9 @@ class NullRecorder:
     def points(self, step, t, name, xyz):
         pass
 
+    def trail(self, step, t, name, xyz):
+        pass
+
     def strip(self, step, t, name, xy):
         pass
 
@@ -60,6 +68,9 @@ class NullRecorder:
         pass
 
     def text(self, name, text):
+        pass
+
+    def finish(self, result):
         pass
 
     def close(self):

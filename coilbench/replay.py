@@ -7,7 +7,7 @@ Precision of what comes back (the writer is :mod:`coilbench.rerun_sink`):
 - positions, trace, points, strips, director arrows: float32, i.e. ``np.float32(x)`` of what was logged
   (relative error <= 2**-24 per coordinate); the exact float64 centreline too if recorded with
   ``float64=True``;
-- directors: ``float32(director_length * d) / director_length``, relative error <= 2**-23;
+- directors: ``float32(L * d) / float32(L)`` with L = director_length, error <= 2**-23 per component;
 - twist and scalar series: float64, bit-exact;
 - sim time: stored as integer nanoseconds, so ``|t_read - t| <= 0.5e-9 s`` (plus float64 rounding);
   steps: exact.
@@ -52,8 +52,10 @@ class Frames:
 class Rod:
     """A rod over time: positions (Frames of (n_nodes, 3) [m]) and, if recorded, its director arrows.
 
-    director_edges: list per frame of the edge indices the arrows sit on. d1, d2: lists per frame of
-    (k, 3) unit vectors (float32 precision), or None if directors were not recorded.
+    director_steps: (m,) the steps at which directors were recorded (usually every rod frame).
+    director_at: 'edges' (arrows on edge midpoints) or 'nodes'.
+    director_edges: list per director frame of the edge (or node) indices the arrows sit on. d1, d2: lists per
+    director frame of (k, 3) unit vectors (float32 precision), or None if directors were not recorded.
     twist: list per frame of (n_edges,) [rad] float64, or None.
     """
     positions: Frames
@@ -61,6 +63,8 @@ class Rod:
     d1: list | None = None
     d2: list | None = None
     director_edges: list | None = None
+    director_steps: np.ndarray | None = None
+    director_at: str | None = None
 
 
 @dataclass
@@ -73,6 +77,7 @@ class Recording:
     rods: dict = field(default_factory=dict)        # name -> Rod
     strips: dict = field(default_factory=dict)      # name -> Frames of (n, 2) [m]
     points: dict = field(default_factory=dict)      # name -> Frames of (k, 3) [m]
+    trails: dict = field(default_factory=dict)      # name -> Frames of the trail so far, (k, 3) [m]
     trace: Frames | None = None                     # trace so far per frame, (n, 2) [m], belt frame
     belt: Frames | None = None                      # belt origin per frame, data (1, 3) [m]
     series: dict = field(default_factory=dict)      # "prefix/key" -> (steps, t or None, values)
@@ -80,6 +85,7 @@ class Recording:
                                                     #          "positions": list of (n_i, 3) [m]}
     images: dict = field(default_factory=dict)      # name -> list of (step, t, uint8 array)
     docs: dict = field(default_factory=dict)        # name -> text
+    result: dict | None = None                      # the run's status, message, metrics (from finish())
 
     @property
     def final_trace(self) -> np.ndarray | None:
@@ -140,8 +146,10 @@ def _float_lists(col) -> list:
 
 
 def _first(col):
-    """The latest value of a static column (the last row: for static data the last write wins)."""
-    v = col.to_pylist()[-1]
+    """The latest value of a static column: its last non-null row (the last write wins; rows of a
+    merged static chunk that set other components are null here)."""
+    vals = [v for v in col.to_pylist() if v is not None]
+    v = vals[-1] if vals else None
     return v[0] if isinstance(v, list) and v else v
 
 
@@ -241,6 +249,9 @@ def _parse(path: Path, chunks, allow_incomplete: bool) -> Recording:
     scene_col = static.get("/scene", {}).get("TextDocument:text")
     out = Recording(path=path, meta=meta, complete=complete,
                     scene_toml=_first(scene_col) if scene_col is not None else None)
+    res_col = static.get("/coilbench/result", {}).get("TextDocument:text")
+    if res_col is not None:
+        out.result = json.loads(_first(res_col))
     for ent, comps in static.items():
         if ent.startswith("/docs/") and "TextDocument:text" in comps:
             out.docs[ent[len("/docs/"):]] = _first(comps["TextDocument:text"])
@@ -267,6 +278,8 @@ def _parse(path: Path, chunks, allow_incomplete: bool) -> Recording:
             out.belt = fr
         elif kind == "points":
             out.points[ent[len("/world/"):]] = fr
+        elif kind == "path":
+            out.trails[ent[len("/world/"):]] = fr
         elif kind == "strip":
             out.strips[ent[len("/world/"):]] = Frames(fr.steps, fr.t, [a[:, :2] for a in fr.data])
     # rods, with their director arrows
@@ -282,12 +295,18 @@ def _parse(path: Path, chunks, allow_incomplete: bool) -> Recording:
         rod = Rod(positions=pos, twist=fr.extra.get("twist"))
         a1, a2 = frames.get(ent + "/d1"), frames.get(ent + "/d2")
         if a1 is not None and a2 is not None and L:
-            if not (np.array_equal(a1.steps, fr.steps) and np.array_equal(a2.steps, fr.steps)):
+            n_nodes = dict(zip(fr.steps.tolist(), (len(x) for x in fr.data)))
+            if not np.array_equal(a1.steps, a2.steps) or any(s not in n_nodes for s in a1.steps.tolist()):
                 raise ConfigError(f"recording '{path}': director arrows of {ent} are not on the rod's steps")
             every = int(meta["options"]["director_every"])
-            rod.director_edges = [np.arange(0, len(x) - 1, every) for x in fr.data]
-            rod.d1 = [v.astype(np.float64) / L for v in a1.extra["vectors"]]
-            rod.d2 = [v.astype(np.float64) / L for v in a2.extra["vectors"]]
+            at_col = static.get(ent + "/d1", {}).get("coilbench:at")
+            rod.director_at = _first(at_col) if at_col is not None else "edges"
+            minus = 1 if rod.director_at == "edges" else 0
+            rod.director_steps = a1.steps
+            rod.director_edges = [np.arange(0, n_nodes[s] - minus, every) for s in a1.steps.tolist()]
+            L32 = float(np.float32(L))  # the arrow of a unit axis is float32(L): read back exactly 1
+            rod.d1 = [v.astype(np.float64) / L32 for v in a1.extra["vectors"]]
+            rod.d2 = [v.astype(np.float64) / L32 for v in a2.extra["vectors"]]
         out.rods[name] = rod
     for ent, fr in frames.items():
         kind = _first(static[ent]["coilbench:kind"]) if "coilbench:kind" in static.get(ent, {}) else None
@@ -322,7 +341,7 @@ def _read_frames(ent: str, kind: str, batches: list) -> Frames:
             times.append(_np(rb.column("sim_time")).astype("timedelta64[ns]").astype(np.int64))
         else:
             has_time = False
-        if kind in ("rod", "trace", "strip", "family"):
+        if kind in ("rod", "trace", "strip", "family", "path"):
             data += _strip_lists(rb.column("LineStrips3D:strips"), ent)
             for comp in ("twist", "positions_f64"):
                 if f"coilbench:{comp}" in names:
@@ -373,8 +392,11 @@ def _fname(name: str) -> str:
 def run_trace_analysis(trace_xy: np.ndarray | None, lgb: float | None) -> dict:
     """Re-run ``coilbench.patterns`` metrics and classifier on a trace; notes instead if not possible."""
     out: dict = {}
-    if trace_xy is None or len(trace_xy) < 2:
-        out["note"] = "no trace in the recording (fewer than 2 points): metrics and classifier not run"
+    if trace_xy is None:
+        out["note"] = "no belt trace in the recording: metrics and classifier not run"
+        return out
+    if len(trace_xy) < 2:
+        out["note"] = f"the recorded trace has {len(trace_xy)} point(s), fewer than 2: metrics and classifier not run"
         return out
     if not lgb:
         out["note"] = "L_gb unknown (no rod/deploy parameters in the scene): metrics and classifier not run"
@@ -421,11 +443,12 @@ def export_recording(rec: Recording, out_dir) -> dict:
         if rod.twist is not None:
             _ragged("twist", rod.twist, a)
         if rod.d1 is not None:
+            a["director_steps"] = rod.director_steps
             _ragged("director_edges", rod.director_edges, a)
             _ragged("d1", rod.d1, a)
             _ragged("d2", rod.d2, a)
         save(f"rod:{name}", f"rod_{_fname(name)}.npz", a)
-    for group, d in (("strip", rec.strips), ("points", rec.points)):
+    for group, d in (("strip", rec.strips), ("points", rec.points), ("trail", rec.trails)):
         for name, fr in d.items():
             a = {"steps": fr.steps}
             if fr.t is not None:
@@ -465,7 +488,13 @@ def export_recording(rec: Recording, out_dir) -> dict:
         files["scene"] = str(out_dir / "scene.toml")
     (out_dir / "meta.json").write_text(json.dumps({**rec.meta, "complete": rec.complete}, indent=2) + "\n")
     files["meta"] = str(out_dir / "meta.json")
+    if rec.result is not None:
+        (out_dir / "run_result.json").write_text(json.dumps(rec.result, indent=2) + "\n")
+        files["run_result"] = str(out_dir / "run_result.json")
     analysis = run_trace_analysis(rec.final_trace, rec.lgb)
+    if rec.result is not None:
+        analysis["run"] = {"status": rec.result.get("status"), "message": rec.result.get("message"),
+                           "pattern": (rec.result.get("metrics") or {}).get("pattern")}
     from .result import _jsonable
     (out_dir / "analysis.json").write_text(json.dumps(_jsonable(analysis), indent=2) + "\n")
     files["analysis"] = str(out_dir / "analysis.json")

@@ -14,13 +14,15 @@ Entity layout (read back by :mod:`coilbench.replay`; bump ``FORMAT_VERSION`` on 
 ``/world/{rod}``                       LineStrips3D: centreline, float32 [m]; optional components
                                        ``coilbench:twist`` float64 [rad] (n_edges,) and
                                        ``coilbench:positions_f64`` float64 [m] (n_nodes*3,)
-``/world/{rod}/d1``, ``.../d2``        Arrows3D at every ``director_every``-th edge midpoint,
+``/world/{rod}/d1``, ``.../d2``        Arrows3D at every ``director_every``-th edge midpoint (or node,
+                                       static ``coilbench:at`` = 'edges' | 'nodes'),
                                        vectors = ``director_length`` * d1 (resp. d2), float32 [m]
 ``/world/belt``                        Transform3D: translation = belt origin in the lab [m]
 ``/world/belt/trace``                  LineStrips3D: the trace so far at z = 0, float32 [m]
 ``/world/belt/surface`` (static)       Boxes3D: a thin box under the final trace (written at close)
 ``/world/{name}``  (points)            Points3D, float32 [m]
 ``/world/{name}``  (strip)             LineStrips3D at z = 0, float32 [m]
+``/world/{name}``  (trail)             LineStrips3D: the trail so far (e.g. the whip's tip), float32 [m]
 ``/world/{family}/{index:03d}``        LineStrips3D on the ``step`` timeline only (step = index)
 ``/series/{family}/{value_name}``      Scalars: the family parameter, step = index
 ``/series/{prefix}/{key}``             Scalars, float64
@@ -123,6 +125,37 @@ def _array(what: str, a, shape_text: str, ndim: int, last: int | None, dtype=np.
     return arr
 
 
+def _offsets(arrays: list) -> np.ndarray:
+    return np.concatenate([[0], np.cumsum([len(a) for a in arrays])]).astype(np.int32)
+
+
+def _vec3(batch_cls, arrays: list):
+    """Concatenate (k_i, 3) float32 arrays into an Arrow fixed_size_list<float>[3] of rerun's own type."""
+    import pyarrow as pa
+    flat = np.ascontiguousarray(np.concatenate(arrays), dtype=np.float32).reshape(-1)
+    return pa.FixedSizeListArray.from_arrays(pa.array(flat, type=pa.float32()), type=batch_cls._ARROW_DATATYPE)
+
+
+def _strips_array(batch_cls, arrays: list):
+    """One line strip per array: list<fixed_size_list<float>[3]> with rerun's own field types."""
+    import pyarrow as pa
+    typ = batch_cls._ARROW_DATATYPE
+    flat = np.ascontiguousarray(np.concatenate(arrays), dtype=np.float32).reshape(-1)
+    vals = pa.FixedSizeListArray.from_arrays(pa.array(flat, type=pa.float32()), type=typ.value_type)
+    return pa.ListArray.from_arrays(pa.array(_offsets(arrays)), vals, type=typ)
+
+
+def _list_array(arrays: list):
+    import pyarrow as pa
+    flat = np.concatenate(arrays).astype(np.float64)
+    return pa.ListArray.from_arrays(pa.array(_offsets(arrays)), pa.array(flat, type=pa.float64()))
+
+
+def _column(descriptor, batch_cls, pa_array, offsets):
+    import rerun as rr
+    return rr.ComponentColumn(descriptor, batch_cls(pa_array), offsets=np.asarray(offsets, dtype=np.int32))
+
+
 class _Buffer:
     """Rows of one entity waiting to be sent: step, sim time [ns] and payload tuples."""
     __slots__ = ("steps", "times", "rows", "written")
@@ -147,7 +180,10 @@ class RerunRecorder:
             options = RecordOptions(stride=stride) if stride is not None else RecordOptions()
         if not isinstance(options, RecordOptions):
             raise ConfigError(f"options: must be a RecordOptions, got {type(options).__name__}")
-        import rerun as rr
+        try:
+            import rerun as rr
+        except ImportError as exc:
+            raise ConfigError(f"--record needs rerun-sdk (pip install 'coilbench[record]'): {exc}") from None
         self._rr = rr
         self.path = Path(path)
         if self.path.suffix != ".rrd":
@@ -158,8 +194,16 @@ class RerunRecorder:
         self._buffers: dict[tuple[str, str], _Buffer] = {}
         self._director_length = options.director_length
         self._trace_extent = None
+        self._paths: dict[str, list] = {}
+        self._kinds: dict[str, str] = {}
+        self._director_at: dict[str, str] = {}
+        self._director_problem: dict[str, str] = {}
+        self._last_step: dict[str, int] = {}
+        self._last_ns: dict[str, int] = {}
+        self._rod_has_twist: dict[str, bool] = {}
         self._closed = False
         self._seconds = 0.0  # wall time spent inside the sink [s]
+        self._cpu_seconds = 0.0  # process CPU time (all threads) while inside the sink [s]
         self._rec = rr.RecordingStream(APP_ID, send_properties=True)
         self._rec.save(str(self.path))
         meta = {
@@ -175,6 +219,8 @@ class RerunRecorder:
                 meta["Lgb_m"] = scene.derived().get("Lgb_m")
             except Exception:
                 meta["Lgb_m"] = None
+        if options.director_length is not None:
+            meta["director_length_m"] = float(options.director_length)
         self._meta = meta
         self._log_static("/coilbench/meta", rr.TextDocument(json.dumps(meta, indent=1), media_type="application/json"))
         if scene is not None:
@@ -193,9 +239,17 @@ class RerunRecorder:
             raise ConfigError(f"t: must be a finite number [s], got {t!r}")
         buf = self._buffers.get((kind, entity))
         if buf is None:
+            other = self._kinds.get(entity)
+            if other is not None and other != kind:
+                raise ConfigError(f"recorder: {entity} is already recorded as {other} data; give the "
+                                  f"{kind} data another name")
+            self._kinds[entity] = kind
             buf = self._buffers[(kind, entity)] = _Buffer()
             # a static tag so that the reader knows what the entity is, even in an unfinished file
             self._log_static(entity, self._rr.AnyValues(**{"coilbench:kind": kind}))
+        self._last_step[entity] = max(int(step), self._last_step.get(entity, -1))
+        if t is not None:
+            self._last_ns[entity] = max(_ns(t), self._last_ns.get(entity, -1))
         buf.steps.append(int(step))
         buf.times.append(None if t is None else _ns(t))
         buf.rows.append(payload)
@@ -210,37 +264,39 @@ class RerunRecorder:
         return idx
 
     def _flush_one(self, kind: str, entity: str, buf: _Buffer) -> None:
+        """Send the buffered rows of one entity as one chunk, building the Arrow arrays directly
+        (about 200x faster than letting rerun convert a list of NumPy arrays row by row)."""
         if not buf.rows:
             return
         rr = self._rr
-        n = len(buf.rows)
-        ones = [1] * n
         rows = buf.rows
-        if kind in ("rod", "strip", "trace", "family"):
-            cols = list(rr.LineStrips3D.columns(strips=[r[0] for r in rows]).partition(ones))
+        n = len(rows)
+        C = rr.components
+        if kind in ("rod", "strip", "trace", "family", "path"):
+            cols = [_column(rr.LineStrips3D.descriptor_strips(), C.LineStrip3DBatch,
+                            _strips_array(C.LineStrip3DBatch, [r[0] for r in rows]), np.arange(n + 1))]
             if kind == "rod":
-                if rows[0][1] is not None:  # twist (all or none: checked when pushed)
-                    tw = [r[1] for r in rows]
-                    cols += list(rr.AnyValues.columns(**{"coilbench:twist": np.concatenate(tw)})
-                                 .partition([len(x) for x in tw]))
-                if rows[0][2] is not None:
-                    pf = [r[2] for r in rows]
-                    cols += list(rr.AnyValues.columns(**{"coilbench:positions_f64": np.concatenate(pf)})
-                                 .partition([len(x) for x in pf]))
+                for j, comp in ((1, "coilbench:twist"), (2, "coilbench:positions_f64")):
+                    if rows[0][j] is not None:  # all or none: checked when pushed
+                        cols.append(rr.AnyBatchValue.column(comp, _list_array([r[j] for r in rows])))
         elif kind == "arrows":
             o = [r[0] for r in rows]
-            cols = rr.Arrows3D.columns(origins=np.concatenate(o), vectors=np.concatenate([r[1] for r in rows]))
-            cols = list(cols.partition([len(x) for x in o]))
+            off = _offsets(o)
+            cols = [_column(rr.Arrows3D.descriptor_origins(), C.Position3DBatch, _vec3(C.Position3DBatch, o), off),
+                    _column(rr.Arrows3D.descriptor_vectors(), C.Vector3DBatch,
+                            _vec3(C.Vector3DBatch, [r[1] for r in rows]), off)]
         elif kind == "points":
             p = [r[0] for r in rows]
-            cols = list(rr.Points3D.columns(positions=np.concatenate(p)).partition([len(x) for x in p]))
+            cols = [_column(rr.Points3D.descriptor_positions(), C.Position3DBatch, _vec3(C.Position3DBatch, p),
+                            _offsets(p))]
         elif kind == "scalar":
             cols = list(rr.Scalars.columns(scalars=np.asarray([r[0] for r in rows], dtype=np.float64)))
         elif kind == "belt":
             cols = list(rr.Transform3D.columns(translation=np.asarray([r[0] for r in rows])))
         else:  # pragma: no cover - programming error
             raise RuntimeError(f"unknown buffer kind {kind}")
-        rr.send_columns(entity, indexes=self._indexes(buf), columns=cols, recording=self._rec)
+        # strict: a conversion problem raises here instead of being dropped with a warning
+        rr.send_columns(entity, indexes=self._indexes(buf), columns=cols, recording=self._rec, strict=True)
         buf.written += n
         buf.steps.clear()
         buf.times.clear()
@@ -256,7 +312,7 @@ class RerunRecorder:
         return step % self.stride == 0
 
     def rod(self, step, t, positions, directors=None, name="rod", twist=None):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         _check_name("rod name", name)
         x = _array(f"rod '{name}' positions", positions, "(n_nodes, 3) [m]", 2, 3)
         n = x.shape[0]
@@ -268,45 +324,87 @@ class RerunRecorder:
             if tw.shape[0] != n - 1:
                 raise ConfigError(f"rod '{name}' twist: must have shape (n_edges,) = ({n - 1},) [rad], "
                                   f"got shape {np.shape(twist)}")
-        key = ("rod", f"/world/{name}")
-        buf = self._buffers.get(key)
-        if buf is not None and buf.rows and (buf.rows[0][1] is None) != (tw is None):
+        had = self._rod_has_twist.setdefault(f"/world/{name}", tw is not None)
+        if had != (tw is not None):
             raise ConfigError(f"rod '{name}' twist: pass it at every recorded step or never (step {step})")
         pf = x.reshape(-1).copy() if self.options.float64 else None
         self._push("rod", f"/world/{name}", step, t, (x.astype(np.float32), tw, pf))
         if directors is not None and self.options.directors:
-            d = _array(f"rod '{name}' directors", directors, f"(n_edges, 3, 3) = ({n - 1}, 3, 3)", 3, 3)
-            if d.shape != (n - 1, 3, 3):
-                raise ConfigError(f"rod '{name}' directors: must have shape (n_edges, 3, 3) = ({n - 1}, 3, 3), "
-                                  f"got shape {d.shape}")
-            if self._director_length is None:
-                self._director_length = 2.0 * float(np.mean(np.linalg.norm(np.diff(x, axis=0), axis=1)))
-                if not self._director_length > 0:
-                    self._director_length = 1e-3
-                self._meta["director_length_m"] = self._director_length
-                self._log_static("/coilbench/meta", self._rr.TextDocument(json.dumps(self._meta, indent=1),
-                                                                          media_type="application/json"))
-            sel = slice(0, n - 1, self.options.director_every)
-            mid = (0.5 * (x[:-1] + x[1:]))[sel].astype(np.float32)
-            L = self._director_length
-            self._push("arrows", f"/world/{name}/d1", step, t, (mid, (L * d[sel, 0]).astype(np.float32)))
-            self._push("arrows", f"/world/{name}/d2", step, t, (mid, (L * d[sel, 1]).astype(np.float32)))
+            self._directors(step, t, name, x, directors)
         self._seconds += time.perf_counter() - t0
+        self._cpu_seconds += time.process_time() - c0
+
+    def _directors(self, step, t, name, x, directors) -> None:
+        """Director arrows, on edge midpoints ((n_edges, 3, 3)) or nodes ((n_nodes, 3, 3)); rows d1, d2,
+        tangent. The layout is checked on a rod's first frame: if row 2 is not along the centreline's
+        tangent, the rod's directors are dropped with a warning (and a note in the metadata) rather than
+        drawn wrong or costing the run its results."""
+        ent = f"/world/{name}"
+        if self._director_problem.get(ent):
+            return
+        n = x.shape[0]
+        d = np.asarray(directors, dtype=np.float64)
+        if d.shape == (n - 1, 3, 3):
+            at, where = 0.5 * (x[:-1] + x[1:]), "edges"
+        elif d.shape == (n, 3, 3):
+            at, where = x, "nodes"
+        else:
+            return self._drop_directors(ent, f"directors must have shape (n_edges, 3, 3) = ({n - 1}, 3, 3) "
+                                             f"or (n_nodes, 3, 3) = ({n}, 3, 3), got shape {d.shape}")
+        if ent not in self._director_at:
+            tan = np.diff(x, axis=0) if where == "edges" else np.gradient(x, axis=0)
+            tan /= np.maximum(np.linalg.norm(tan, axis=1, keepdims=True), 1e-300)
+            along = [float(np.mean(np.abs(np.sum(d[:, r] * tan, axis=1)))) for r in range(3)]
+            if along[2] < 0.9:
+                best = int(np.argmax(along))
+                return self._drop_directors(ent, (
+                    f"row 2 of directors must be the tangent (rows d1, d2, tangent; see coilbench.record), "
+                    f"but |row . tangent| averages {along[2]:.3f}; row {best} is along the tangent "
+                    f"({along[best]:.3f})"))
+            self._director_at[ent] = where
+            self._log_static(ent + "/d1", self._rr.AnyValues(**{"coilbench:at": where}))
+            self._log_static(ent + "/d2", self._rr.AnyValues(**{"coilbench:at": where}))
+        elif self._director_at[ent] != where:
+            return self._drop_directors(ent, f"directors switched from {self._director_at[ent]} to {where}")
+        if self._director_length is None:
+            self._director_length = 2.0 * float(np.mean(np.linalg.norm(np.diff(x, axis=0), axis=1)))
+            if not self._director_length > 0:
+                self._director_length = 1e-3
+            self._meta["director_length_m"] = self._director_length
+            self._log_meta()
+        k = len(at)
+        sel = slice(0, k, self.options.director_every)
+        pts = at[sel].astype(np.float32)
+        L = self._director_length
+        self._push("arrows", ent + "/d1", step, t, (pts, (L * d[sel, 0]).astype(np.float32)))
+        self._push("arrows", ent + "/d2", step, t, (pts, (L * d[sel, 1]).astype(np.float32)))
+
+    def _drop_directors(self, ent: str, why: str) -> None:
+        msg = f"recorder: directors of {ent} not recorded: {why}"
+        self._director_problem[ent] = msg
+        self._meta.setdefault("notes", []).append(msg)
+        self._log_meta()
+        warnings.warn(msg, stacklevel=3)
+
+    def _log_meta(self) -> None:
+        self._log_static("/coilbench/meta", self._rr.TextDocument(json.dumps(self._meta, indent=1),
+                                                                  media_type="application/json"))
 
     def scalars(self, step, t, name_prefix, values):
         if not self.options.series:
             return
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         _check_name("scalars name_prefix", name_prefix)
         for k, v in values.items():
             _check_name(f"scalars '{name_prefix}' key", k)
             self._push("scalar", f"/series/{name_prefix}/{k}", step, t, (float(v),))
         self._seconds += time.perf_counter() - t0
+        self._cpu_seconds += time.process_time() - c0
 
     def trace(self, step, t, trace_xy):
         if not self.options.trace:
             return
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         xy = _array("trace trace_xy", trace_xy, "(n, 2) [m]", 2, 2)
         p = np.zeros((xy.shape[0], 3), dtype=np.float32)
         p[:, :2] = xy
@@ -314,19 +412,21 @@ class RerunRecorder:
         if len(xy):
             self._trace_extent = (xy.min(axis=0), xy.max(axis=0))
         self._seconds += time.perf_counter() - t0
+        self._cpu_seconds += time.process_time() - c0
 
     def belt(self, step, t, origin_xyz):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         o = np.asarray(origin_xyz, dtype=np.float64)
         if o.shape != (3,):
             raise ConfigError(f"belt origin_xyz: must have shape (3,) [m], got shape {o.shape}")
         self._push("belt", "/world/belt", step, t, (o.astype(np.float32),))
         self._seconds += time.perf_counter() - t0
+        self._cpu_seconds += time.process_time() - c0
 
     def points(self, step, t, name, xyz):
         if not self.options.points:
             return
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         _check_name("points name", name)
         p = np.asarray(xyz, dtype=np.float64)
         if p.ndim == 1:
@@ -335,20 +435,37 @@ class RerunRecorder:
             raise ConfigError(f"points '{name}' xyz: must have shape (k, 3) or (3,) [m], got shape {np.shape(xyz)}")
         self._push("points", f"/world/{name}", step, t, (p.astype(np.float32),))
         self._seconds += time.perf_counter() - t0
+        self._cpu_seconds += time.process_time() - c0
+
+    def trail(self, step, t, name, xyz):
+        """Append one point (3,) [m] to the trail ``name`` and record the path so far as a line."""
+        if not self.options.points:
+            return
+        t0, c0 = time.perf_counter(), time.process_time()
+        _check_name("trail name", name)
+        p = np.asarray(xyz, dtype=np.float64).reshape(-1)
+        if p.shape != (3,):
+            raise ConfigError(f"trail '{name}' xyz: must have shape (3,) [m], got shape {np.shape(xyz)}")
+        pts = self._paths.setdefault(name, [])
+        pts.append(p.astype(np.float32))
+        self._push("path", f"/world/{name}", step, t, (np.array(pts, dtype=np.float32),))
+        self._seconds += time.perf_counter() - t0
+        self._cpu_seconds += time.process_time() - c0
 
     def strip(self, step, t, name, xy):
         if not self.options.strips:
             return
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         _check_name("strip name", name)
         a = _array(f"strip '{name}' xy", xy, "(n, 2) [m]", 2, 2)
         p = np.zeros((a.shape[0], 3), dtype=np.float32)
         p[:, :2] = a
         self._push("strip", f"/world/{name}", step, t, (p,))
         self._seconds += time.perf_counter() - t0
+        self._cpu_seconds += time.process_time() - c0
 
     def family(self, index, value, positions, name="orbits", value_name="tension"):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         _check_name("family name", name)
         _check_name("family value_name", value_name)
         x = _array(f"family '{name}' positions", positions, "(n_nodes, 3) [m]", 2, 3)
@@ -357,6 +474,7 @@ class RerunRecorder:
         self._push("family", f"/world/{name}/{int(index):03d}", int(index), None, (x.astype(np.float32),))
         self._push("scalar", f"/series/{name}/{value_name}", int(index), None, (float(value),))
         self._seconds += time.perf_counter() - t0
+        self._cpu_seconds += time.process_time() - c0
 
     def image(self, step, t, name, image):
         if not self.options.images:
@@ -375,16 +493,54 @@ class RerunRecorder:
         _check_name("text name", name)
         self._log_static(f"/docs/{name}", self._rr.TextDocument(str(text), media_type="text/plain"))
 
+    def finish(self, result) -> None:
+        """Record a :class:`coilbench.result.RunResult`: its status, message and metrics as the static
+        JSON document ``/coilbench/result``, and its final state (positions onto ``/world/rod`` if the
+        backend recorded a rod named 'rod', and the trace) at step ``result.steps``, time
+        ``result.sim_time_s``, unless a frame at or after that step or time is already recorded.
+        Never raises: a problem is noted in the document instead."""
+        from .result import _jsonable
+        doc = {"status": result.status, "message": result.message, "metrics": result.metrics,
+               "sim_time_s": result.sim_time_s, "steps": result.steps}
+        try:
+            step, t = int(result.steps), float(result.sim_time_s)
+            t_ns = _ns(t)
+
+            def newer(entity):  # the final state is later than anything recorded on this entity
+                return step > self._last_step.get(entity, -1) and t_ns > self._last_ns.get(entity, -1)
+
+            rod = self._buffers.get(("rod", "/world/rod"))
+            if result.positions is not None and rod is not None and newer("/world/rod"):
+                had_twist = self._rod_has_twist.get("/world/rod", False)
+                tw = result.twist if (had_twist and result.twist is not None) else None
+                if had_twist and tw is None:
+                    doc["final_state_note"] = "final rod state not recorded: the result has no twist"
+                else:
+                    self.rod(step, t, result.positions, None, name="rod", twist=tw)
+                    doc["final_state_step"] = step
+            if result.trace is not None and self.options.trace and newer("/world/belt/trace"):
+                self.trace(step, t, np.asarray(result.trace, dtype=float).reshape(-1, 2))
+                doc["final_trace_step"] = step
+        except Exception as exc:  # the recording must never cost the run its results
+            doc["finish_error"] = f"{type(exc).__name__}: {exc}"
+        self._log_static("/coilbench/result", self._rr.TextDocument(json.dumps(_jsonable(doc), indent=1),
+                                                                    media_type="application/json"))
+
     @property
     def seconds_in_sink(self) -> float:
         """Wall time spent in the sink so far, including sending blocks [s]."""
         return self._seconds
 
+    @property
+    def cpu_seconds_in_sink(self) -> float:
+        """Process CPU time (all threads) used while inside the sink so far [s]."""
+        return self._cpu_seconds
+
     def close(self):
         """Send everything, write the end marker and the belt surface, and finish the file."""
         if self._closed:
             return
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         self.flush()
         rr = self._rr
         if self._trace_extent is not None:
@@ -404,6 +560,7 @@ class RerunRecorder:
             warnings.simplefilter("ignore")
             self._rec.disconnect()
         self._seconds += time.perf_counter() - t0
+        self._cpu_seconds += time.process_time() - c0
 
     def __enter__(self):
         return self

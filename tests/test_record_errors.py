@@ -123,7 +123,7 @@ def test_cli_reports_bad_file_with_exit_code_2(tmp_path, capsys):
 
 def test_cli_option_errors(good, tmp_path, capsys):
     assert main(["replay", str(good), "--web", "--web-port", "70000"]) == 2
-    assert "--web-port: must be an integer in [0, 65535] [-], got 70000" in capsys.readouterr().err
+    assert "--web-port: must be an integer in [1, 65535] [-], got 70000" in capsys.readouterr().err
     assert main(["replay", str(good), "--partial"]) == 2
     assert "--partial: only used with --export DIR" in capsys.readouterr().err
     assert main(["replay", str(good), "--timeout", "-1"]) == 2
@@ -150,11 +150,14 @@ def test_record_options_spec():
 
 def test_sink_input_errors(tmp_path):
     rec = RerunRecorder(tmp_path / "x.rrd")
-    with pytest.raises(ConfigError, match=r"rod 'rod' positions: must have shape \(n_nodes, 3\) \[m\], got shape \(4, 2\)"):
+    with pytest.raises(ConfigError,
+                       match=r"rod 'rod' positions: must have shape \(n_nodes, 3\) \[m\], got shape \(4, 2\)"):
         rec.rod(0, 0.0, np.zeros((4, 2)))
-    with pytest.raises(ConfigError, match=r"rod 'rod' directors: must have shape \(n_edges, 3, 3\) = \(3, 3, 3\), "
-                                          r"got shape \(4, 3, 3\)"):
-        rec.rod(0, 0.0, np.zeros((4, 3)), np.zeros((4, 3, 3)))
+    # bad directors cost only the arrows (the run keeps its results), with a warning naming the problem
+    with pytest.warns(UserWarning, match=r"directors of /world/rod not recorded: directors must have shape "
+                                         r"\(n_edges, 3, 3\) = \(3, 3, 3\) or \(n_nodes, 3, 3\) = \(4, 3, 3\), "
+                                         r"got shape \(5, 3, 3\)"):
+        rec.rod(0, 0.0, np.zeros((4, 3)), np.zeros((5, 3, 3)))
     with pytest.raises(ConfigError, match=r"rod 'rod' twist: must have shape \(n_edges,\) = \(3,\) \[rad\]"):
         rec.rod(0, 0.0, np.zeros((4, 3)), twist=np.zeros(4))
     with pytest.raises(ConfigError, match=r"step: must be an integer in \[0, inf\) \[-\], got -1"):
@@ -165,6 +168,9 @@ def test_sink_input_errors(tmp_path):
         rec.points(0, 0.0, "bad name!", [0, 0, 0])
     with pytest.raises(ConfigError, match=r"image 'scan': must be a uint8 array"):
         rec.image(0, 0.0, "scan", np.zeros((3, 3), dtype=float))
+    rec.points(0, 0.0, "tip", [0, 0, 0])
+    with pytest.raises(ConfigError, match=r"recorder: /world/tip is already recorded as points data"):
+        rec.strip(0, 0.0, "tip", np.zeros((3, 2)))
     with pytest.raises(ConfigError, match=r"--record: the recording file must end in \.rrd"):
         RerunRecorder(tmp_path / "x.txt")
     rec.close()

@@ -32,9 +32,12 @@ def _frames(rng, n_frames=23, n0=12):
         n = n0 + i // 5
         s = np.linspace(0.0, 0.3, n)
         x = np.c_[0.02 * np.cos(40 * s + i), 0.02 * np.sin(40 * s + i), 0.5 - s] + 1e-4 * rng.standard_normal((n, 3))
-        # orthonormal frames (rows d1, d2, t) from random rotations
-        q, _ = np.linalg.qr(rng.standard_normal((n - 1, 3, 3)))
-        out.append((x, np.swapaxes(q, 1, 2), rng.standard_normal(n - 1)))
+        # orthonormal frames, rows d1, d2, tangent: a random rotation about each edge's tangent
+        t = np.diff(x, axis=0)
+        t /= np.linalg.norm(t, axis=1, keepdims=True)
+        a = np.cross(t, rng.standard_normal((n - 1, 3)))
+        a /= np.linalg.norm(a, axis=1, keepdims=True)
+        out.append((x, np.stack([a, np.cross(t, a), t], axis=1), rng.standard_normal(n - 1)))
     return out
 
 
@@ -55,6 +58,7 @@ def _record(path, rng, *, options=None, n_frames=23, close=True):
         noz = [0.0, 0.0, 0.5 + 0.001 * i]
         rec.points(step, t, "nozzle", noz)
         rec.belt(step, t, [0.02 * t, 0.0, 0.0])
+        rec.trail(step, t, "tip", [0.1 * i, 0.0, 0.01 * i])
         for k, v in (("steps", step), ("t", t), ("energy", e), ("trace", tr), ("nozzle", noz),
                      ("belt", [0.02 * t, 0, 0])):
             truth[k].append(v)
@@ -93,6 +97,7 @@ def test_roundtrip_recovers_states_to_float32(tmp_path):
         np.testing.assert_array_equal(rod.twist[i], tw)  # float64, exact
         edges = np.arange(0, len(x) - 1, 3)
         np.testing.assert_array_equal(rod.director_edges[i], edges)
+        # directors[e] rows: d1, d2, tangent
         assert np.max(np.abs(rod.d1[i] - d[edges, 0])) <= 2.0 ** -23
         assert np.max(np.abs(rod.d2[i] - d[edges, 1])) <= 2.0 ** -23
     assert L > 0
@@ -105,6 +110,11 @@ def test_roundtrip_recovers_states_to_float32(tmp_path):
     np.testing.assert_array_equal(np.concatenate(r.points["nozzle"].data),
                                   np.array(truth["nozzle"], dtype=np.float32))
     np.testing.assert_array_equal(np.concatenate(r.belt.data), np.array(truth["belt"], dtype=np.float32))
+    tip = r.trails["tip"]
+    n = len(truth["steps"])
+    assert [len(p) for p in tip.data] == list(range(1, n + 1))  # the path so far, one point more per frame
+    np.testing.assert_array_equal(tip.data[-1], np.c_[0.1 * np.arange(n), np.zeros(n), 0.01 * np.arange(n)]
+                                  .astype(np.float32))
     (s, ti, img), = r.images["linescan"]
     assert (s, ti) == (99, 1.5)
     np.testing.assert_array_equal(img, truth["image"])
@@ -159,3 +169,66 @@ def test_wants_follows_stride(tmp_path):
     rec = RerunRecorder(tmp_path / "w.rrd", options=RecordOptions(stride=5))
     assert [s for s in range(16) if rec.wants(s)] == [0, 5, 10, 15]
     rec.close()
+    rec = make_recorder(tmp_path / "w2.rrd", scene=None, backend="x", stride=3)  # the original signature
+    assert [s for s in range(7) if rec.wants(s)] == [0, 3, 6]
+    rec.close()
+
+
+def test_export_writes_every_group(tmp_path):
+    from coilbench.replay import export_recording
+    rng = np.random.default_rng(4)
+    path = tmp_path / "all.rrd"
+    _, truth = _record(path, rng, n_frames=7)
+    res = export_recording(read_recording(path), tmp_path / "exp")
+    labels = set(res["files"])
+    assert {"rod:rod", "points:nozzle", "trail:tip", "strip:whip", "trace", "series", "family:orbits",
+            "image:linescan", "scene", "meta", "analysis"} <= labels
+    rod = np.load(res["files"]["rod:rod"])
+    x = [f[0] for f in truth["frames"]]
+    np.testing.assert_array_equal(rod["positions_flat"], np.concatenate(x).astype(np.float32))
+    np.testing.assert_array_equal(np.diff(rod["positions_offsets"]), [len(a) for a in x])
+    assert "positions" not in rod.files  # frames differ in length: only the ragged form
+    fam = np.load(res["files"]["family:orbits"])
+    np.testing.assert_array_equal(fam["tension"], [0.125, 0.625, 1.125, 1.625])
+    img = np.load(res["files"]["image:linescan"])
+    np.testing.assert_array_equal(img["image_0"], truth["image"])
+    tip = np.load(res["files"]["trail:tip"])
+    assert tip["xyz_offsets"][-1] == sum(range(1, 8))
+
+
+def test_directors_on_some_frames_only(tmp_path):
+    path = tmp_path / "some.rrd"
+    rec = RerunRecorder(path, options=RecordOptions(director_every=2, director_length=0.01))
+    x = np.c_[np.linspace(0, 1, 6), np.zeros(6), np.zeros(6)]
+    frame = np.tile(np.eye(3)[[1, 2, 0]], (5, 1, 1))  # rows d1 = y, d2 = z, tangent = x
+    for step in range(4):
+        rec.rod(step, 0.1 * step, x, frame if step % 2 else None)
+    rec.close()
+    rod = read_recording(path).rods["rod"]
+    np.testing.assert_array_equal(rod.positions.steps, [0, 1, 2, 3])
+    np.testing.assert_array_equal(rod.director_steps, [1, 3])
+    np.testing.assert_array_equal(rod.director_edges[0], [0, 2, 4])
+    np.testing.assert_allclose(rod.d1[1], np.tile([0.0, 1.0, 0.0], (3, 1)), rtol=0, atol=2.0 ** -23)
+    np.testing.assert_allclose(rod.d2[1], np.tile([0.0, 0.0, 1.0], (3, 1)), rtol=0, atol=2.0 ** -23)
+
+
+def test_directors_on_nodes_and_layout_check(tmp_path):
+    x = np.c_[np.linspace(0, 1, 6), np.zeros(6), np.zeros(6)]
+    good = np.tile(np.eye(3)[[1, 2, 0]], (6, 1, 1))      # per node, rows d1, d2, tangent
+    swapped = np.tile(np.eye(3), (6, 1, 1))              # rows tangent, d1, d2: the wrong layout
+    path = tmp_path / "nodes.rrd"
+    rec = RerunRecorder(path, options=RecordOptions(director_every=1, director_length=0.5))
+    rec.rod(0, 0.0, x, good, name="a")
+    with pytest.warns(UserWarning, match=r"directors of /world/b not recorded: row 2 of directors must be the "
+                                         r"tangent .* row 0 is along the tangent"):
+        rec.rod(0, 0.0, x, swapped, name="b")
+    rec.rod(1, 0.1, x, swapped, name="b")  # dropped quietly after the first warning; positions still recorded
+    rec.close()
+    r = read_recording(path)
+    a = r.rods["a"]
+    assert a.director_at == "nodes"
+    np.testing.assert_array_equal(a.director_edges[0], np.arange(6))
+    np.testing.assert_array_equal(a.d1[0], np.tile([0.0, 1.0, 0.0], (6, 1)))
+    b = r.rods["b"]
+    assert b.d1 is None and list(b.positions.steps) == [0, 1]
+    assert any("directors of /world/b not recorded" in n for n in r.meta["notes"])

@@ -20,7 +20,7 @@ def register(subparsers) -> None:
                               description=__doc__.split("\n")[0])
     p.add_argument("file", help="a .rrd file written by 'coilbench run ... --record'")
     p.add_argument("--web", action="store_true", help="serve the web viewer headless and print its URL")
-    p.add_argument("--web-port", type=int, default=9090, help="HTTP port of the web viewer (default 9090; 0: any)")
+    p.add_argument("--web-port", type=int, default=9090, help="HTTP port of the web viewer (default 9090)")
     p.add_argument("--grpc-port", type=int, default=9876, help="gRPC port the web viewer reads from (default 9876)")
     p.add_argument("--bind", default=None, help="address to listen on (default: rerun's, all interfaces)")
     p.add_argument("--timeout", type=float, default=None, metavar="S",
@@ -92,7 +92,7 @@ def _cmd_replay(args) -> int:
     path = Path(args.file)
     if args.timeout is not None and not args.timeout > 0:
         raise ConfigError(f"--timeout: must be a number in (0, inf) [s], got {args.timeout!r}")
-    _check_port("--web-port", args.web_port, allow_zero=True)
+    _check_port("--web-port", args.web_port, allow_zero=False)
     _check_port("--grpc-port", args.grpc_port, allow_zero=False)
     if args.partial and not args.export:
         raise ConfigError("--partial: only used with --export DIR")
@@ -127,6 +127,10 @@ def _export(path: Path, out: Path, *, partial: bool) -> int:
     for key in ("note", "metrics_note", "classifier_note"):
         if key in a:
             print(f"  {key.replace('_', ' ')}: {a[key]}")
+    if "run" in a:
+        r = a["run"]
+        print(f"  recorded run: status {r['status']} ({r['message']})"
+              + (f", pattern {r['pattern']}" if r.get("pattern") else ""))
     if "classification" in a:
         c = a["classification"]
         label = c.get("label", c) if isinstance(c, dict) else c
