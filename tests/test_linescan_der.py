@@ -22,10 +22,7 @@ def test_linescan_of_a_der_run_recovers_its_trace(tmp_path):
     from coilbench.backends import load_backend
     from coilbench.scene import load_scene
     scene = load_scene("belt-translated")
-    mod = load_backend("der", scene.kind)
-    why = mod.available()
-    if why is not None:
-        pytest.skip(why)
+    mod = load_backend("der", scene.kind)  # raises if unavailable: the DER is a core dependency
     res = mod.run(scene, tmp_path)
     assert res.status.value == "ok", res.message
     tr = np.asarray(res.trace, float)

@@ -6,9 +6,7 @@ import math
 import numpy as np
 import pytest
 
-mujoco = pytest.importorskip("mujoco")
-if int(mujoco.__version__.split(".")[0]) < 4:
-    pytest.skip("backend 'mujoco' needs MuJoCo 4.x", allow_module_level=True)
+import mujoco  # noqa: E402  (tests/conftest.py collects this file only with the matching MuJoCo major)
 
 from coilbench.mujoco.build import (MODELS_DIR, arc_points, free_rod_xml, lying_rod_xml,  # noqa: E402
                                     model_xml)

@@ -11,9 +11,7 @@ import pytest
 
 pytestmark = pytest.mark.cable
 
-mujoco = pytest.importorskip("mujoco")
-if int(mujoco.__version__.split(".")[0]) >= 4:
-    pytest.skip("the cable plugin needs MuJoCo 3.x (run in .venv-cable)", allow_module_level=True)
+import mujoco  # noqa: E402  (tests/conftest.py collects this file only with the matching MuJoCo major)
 
 from coilbench.scene import load_scene  # noqa: E402
 from coilbench.schema import ConfigError  # noqa: E402

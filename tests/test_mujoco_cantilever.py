@@ -6,9 +6,7 @@ import math
 import numpy as np
 import pytest
 
-mujoco = pytest.importorskip("mujoco")
-if int(mujoco.__version__.split(".")[0]) < 4:
-    pytest.skip("backend 'mujoco' needs MuJoCo 4.x", allow_module_level=True)
+import mujoco  # noqa: E402  (tests/conftest.py collects this file only with the matching MuJoCo major)
 
 from coilbench.mujoco.cantilever import run_cantilever  # noqa: E402
 from coilbench.scene import load_scene  # noqa: E402

@@ -252,10 +252,7 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path):
 def test_a_real_backend_der_cantilever_sweep(tmp_path):
     """The same machinery on the DER: a 2-point sweep of the cantilever scene (tip sag against q L^4/8EI)."""
     from coilbench.backends import BACKENDS, load_backend
-    try:
-        load_backend("der", "cantilever")
-    except Exception as exc:  # pragma: no cover - the DER backend is another engineer's work
-        pytest.skip(f"der backend not available: {exc}")
+    load_backend("der", "cantilever")
     assert "der" in BACKENDS
     text = ('[sweep]\nname = "d"\nscene = "cantilever"\nbackend = "der"\n'
             '[grid]\n"rod.length" = [0.005, 0.01]\n')
@@ -308,10 +305,7 @@ def test_ctrl_c_interrupts_cleanly_and_the_store_is_consistent(tmp_path):
 def test_a_tiny_der_belt_sweep_end_to_end(tmp_path):
     """Two 3-second DER belt runs through the sweep: rows, metrics from the DER and the classifier, check."""
     from coilbench.backends import load_backend
-    try:
-        load_backend("der", "belt")
-    except Exception as exc:  # pragma: no cover - the DER backend is another engineer's work
-        pytest.skip(f"der backend not available: {exc}")
+    load_backend("der", "belt")
     text = ('[sweep]\nname = "b"\nscene = "belt-meander"\nbackend = "der"\n'
             '[set]\n"run.duration" = 3.0\n[grid]\neps = [0.13, 0.5]\n')
     rep = run_sweep(parse_spec(text), tmp_path / "s.sqlite", workers=0, quiet=True)

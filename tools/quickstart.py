@@ -57,8 +57,8 @@ def main(argv: list[str]) -> int:
     cable_venv = Path(os.environ.get("COILBENCH_CABLE_VENV", ROOT / ".venv-cable"))
     cpy = ensure_venv(cable_venv, "test", (CABLE_MUJOCO,))
     rc2 = subprocess.run([str(cpy), "-m", "pytest", "-m", "cable", "-q"], cwd=ROOT, env=env).returncode
-    if rc2 == 5:  # no tests collected
-        rc2 = 0
+    if rc2 == 5:  # no cable test collected: the second environment tested nothing
+        print("[quickstart] error: no 'cable' test was collected in the MuJoCo 3.x environment", flush=True)
     return rc or rc2
 
 
