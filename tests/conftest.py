@@ -19,3 +19,12 @@ if _MAJOR is None or _MAJOR < 4:
     collect_ignore += _MUJOCO4_ONLY
 if _MAJOR is None or _MAJOR >= 4:
     collect_ignore += _MUJOCO3_ONLY
+
+# The recording tests need rerun-sdk, which only the main environment installs.
+try:
+    _md.version("rerun-sdk")
+except _md.PackageNotFoundError:
+    import glob as _glob
+    import os as _os
+    collect_ignore += [_os.path.basename(f) for f in _glob.glob(_os.path.join(_os.path.dirname(__file__),
+                                                                           "test_record_*.py"))]
