@@ -37,10 +37,9 @@ def model_xml(scene) -> str:
 
 
 def save_model(scene, path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(model_xml(scene))
-    return path
+    """Write the generated MJCF of ``scene`` to ``path`` (the CLI's --save-model)."""
+    from ..mujoco.build import write_model
+    return write_model(model_xml(scene), path)
 
 
 def run(scene, out_dir, *, recorder=None, progress=None):

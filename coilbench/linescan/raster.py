@@ -16,6 +16,8 @@ from typing import Iterator
 
 import numpy as np
 
+from ..schema.base import check_positive
+
 from coilbench.schema import ConfigError
 
 CODECS = {"mp4v": ".mp4", "MJPG": ".avi", "FFV1": ".avi"}
@@ -23,14 +25,7 @@ CODECS = {"mp4v": ".mp4", "MJPG": ".avi", "FFV1": ".avi"}
 __all__ = ["BeltView", "draw_polyline", "trace_frames", "state_frames", "belt_background", "write_video", "CODECS"]
 
 
-def _pos(name, value, unit):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}: must be a finite number in (0, inf) [{unit}], got {value!r}") from None
-    if not np.isfinite(v) or v <= 0:
-        raise ConfigError(f"{name}: must be a finite number in (0, inf) [{unit}], got {value!r}")
-    return v
+_pos = check_positive  # shared with the schema's message shape
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -282,3 +282,11 @@ def model_xml(scene, settings: MujocoSettings | None = None) -> tuple[str, RodLa
         return cantilever_model_xml(scene, settings)
     from ..schema import ConfigError
     raise ConfigError(f"scene.kind: the MuJoCo backend generates 'belt' and 'cantilever' scenes, got {scene.kind!r}")
+
+
+def write_model(xml_text: str, path) -> Path:
+    """Write MJCF text to ``path`` (parents created); returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(xml_text)
+    return path

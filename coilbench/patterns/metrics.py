@@ -67,6 +67,8 @@ from typing import Any
 
 import numpy as np
 
+from ..schema.base import check_positive
+
 from coilbench.schema import ConfigError
 
 __all__ = ["trace_metrics", "prepare_trace", "self_crossings", "find_loops", "turning_runs", "METRIC_KEYS"]
@@ -82,14 +84,7 @@ METRIC_KEYS = (
 )
 
 
-def _check_positive(name: str, value: Any, unit: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}: must be a finite number in (0, inf) [{unit}], got {value!r}") from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise ConfigError(f"{name}: must be a finite number in (0, inf) [{unit}], got {value!r}")
-    return v
+_check_positive = check_positive  # shared with the schema's message shape
 
 
 def _check_trace(trace_xy) -> np.ndarray:

@@ -98,3 +98,14 @@ def P(key, default, unit, doc, **kw) -> Param:
         elif isinstance(default, str):
             kw["type"] = str
     return Param(key=key, default=default, unit=unit, doc=doc, **kw)
+
+
+def check_positive(name: str, value: Any, unit: str) -> float:
+    """A finite number > 0, or ConfigError in the standard message shape (for non-scene arguments)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name}: must be a finite number in (0, inf) [{unit}], got {value!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise ConfigError(f"{name}: must be a finite number in (0, inf) [{unit}], got {value!r}")
+    return v
