@@ -101,7 +101,8 @@ class BeltResult:
     """status/message; t [s] reached; steps; trace (n, 2) [m] deposited centreline in the belt frame in
     deposition order; series: dict of arrays sampled every record_every steps (t [s], heel_twist_bar [-],
     n_active [-], contact_x/contact_y [m] in the belt frame, deposited_m [m]); n_active_max; rod: final
-    rod (active window)."""
+    rod (active window); n_frozen_unstuck: trace nodes that were frozen in place without having stuck
+    (an arch lifted between two stuck nodes, more than alpha L_gb + 2.5 dl behind the contact point)."""
     status: BeltStatus
     message: str
     t: float
@@ -112,6 +113,7 @@ class BeltResult:
     newton_iterations: int = 0
     corrector_steps: int = 0
     rod: Rod | None = None
+    n_frozen_unstuck: int = 0
 
 
 class BeltSimulation:
@@ -153,6 +155,7 @@ class BeltSimulation:
         self.dropped_length = 0.0  # their rest length [m]
         self.newton_iterations = 0
         self.corrector_steps = 0
+        self.n_frozen_unstuck = 0  # nodes frozen into the trace without having stuck (lifted arches)
 
     def _initial_centreline(self, r0):
         """Nodes (n, 3) from the belt (node 0, z = r0) up to the top injector node (clamp point at H).
@@ -314,7 +317,22 @@ class BeltSimulation:
         far = np.flatnonzero(s_behind > p.alpha * self.lgb + 2.5 * p.dl)
         if far.size:
             k = int(far.max())  # nodes 0..k-1 can go (node k starts a fully fixed edge)
-            k = min(k, n_prefix - 2)
+            if k > n_prefix - 2:
+                # unstuck nodes (an arch lifted between two stuck nodes, e.g. at a coiling inversion) more
+                # than alpha L_gb + 2.5 dl behind the contact point: freeze them where they are, like the
+                # frozen-twist zone, so that the trace and the active window keep moving. The new first
+                # node must start a stuck edge.
+                while k > 0 and not (self.state[k] == 2 and self.state[k + 1] == 2):
+                    k -= 1
+                if k > n_prefix - 2:
+                    while self.deposited - offset < k:
+                        i = self.deposited - offset
+                        self.trace.append(np.array([rod.x[i, 0] - p.belt_speed * self.t, rod.x[i, 1]]))
+                        self.deposited += 1
+                        if self.state[i] != 2:
+                            self.n_frozen_unstuck += 1
+            else:
+                k = min(k, n_prefix - 2)
             if k > 0:
                 self.dropped_length += float(np.sum(rod.l_rest[:k]))
                 rod.drop_first(k)
@@ -366,4 +384,5 @@ class BeltSimulation:
         series = {k: np.asarray(v, dtype=float) for k, v in ser.items()}
         return BeltResult(status=status, message=msg, t=self.t, steps=self.steps, trace=self.trace_array(),
                           series=series, n_active_max=self.n_active_max, newton_iterations=self.newton_iterations,
-                          corrector_steps=self.corrector_steps, rod=self.rod)
+                          corrector_steps=self.corrector_steps, rod=self.rod,
+                          n_frozen_unstuck=self.n_frozen_unstuck)
