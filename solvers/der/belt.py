@@ -340,16 +340,24 @@ class BeltSimulation:
                 self.n_dropped = offset + k
 
     # ------------------------------------------------------------------ diagnostics
-    def heel_twist_bar(self) -> float:
-        """Mean twist rate of the suspended heel (contact point -> clamp) times L_gb [-]."""
+    def _heel_twist(self) -> tuple[float, float]:
+        """(total twist [rad], rest length [m]) of the suspended heel, contact point -> clamp."""
         rod = self.rod
         ic = max(self.contact_index(), 0)
         clamp = rod.n_nodes - self.n_inj
         if clamp - ic < 2:
-            return 0.0
+            return 0.0, 0.0
         _, _, tw = rod.curvatures()
-        length = float(np.sum(rod.l_rest[ic:clamp]))
-        return float(np.sum(tw[ic + 1:clamp]) / length * self.lgb)
+        return float(np.sum(tw[ic + 1:clamp])), float(np.sum(rod.l_rest[ic:clamp]))
+
+    def heel_twist_bar(self) -> float:
+        """Mean twist rate of the suspended heel (contact point -> clamp) times L_gb [-]."""
+        total, length = self._heel_twist()
+        return total / length * self.lgb if length > 0 else 0.0
+
+    def heel_twist_total(self) -> float:
+        """Total twist of the suspended heel (contact point -> clamp) [rad]."""
+        return self._heel_twist()[0]
 
     def trace_array(self) -> np.ndarray:
         return np.array(self.trace).reshape(-1, 2)
