@@ -51,8 +51,10 @@ def test_meandering_wavelength_and_amplitude_at_eps_0_3():
     """Fig. 4C/D at one point: eps = 0.3, H_bar = 15.2. The wavelength of the steady meander matches
     A0 f(eps) (Eq. S12, A0 = lambda0/C2, lambda0 = 1.22 ln H_bar + 7.14) within 5 % (the issue's
     tolerance) and the semi-amplitude A0 eps^0.5 within 10 %, with at least two maxima in the window.
-    Reduced size: dl = L_gb/3.3, 50 L_gb deposited, measured on the last 25 L_gb
-    (measured here: lambda = 8.03 vs 8.11, A = 1.83 vs 1.79; full size, 134 L_gb: 8.30 and 1.85)."""
+    Reduced size: dl = L_gb/3.3, 80 L_gb deposited, measured on the last 40 L_gb (measured here with the
+    smooth initial perturbation: lambda = 8.16 vs 8.11, A = 1.86 vs 1.79, 4 maxima; full size, 134 L_gb:
+    8.30 and 1.85). A 50 L_gb run measured on its last 25 L_gb was too short: its wavelength depended on
+    the start-up (8.03 with per-node initial noise, 8.57 with the smooth perturbation)."""
     import math
 
     from solvers import scales
@@ -61,10 +63,10 @@ def test_meandering_wavelength_and_amplitude_at_eps_0_3():
     sc = load_scene("belt-meander", over)
     d = sc.derived()
     lgb = d["Lgb_m"]
-    sc = sc.with_overrides({**over, "run.duration": (50 * lgb + sc["deploy.height"]) / sc["deploy.speed"]})
+    sc = sc.with_overrides({**over, "run.duration": (80 * lgb + sc["deploy.height"]) / sc["deploy.speed"]})
     res = run_belt(sc)
     assert res.status.value == "ok", res.message
-    m = meander_analysis(res.trace, lgb, last_bar=25.0)
+    m = meander_analysis(res.trace, lgb, last_bar=40.0)
     eps = d["epsilon"]
     A0 = (1.22 * math.log(d["H_bar"]) + 7.14) / 3.20
     f = 3 * math.pi * (1 - eps) * math.sqrt(eps) / math.sqrt(-1 + 6 * eps - 3 * eps ** 2

@@ -40,7 +40,7 @@ RUN = [
     P("run.twist", True, "-", "model twist; false removes the twist DOFs from the solve"),
     P("run.damping", 0.0, "1/s", "viscous damping rate c (force -c*m*v per node)", lo=0.0, hi=1e6),
     P("run.perturbation", 2e-3, "m", "belt scenes, DER: amplitude of the seeded (run.seed) random lateral "
-      "displacement of the initial rod's free nodes that breaks the symmetry", lo=0.0, hi=0.1),
+      "displacement of the initial rod (a smooth sum of 3 sine modes, peak value) that breaks the symmetry", lo=0.0, hi=0.1),
 ]
 
 NUMERICS = [

@@ -136,9 +136,7 @@ class BeltSimulation:
         x = self._initial_centreline(r0)
         rng = np.random.default_rng(p.seed)
         self._rng = rng
-        free = slice(1, x.shape[0] - self.n_inj)
-        x[free, 0] += p.perturbation * rng.standard_normal(x[free].shape[0])
-        x[free, 1] += p.perturbation * rng.standard_normal(x[free].shape[0])
+        x += self._smooth_perturbation(x.shape[0], rng)
         d1 = self._initial_directors(x)
         self.rod = Rod(x, material=material, d1=d1, l_rest=np.full(x.shape[0] - 1, p.dl))
         self.rod.l_rest[0] = np.linalg.norm(x[1] - x[0])
@@ -156,6 +154,25 @@ class BeltSimulation:
         self.newton_iterations = 0
         self.corrector_steps = 0
         self.n_frozen_unstuck = 0  # nodes frozen into the trace without having stuck (lifted arches)
+
+    def _smooth_perturbation(self, n_nodes: int, rng) -> np.ndarray:
+        """Seeded lateral displacement (n_nodes, 3) [m] of the initial rod: in x and in y, a sum of the first
+        three sine modes along the free part (zero at the stuck bottom node and at the injector), each with a
+        standard-normal weight, scaled so that its largest value is ``perturbation``. Smooth in the node
+        index, so it bends the rod by O(perturbation / H^2) and stretches it by O((perturbation / H)^2) only
+        (independent per-node noise would kink and stretch the rod by O(perturbation / dl) at fine dl)."""
+        out = np.zeros((n_nodes, 3))
+        m = n_nodes - self.n_inj  # free nodes are 1 .. m-1
+        if m < 3 or self.p.perturbation == 0.0:
+            return out
+        u = np.arange(m) / (m - 1)
+        modes = np.stack([np.sin(k * np.pi * u) for k in (1, 2, 3)], axis=1)
+        for comp in (0, 1):
+            f = modes @ rng.standard_normal(3)
+            peak = float(np.max(np.abs(f)))
+            if peak > 0:
+                out[:m, comp] = self.p.perturbation * f / peak
+        return out
 
     def _initial_centreline(self, r0):
         """Nodes (n, 3) from the belt (node 0, z = r0) up to the top injector node (clamp point at H).

@@ -211,6 +211,8 @@ def _newton_dynamic(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
             dq = solve_banded((K.BAND, K.BAND), w.ab, -rf, overwrite_ab=True, check_finite=False)
         except (np.linalg.LinAlgError, ValueError) as exc:
             return False, q, it, res, f"singular Newton matrix ({exc})"
+        # the same trust region as the static solver: inactive for ordinary steps (|dq| << dl/2)
+        dq *= _step_cap(dq, w.free, cap_x=0.5 * float(np.min(rod.l_rest)), cap_theta=0.5)
         q[w.free] += dq
         if not np.all(np.isfinite(q)):
             return False, q, it, res, "non-finite update"
