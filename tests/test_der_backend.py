@@ -90,3 +90,13 @@ def test_belt_calls_the_recorder_sink_when_it_wants():
     assert any(c[2] == "heel" for c in sink.calls["scalars"])
     assert {c[2] for c in sink.calls["points"]} >= {"nozzle", "contact"}
     assert sink.calls["trace"][0][2].shape[1] == 2
+
+
+def test_heel_twist_is_undefined_without_twist_dofs(tmp_path):
+    """With run.twist = false there is no material twist: the backend reports None, not the frames'
+    reference twist (which read -0.17 on a meander run)."""
+    from coilbench.backends.der import run_belt
+    on = run_belt(load_scene("belt-meander", {"run.duration": 1.0, "deploy.height": 0.1}))
+    off = run_belt(load_scene("belt-meander", {"run.duration": 1.0, "deploy.height": 0.1, "run.twist": False}))
+    assert on.metrics["heel_twist_bar"] is not None and on.metrics["heel_twist_final_rad"] is not None
+    assert off.metrics["heel_twist_bar"] is None and off.metrics["heel_twist_final_rad"] is None

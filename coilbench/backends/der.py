@@ -206,6 +206,10 @@ def run_belt(scene, out_dir=None, *, recorder=None, progress=None) -> RunResult:
     res = sim.run(duration, progress=progress, on_step=on_step)
     metrics = belt_metrics(res.trace, sim.lgb, res.series, res.n_active_max)
     metrics["heel_twist_final_rad"] = sim.heel_twist_total()  # same definition as the MuJoCo backend's
+    if not scene["run.twist"]:
+        # no twist DOFs: the "twist" of the frames is only the reference twist of the transported frame,
+        # not a material twist, so the heel twist is undefined rather than a misleading number
+        metrics["heel_twist_bar"] = metrics["heel_twist_final_rad"] = None
     metrics.update(newton_iterations_per_step=res.newton_iterations / max(res.steps, 1),
                    corrector_steps=res.corrector_steps, n_frozen_unstuck=res.n_frozen_unstuck)
     status = Status.OK if res.status is BeltStatus.OK else Status.DIVERGED
