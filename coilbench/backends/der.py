@@ -190,8 +190,7 @@ def run_belt(scene, out_dir=None, *, recorder=None, progress=None) -> RunResult:
         if not rec.wants(s.steps):
             return
         rod = s.rod
-        m1, m2 = rod.material_frames()
-        rec.rod(s.steps, s.t, rod.x, np.stack([rod.tangent, m1, m2], axis=1))
+        rec.rod(s.steps, s.t, rod.x, _directors(rod))
         en = rod.elastic_energies(twist=bp.twist)
         rec.scalars(s.steps, s.t, "energy", {"stretch": float(en[0]), "bend": float(en[1]), "twist": float(en[2]),
                                              "gravity": rod.gravity_energy(bp.gravity),
