@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import pkgutil
 import sys
 import time
@@ -70,11 +69,9 @@ def run_scene(scene, backend: str, out_dir: Path, *, record=None, quiet: bool = 
                 recorder.finish(result)  # the final state and the run's status, metrics
             recorder.close()
     wall = time.perf_counter() - t0
-    summary = write_outputs(out_dir, scene=scene, backend=backend, result=result, wall_time_s=wall)
     if recorder is not None:
-        summary.setdefault("files", {})["recording"] = str(recorder.path)
-        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
+        result.files["recording"] = str(recorder.path)
+    return write_outputs(out_dir, scene=scene, backend=backend, result=result, wall_time_s=wall)
 
 
 def _cmd_run(args) -> int:
@@ -87,7 +84,6 @@ def _cmd_run(args) -> int:
     if args.save_model:
         if not backend.startswith("mujoco"):
             raise ConfigError(f"--save-model needs a MuJoCo backend (mujoco or mujoco-cable), got --backend {backend}")
-    if args.save_model:
         from .backends import load_backend
         load_backend(backend, scene.kind).save_model(scene, Path(args.save_model))
         print(f"model written to {args.save_model}")

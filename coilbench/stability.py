@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -189,7 +190,8 @@ def evaluate(point: Point, out_root: Path) -> Outcome:
         load_backend(point.backend, scene.kind)
     except ConfigError as exc:
         return Outcome(point, "refused", str(exc))
-    out = out_root / f"{point.group}-{abs(hash(point.label)) % 10**8}"
+    # a readable, reproducible folder name (str hash() is salted per process)
+    out = out_root / re.sub(r"[^A-Za-z0-9.]+", "_", f"{point.group}-{point.label}").strip("_")
     t0 = time.perf_counter()
     try:
         summ = run_scene(scene, point.backend, out, quiet=True)
