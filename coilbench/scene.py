@@ -46,7 +46,7 @@ class Scene:
         """The dimensionless groups (solvers.scales is the one place they are computed)."""
         p = self.params
         if "rod.radius" not in p:
-            return {"Lgb_m": None, "H_bar": None, "epsilon": None, "kappa_n_bar": None}
+            return {"Lgb_m": None, "H_bar": None, "epsilon": None, "kappa_n_bar": None, "self_weight_strain": None}
         return scales.derived_groups(
             radius=p["rod.radius"], young=p["rod.young"], density=p["rod.density"],
             height=p.get("deploy.height"), speed=p.get("deploy.speed"), belt_speed=p.get("belt.speed"),
@@ -154,7 +154,16 @@ def _cross_checks(scene: Scene) -> None:
                 f"belt.speed: must be <= deploy.speed = {v:g} [m/s] with belt.friction = 'none' (the paper's "
                 f"stick model needs vb <= v; epsilon = (v - vb)/v must be in [0, 1]), got {vb!r}; "
                 "set belt.friction = 'coulomb' for a sliding model")
-        lgb = scene.derived()["Lgb_m"]
+        d = scene.derived()
+        lgb = d["Lgb_m"]
+        sws, smax = d["self_weight_strain"], p["run.max_self_weight_strain"]
+        if sws > smax:
+            raise ConfigError(
+                f"run.max_self_weight_strain: the rod would stretch rho g H / E = {100 * sws:.3g} % under its own "
+                f"weight (rho = {p['rod.density']:g} kg/m^3, H = {p['deploy.height']:g} m, E = {p['rod.young']:g} Pa), "
+                f"above the allowed {100 * smax:.3g} % [-]: outside the small-strain regime of the rods' "
+                f"elastic model (linear stretching law); raise rod.young, lower rod.density or deploy.height, or set "
+                f"run.max_self_weight_strain >= {sws:.3g} to accept it")
         if p["numerics.dl"] > 0.5 * lgb:
             raise ConfigError(f"numerics.dl: must be <= L_gb/2 = {0.5 * lgb:.4g} [m] to resolve the heel, "
                               f"got {p['numerics.dl']!r}")

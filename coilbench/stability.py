@@ -11,7 +11,9 @@ Verdicts:
 Invariants (from the run's outputs, not from the backend's own judgement):
     * every stored position and metric is finite;
     * rod backends: largest edge strain |l/l_rest - 1| below 1 % (``max_stretch`` metric when the
-      backend reports one, else measured on final_state.npz against numerics.dl);
+      backend reports one, else measured on final_state.npz against numerics.dl); for belt scenes the limit is
+      1 % plus the physical self-weight strain rho g H / E (``stretch_limit``), and scenes above
+      run.max_self_weight_strain (10 %) are refused up front;
     * energy bounded: when a total-energy series is saved, it is finite and does not grow by more than
       10x between the first and second half of the run (no blow-up);
     * whip: relative energy drift below 1e-3; perversion: first-integral drift below 1e-6.
@@ -136,8 +138,19 @@ def perversion_points(*, full: bool = False, base: str = "perversion") -> list[P
     return pts
 
 
+def stretch_limit(scene) -> float:
+    """The largest edge strain [-] a stable run may show: 1 %, plus, for a belt scene, the physical strain
+    rho g H / E of the rod hanging under its own weight (solvers.scales.self_weight_strain; 0.4 % for the
+    presets' rod, 2.8 % for the paper's L_gb = 1.8 cm rod at H_bar = 28). The invariant bounds the stretch
+    in excess of the physical one: a rod that stretches by its own weight is right, not wrong."""
+    if scene.kind != "belt":
+        return 0.01
+    return 0.01 + (scene.derived().get("self_weight_strain") or 0.0)
+
+
 def check_invariants(scene, summary: dict, out_dir: Path) -> list[str]:
     bad = []
+    lim = stretch_limit(scene)
     m = summary.get("metrics", {})
     for k, v in m.items():
         if isinstance(v, float) and not math.isfinite(v):
@@ -156,10 +169,10 @@ def check_invariants(scene, summary: dict, out_dir: Path) -> list[str]:
                     lengths = lengths[1:-1]
                 if lengths.size:
                     strain = float(np.max(np.abs(lengths / scene["numerics.dl"] - 1.0)))
-                    if strain > 0.01:
-                        bad.append(f"largest edge strain {strain:.3g} > 1% (final state, interior edges)")
-    if isinstance(m.get("max_stretch"), (int, float)) and m["max_stretch"] > 0.01:
-        bad.append(f"max_stretch {m['max_stretch']:.3g} > 1%")
+                    if strain > lim:
+                        bad.append(f"largest edge strain {strain:.3g} > {100 * lim:.3g}% (final state, interior edges)")
+    if isinstance(m.get("max_stretch"), (int, float)) and m["max_stretch"] > lim:
+        bad.append(f"max_stretch {m['max_stretch']:.3g} > {100 * lim:.3g}%")
     ser = out_dir / "series.npz"
     if ser.exists():
         with np.load(ser) as z:

@@ -18,6 +18,11 @@ Jawed et al. (PNAS 2014):
     H_bar     = H / L_gb                          rescaled height [-]
     epsilon   = (v - vb) / v                      speed mismatch [-]
     kappa_n_bar = kappa_n * L_gb                  rescaled natural curvature [-]
+
+Also, not a group of the paper but a limit of its regime:
+    self_weight_strain = rho g H / E              axial strain of a rod of length H hanging under its own
+                                                  weight [-]; the paper's rods are nearly inextensible
+                                                  (0.4 % for the presets' rod at H = 50 cm)
 """
 from __future__ import annotations
 
@@ -46,17 +51,24 @@ def rescaled_curvature(kappa_n: float, lgb: float) -> float:
     return kappa_n * lgb
 
 
+def self_weight_strain(density: float, young: float, height: float, g: float = G_STANDARD) -> float:
+    """rho g H / E [-]: the strain at the top of a rod of length H hanging under its own weight."""
+    return density * g * height / young
+
+
 def derived_groups(*, radius: float, young: float, density: float, height: float | None = None,
                    speed: float | None = None, belt_speed: float | None = None,
                    kappa_n: float = 0.0, g: float = G_STANDARD) -> dict:
     """All dimensionless groups as a dict with the keys used in summary.json.
 
-    Keys: Lgb_m [m], H_bar, epsilon, kappa_n_bar (None where an input is missing).
+    Keys: Lgb_m [m], H_bar, epsilon, kappa_n_bar, self_weight_strain (None where an input is missing).
     """
     lgb = gravito_bending_length(radius, young, density, g)
-    out = {"Lgb_m": lgb, "H_bar": None, "epsilon": None, "kappa_n_bar": rescaled_curvature(kappa_n, lgb)}
+    out = {"Lgb_m": lgb, "H_bar": None, "epsilon": None, "kappa_n_bar": rescaled_curvature(kappa_n, lgb),
+           "self_weight_strain": None}
     if height is not None:
         out["H_bar"] = rescaled_height(height, lgb)
+        out["self_weight_strain"] = self_weight_strain(density, young, height, g)
     if speed is not None and belt_speed is not None and speed > 0:
         out["epsilon"] = speed_mismatch(speed, belt_speed)
     return out

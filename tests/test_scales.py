@@ -20,6 +20,6 @@ def test_inverse_maps_round_trip():
 def test_derived_groups_keys():
     d = scales.derived_groups(radius=1.6e-3, young=1.3e6, density=1180.0, height=0.5, speed=0.023,
                               belt_speed=0.02, kappa_n=20.9)
-    assert set(d) == {"Lgb_m", "H_bar", "epsilon", "kappa_n_bar"}
+    assert set(d) == {"Lgb_m", "H_bar", "epsilon", "kappa_n_bar", "self_weight_strain"}
     assert d["H_bar"] == pytest.approx(15.15, rel=0.01)
     assert d["kappa_n_bar"] == pytest.approx(0.69, rel=0.01)

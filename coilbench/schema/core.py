@@ -39,6 +39,11 @@ RUN = [
     P("run.gravity", 9.81, "m/s^2", "gravitational acceleration (along -z)", lo=0.0, hi=1e3),
     P("run.twist", True, "-", "model twist; false removes the twist DOFs from the solve"),
     P("run.damping", 0.0, "1/s", "viscous damping rate c (force -c*m*v per node)", lo=0.0, hi=1e6),
+    P("run.max_self_weight_strain", 0.10, "-", "belt scenes: largest allowed self-weight strain rho g H / E "
+      "(solvers.scales.self_weight_strain; 0.4 % for the presets' rod, 2.8 % for the paper's L_gb = 1.8 cm rod at "
+      "H_bar = 28, 3.6 % at H_bar = 121). A scene above it is refused before any work: the rods' stretching law "
+      "is linear (small strain), which does not model a rubber rod stretched by more than about 10 %", lo=0.0,
+      lo_open=True, hi=0.5),
     P("run.perturbation", 2e-3, "m", "belt scenes, DER: amplitude of the seeded (run.seed) random lateral "
       "displacement of the initial rod (a smooth sum of 3 sine modes, peak value) that breaks the symmetry", lo=0.0, hi=0.1),
 ]
