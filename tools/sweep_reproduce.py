@@ -23,6 +23,7 @@ SWEEPS = {  # spec name -> figures drawn from it
     "static-coil": ["coil-radius", "inversion-length"],
     "meander-eps": ["meander-eps"],
     "onset-lgb-h": ["onset-lgb-h"],
+    "onset-h": ["onset-lgb-h"],   # the 9-run core of onset-lgb-h (L_gb = 3.3 cm only)
     "curvature-onset": ["curvature"],
 }
 PAPER_TEXT = {
