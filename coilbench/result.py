@@ -28,6 +28,7 @@ class RunResult:
     trace: deposited centreline in the belt frame, shape (n, 2) [m], in deposition order, or None.
     series: named time series saved beside the summary as series.npz; each value an array.
     files: extra files the backend wrote (name -> path), listed in summary.json.
+    extra: anything else; extra["final_state"] (name -> array) is added to final_state.npz.
     """
     status: Status
     message: str
@@ -81,6 +82,7 @@ def write_outputs(out_dir: Path, *, scene, backend: str, result: RunResult, wall
         arrays = {"positions": np.asarray(result.positions, dtype=float)}
         if result.twist is not None:
             arrays["twist"] = np.asarray(result.twist, dtype=float)
+        arrays.update(result.extra.get("final_state", {}))  # a backend's full state (e.g. DER belt: der_belt.*)
         np.savez(out_dir / "final_state.npz", **arrays)
         files["final_state"] = str(out_dir / "final_state.npz")
     if result.trace is not None:

@@ -139,3 +139,115 @@ def test_hessian_finite_difference_general_state_error_scales_with_twisting_mome
     assert errs[0] < 1e-2
     ratio = errs[0] / errs[1]
     assert 5.0 < ratio < 20.0, (errs, moments)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Speed-ups (see solvers/der/NOTES.md, Performance): the allocation-free kernels against the pre-change ones,
+# which are kept as references. Same arithmetic in the same order, so the tolerance is 0 (equal values; the
+# sparse joint map may give a zero of the other sign, which assert_array_equal treats as equal).
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_allocation_free_joint_kernel_bitwise_equal_to_allocating_kernel(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        e, f = rng.normal(size=3), rng.normal(size=3)
+        frames = [rng.normal(size=3) for _ in range(4)]
+        out_ref = [np.zeros(8), np.zeros(8), np.zeros((8, 8)), np.zeros((8, 8)), np.zeros(8), np.zeros((8, 8))]
+        k_ref = K._bend_twist_local(e, f, *frames, *out_ref)
+        for want_hessian in (True, False):
+            out = [np.full(8, np.nan), np.full(8, np.nan), np.full((8, 8), np.nan), np.full((8, 8), np.nan),
+                   np.full(8, np.nan), np.full((8, 8), np.nan)]
+            k = K._bend_twist_local_into(e, f, *frames, *out, np.empty((18, 3)), want_hessian)
+            assert k == k_ref
+            for idx in (0, 1, 4):  # g1, g2, gm
+                np.testing.assert_array_equal(out[idx], out_ref[idx])
+            for idx in (2, 3, 5):  # H1, H2, Hm: written only when wanted
+                if want_hessian:
+                    np.testing.assert_array_equal(out[idx], out_ref[idx])
+                else:
+                    assert np.all(np.isnan(out[idx]))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_assemble_bitwise_equal_to_pre_change_assemble(seed):
+    rod = _random_rod(seed, n=40)
+    m = rod.material
+    fixed = np.zeros(rod.n_dofs, dtype=bool)
+    fixed[[0, 1, 2, 3, 7, 50, 51, 52, rod.n_dofs - 1]] = True
+    pos = np.full(rod.n_dofs, -1, dtype=np.int64)
+    free = np.flatnonzero(~fixed)
+    pos[free] = np.arange(free.size)
+    for want_hessian in (True, False):
+        outs = []
+        for kern in (K.assemble, K.assemble_v0):
+            g, ab, en = np.full(rod.n_dofs, np.nan), np.full((2 * K.BAND + 1, free.size), np.nan), np.empty(3)
+            kern(rod.x, rod.theta, rod.d1, rod.d2, rod.ref_twist, rod.l_rest, rod.l_vor, rod.kappa1_rest,
+                 rod.kappa2_rest, rod.twist_rest, m.EA, m.EI, m.GJ, pos, g, ab, en, want_hessian)
+            outs.append((g, ab, en))
+        np.testing.assert_array_equal(outs[0][0], outs[1][0])
+        np.testing.assert_array_equal(outs[0][2], outs[1][2])
+        np.testing.assert_array_equal(outs[0][1], outs[1][1])  # both NaN (untouched) without the Hessian
+
+
+def test_banded_solve_bitwise_equal_to_scipy_solve_banded():
+    from scipy.linalg import solve_banded
+    from solvers.der import stepper as S
+    rod = _random_rod(4, n=30)
+    fixed = np.zeros(rod.n_dofs, dtype=bool)
+    fixed[:7] = True
+    for n_free_target in (None, 1):
+        fx = fixed.copy()
+        if n_free_target == 1:
+            fx[:] = True
+            fx[10] = False
+        g, ab, free = elastic_hessian_banded(rod, fixed=fx)
+        ab[K.BAND] += 1e3 * np.abs(ab).max()  # well conditioned
+        rhs = np.random.default_rng(5).normal(size=free.size)
+        ref = solve_banded((K.BAND, K.BAND), ab.copy(), rhs.copy(), overwrite_ab=True, check_finite=False)
+        w = S._Work(rod, fx)
+        w.ab[:] = ab
+        np.testing.assert_array_equal(S._solve_band(w, rhs.copy()), ref)
+    # a singular matrix is reported the way scipy reports it (the Newton loop turns it into a FAILED step)
+    w = S._Work(rod, fixed)
+    w.ab[:] = 0.0
+    with pytest.raises(np.linalg.LinAlgError, match="singular matrix"):
+        S._solve_band(w, np.ones(w.free.size))
+
+
+def test_newton_helpers_bitwise_equal_to_numpy_expressions():
+    """K.dynamic_residual and K.capped_update against the NumPy expressions of the pre-change Newton loop."""
+    from solvers.der import stepper as S
+    rng = np.random.default_rng(7)
+    n = 83
+    fixed = rng.random(n) < 0.2
+    free = np.flatnonzero(~fixed)
+    is_theta = (free % 4) == 3
+    q, q0, u0, M, grad, fext = (rng.normal(size=n) for _ in range(6))
+    sf = np.where(is_theta, 37.5, 1.0)
+    c, dt = 3.0, 7e-3
+    rf = np.empty(free.size)
+    res = K.dynamic_residual(q, free, q0[free], u0[free], M[free], c, dt, dt ** 2, grad, fext[free], sf, rf)
+    r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + grad - fext
+    np.testing.assert_array_equal(rf, r[free])
+    assert res == float(np.max(np.abs(r[free] * sf)))
+    grad_nan = grad.copy()
+    grad_nan[free[5]] = np.nan
+    assert np.isnan(K.dynamic_residual(q, free, q0[free], u0[free], M[free], c, dt, dt ** 2, grad_nan, fext[free],
+                                       sf, rf))
+    for scale in (1e-3, 1.0, 10.0):  # trust region inactive, active on angles, active on positions
+        dq = scale * rng.normal(size=free.size)
+        dq[is_theta] *= 0.4
+        q_ref, dq_ref = q.copy(), dq.copy()
+        dq_ref *= S._step_cap(dq_ref, free, cap_x=0.8, cap_theta=0.5)
+        q_ref[free] += dq_ref
+        q_new, dq_new = q.copy(), dq.copy()
+        finite, stagnated = K.capped_update(q_new, free, dq_new, np.flatnonzero(~is_theta), np.flatnonzero(is_theta),
+                                            0.8, 0.5)
+        np.testing.assert_array_equal(q_new, q_ref)
+        np.testing.assert_array_equal(dq_new, dq_ref)
+        assert finite and stagnated == bool(np.max(np.abs(dq_ref)) < 1e-14 * (1.0 + np.max(np.abs(q_ref))))
+    dq = np.zeros(free.size)
+    assert K.capped_update(q.copy(), free, dq, np.flatnonzero(~is_theta), np.flatnonzero(is_theta), 0.8, 0.5) \
+        == (True, True)
+    dq[3] = np.inf
+    assert K.capped_update(q.copy(), free, dq, np.flatnonzero(~is_theta), np.flatnonzero(is_theta), 0.8, 0.5)[0] \
+        is False

@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from coilbench.cli import main
@@ -181,7 +182,7 @@ def test_hysteresis_chain_starts_each_run_from_the_previous_one(tmp_path):
         assert [r["metrics"]["chain_depth"] for r in cp] == list(range(41))
         assert cp[0]["initial_state"] is None
         for a, b in zip(cp, cp[1:]):
-            assert b["initial_state"] == a["out_dir"]
+            assert b["initial_state"] == str(Path(a["out_dir"]) / "final_state.npz")
             assert abs(b["params"]["belt.speed"] - a["params"]["belt.speed"]) <= a["params"]["deploy.speed"] / 20 + 1e-15
 
     # resume in the middle of a chain (as if the sweep had died after position 29): the next run starts
@@ -196,7 +197,7 @@ def test_hysteresis_chain_starts_each_run_from_the_previous_one(tmp_path):
     with ResultStore(store) as st:
         cp = sorted((r for r in st.rows("h") if r["chain"] == "v=0.02"), key=lambda r: r["chain_pos"])
         assert [r["metrics"]["chain_depth"] for r in cp] == list(range(41))
-        assert cp[30]["initial_state"] == cp[29]["out_dir"]
+        assert cp[30]["initial_state"] == str(Path(cp[29]["out_dir"]) / "final_state.npz")
 
 
 def test_hysteresis_without_an_initial_state_hook_restarts_from_scratch_and_says_so(tmp_path):
@@ -209,6 +210,58 @@ def test_hysteresis_without_an_initial_state_hook_restarts_from_scratch_and_says
     assert all(r["metrics"]["chain_depth"] == 0 and r["initial_state"] is None for r in rows)
     assert all("restart from scratch" in r["message"] for r in rows if r["chain_pos"] > 0)
 
+
+HYST_DER = """
+[sweep]
+name = "hd"
+scene = "belt-meander"
+backend = "der"
+mode = "hysteresis"
+[set]
+"deploy.height" = 0.1
+"numerics.dl" = 0.005
+"numerics.dt" = 0.01
+"run.duration" = 2.0
+[hysteresis]
+speeds = [0.023]
+step_fraction = 0.05
+vb_range = [0.95, 1.0]
+"""
+
+
+def test_der_hysteresis_chain_continues_each_run_from_the_previous_final_state(tmp_path):
+    """The DER (not the toy): vb = 0.95, 1.0, 0.95 v, each run started from the previous run's
+    final_state.npz. Time continues (each run starts at the previous run's sim_time_s and runs
+    run.duration more), the deposited trace continues (each run's trace starts where the previous one
+    ended: the saved trace length grows by each run's own trace), and each run's belt moves at its own vb."""
+    for bad, msg in (("[0.9]", r"vb_range: must be two numbers"), ("[0.91, 0.94]", r"at least two belt speeds")):
+        with pytest.raises(Exception, match=msg):
+            parse_spec(HYST_DER.replace("[0.95, 1.0]", bad))
+    store = tmp_path / "s.sqlite"
+    rep = run_sweep(parse_spec(HYST_DER), store, workers=0, quiet=True)
+    assert rep.status.value == "complete" and not rep.restart_from_scratch, rep.message
+    with ResultStore(store) as st:
+        rows = sorted(st.rows("hd"), key=lambda r: r["chain_pos"])
+    v = 0.023
+    assert [round(r["params"]["belt.speed"] / v, 12) for r in rows] == [0.95, 1.0, 0.95]
+    assert [r["direction"] for r in rows] == ["up", "up", "down"]
+    summ = [json.loads((Path(r["out_dir"]) / "summary.json").read_text()) for r in rows]
+    n_trace = [np.loadtxt(Path(r["out_dir"]) / "trace.csv", delimiter=",", skiprows=1).reshape(-1, 2).shape[0]
+               for r in rows]
+    assert rows[0]["initial_state"] is None and summ[0]["metrics"]["start_time_s"] == 0.0
+    for k in range(1, len(rows)):
+        prev_state = str(Path(rows[k - 1]["out_dir"]) / "final_state.npz")
+        assert rows[k]["initial_state"] == prev_state
+        assert summ[k]["params"]["run.initial_state"] == prev_state
+        assert summ[k]["metrics"]["start_time_s"] == summ[k - 1]["sim_time_s"]
+        assert summ[k]["sim_time_s"] == pytest.approx(2.0 * (k + 1), abs=1e-9)
+        assert summ[k]["metrics"]["start_trace_points"] == summ[k - 1]["metrics"]["start_trace_points"] + n_trace[k - 1]
+        with np.load(Path(rows[k]["out_dir"]) / "final_state.npz") as z:
+            meta = json.loads(str(z["der_belt.meta"]))
+        assert meta["belt_speed"] == rows[k]["params"]["belt.speed"]
+    assert n_trace[0] > 3 and sum(n_trace[1:]) > 3
+    rep2 = run_sweep(parse_spec(HYST_DER), store, workers=0, quiet=True)
+    assert rep2.ran == 0 and rep2.skipped == 3
 
 def test_cli_sweep_status_check_export_and_errors(tmp_path, capsys):
     spec_file = tmp_path / "c.toml"

@@ -24,7 +24,7 @@ SPECS = [
     + '[set]\n"run.duration" = 0.01\nH_bar = 15.0\n"deploy.speed" = 0.02\n'
       '[grid]\nkappa_n_bar = [0.0, 0.15, 0.3, 0.4, 0.5]\neps = [0.05, 0.1, 0.2, 0.8]\n',
     H.format(n="onset", sc="belt-meander", m="grid")
-    + 'lgb_via = "density"\n[set]\n"run.duration" = 0.01\n"deploy.speed" = 0.02\n'
+    + 'lgb_via = "radius"\n[set]\n"run.duration" = 0.01\n"deploy.speed" = 0.02\n'
       '[grid]\nLgb = [0.01, 0.033]\nH_bar = [15.0, 61.0, 121.0]\neps = [0.05, 0.1, 0.2]\n',
     H.format(n="static", sc="belt-static", m="grid")
     + '[set]\n"run.duration" = 0.01\n[grid]\nkappa_n_bar = [0.0, 0.2, 0.5, 1.0]\nH_bar = [15.0, 30.0]\n',

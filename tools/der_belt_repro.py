@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Full-size reproductions of the coiling study with the DER backend (issue 3, list items 1, 3, 4, 6).
+"""Full-size reproductions of the coiling study with the DER backend (issue 3, list items 1, 3, 4, 5, 6).
 
 Each case is a belt preset with overrides; results (metrics, wall time) go to OUT/results.json, traces
 to OUT/CASE.npy, and figures to OUT/*.png.
@@ -14,6 +14,9 @@ to OUT/CASE.npy, and figures to OUT/*.png.
     nice python tools/der_belt_repro.py plot               # figures from the stored results
     nice python tools/der_belt_repro.py plot-static --from DIR1 --from DIR2   # Fig. 2C + inversion panels
     nice python tools/der_belt_repro.py plot-eps --from DIR1 --from DIR2      # Fig. 4C/D + meander traces
+    nice python tools/der_belt_repro.py tau 0.1 0.2 0.3 0.4 --dl 0.01 --dt 0.01 --out runs/der_repro/tau
+                                           # Fig. 4E critical slowing down: steady meanders, then eps -> 0;
+                                           # tau-plot re-analyses the stored runs (see tau() for the protocol)
 Options: --dl, --dt, --lgb-deposited (default 40), --out (default runs/der_repro), --set KEY=VALUE (any
 scene override, repeatable), --name SUFFIX (stored case name). Static cases are measured with
 solvers.der.traces.coil_analysis (R_C, inversions, L_inv), belt cases also with meander_analysis (last
@@ -263,10 +266,252 @@ def plot_static(dirs, out: Path):
     print(f"figures in {out}")
 
 
+def _amplitude_envelope(tr_bar, x_switch, floor_bar):
+    """Half peak-to-peak amplitudes (x'_k, a_k) of y along the trace after the switch point.
+
+    tr_bar: trace (n, 2) / L_gb in deposition order; x' = x_switch - x (the deposited rod moves to -x in the
+    belt frame, so x' is the distance along the belt from the switch point). Extrema of y by find_peaks
+    (prominence 1e-4 L_gb); a_k = |y(e_k+1) - y(e_k)| / 2 at x'_k = midpoint of the two extrema (insensitive
+    to a y offset of the final straight trace). Pairs are kept while a_k > floor_bar."""
+    from scipy.signal import find_peaks
+    y = tr_bar[:, 1]
+    xp = x_switch - tr_bar[:, 0]
+    ip, _ = find_peaks(y, prominence=1e-4)
+    im, _ = find_peaks(-y, prominence=1e-4)
+    ext = np.sort(np.concatenate([ip, im]))
+    if ext.size < 2:
+        return np.zeros(0), np.zeros(0)
+    a = 0.5 * np.abs(np.diff(y[ext]))
+    xm = 0.5 * (xp[ext[1:]] + xp[ext[:-1]])
+    keep = a > floor_bar
+    if not np.all(keep):  # stop at the first pair below the floor
+        stop = int(np.argmin(keep))
+        a, xm = a[:stop], xm[:stop]
+    return xm, a
+
+
+def fit_decay(xm, a, x_min=0.0, a_max=np.inf):
+    """Least-squares line ln a = ln A - x'/tau over the pairs from the largest amplitude at x' >= x_min (and
+    a <= a_max) to the end. Returns dict(tau, tau_err (1 sigma from the slope's standard error), A, n, x_range)
+    or None."""
+    sel = np.flatnonzero((xm >= x_min) & (a <= a_max))
+    if sel.size < 3:
+        return None
+    i0 = sel[int(np.argmax(a[sel]))]
+    xs, ys = xm[i0:], np.log(a[i0:])
+    if xs.size < 3:
+        return None
+    (slope, icpt), cov = np.polyfit(xs, ys, 1, cov=True)
+    tau = -1.0 / slope
+    return {"tau_bar": float(tau), "tau_err_bar": float(np.sqrt(cov[0, 0]) / slope ** 2), "A_bar": float(np.exp(icpt)),
+            "n_pairs": int(xs.size), "x_range_bar": [float(xs[0]), float(xs[-1])],
+            "rms_log_residual": float(np.sqrt(np.mean((ys - (slope * xs + icpt)) ** 2)))}
+
+
+def _run_or_reuse(name, overrides, out: Path):
+    """coilbench.cli.run_scene of belt-meander with overrides into out/name, unless a finished ok run with the
+    same parameters is there already. Returns its summary."""
+    from coilbench.cli import run_scene
+    d = out / name
+    sc = load_scene("belt-meander", overrides)
+    f = d / "summary.json"
+    if f.exists():
+        old = json.loads(f.read_text())
+        init = sc.params.get("run.initial_state")
+        fresh = init is None or Path(init).stat().st_mtime < f.stat().st_mtime  # not continued from a newer state
+        def der(params):  # the keys the DER reads (other backends' sections may change meanwhile)
+            return {k: v for k, v in params.items() if not k.startswith("mujoco.")}
+        if old.get("status") == "ok" and der(old.get("params", {})) == der(json.loads(json.dumps(sc.params))) and fresh:
+            print(f"{name}: reusing {d}", flush=True)
+            return old
+    t0 = time.perf_counter()
+    summ = run_scene(sc, "der", d, quiet=True)
+    print(f"{name}: {summ['status']} in {time.perf_counter() - t0:.0f} s wall, sim to {summ['sim_time_s']:.1f} s, "
+          f"{summ['message']}", flush=True)
+    if summ["status"] != "ok":
+        raise SystemExit(f"{name}: run not ok: {summ['message']}")
+    return summ
+
+
+def tau(eps_list, num, out: Path, first_lgb: float, step_lgb: float, decay_lgb: float, sanity_lgb: float):
+    """Fig. 4E protocol. A chain of steady meanders, largest eps first: the first from the initial rod
+    (first_lgb L_gb deposited after the heel), each next eps continuing the previous one's state
+    (run.initial_state) for step_lgb L_gb. From each steady state a decay run continues with belt.speed = v
+    (eps = 0) for decay_lgb L_gb. Plus a from-scratch eps = 0 run (sanity: straight trace, steady heel).
+    Runs are stored in out/NAME (reused when present with the same parameters); analysis: :func:`tau_plot`."""
+    v = load_scene("belt-meander", num)["deploy.speed"]
+    lgb = load_scene("belt-meander", num).derived()["Lgb_m"]
+    H = load_scene("belt-meander", num)["deploy.height"]
+    prev = None
+    for e in sorted(eps_list, reverse=True):
+        vb = scales.belt_speed_for_epsilon(e, v)
+        name = f"eps_{e:.3f}_steady"
+        if prev is None:
+            ov = {**num, "belt.speed": vb, "run.duration": (first_lgb * lgb + H) / v}
+        else:
+            ov = {**num, "belt.speed": vb, "run.duration": step_lgb * lgb / v,
+                  "run.initial_state": str((out / prev / "final_state.npz").resolve())}
+        _run_or_reuse(name, ov, out)
+        _run_or_reuse(f"eps_{e:.3f}_decay", {**num, "belt.speed": v, "run.duration": decay_lgb * lgb / v,
+                                             "run.initial_state": str((out / name / "final_state.npz").resolve())}, out)
+        prev = name
+    if sanity_lgb > 0:
+        _run_or_reuse("eps_0_scratch", {**num, "belt.speed": v, "run.duration": (sanity_lgb * lgb + H) / v}, out)
+    tau_plot(out)
+
+
+def _load_trace(d: Path):
+    return np.loadtxt(d / "trace.csv", delimiter=",", skiprows=1).reshape(-1, 2)
+
+
+def tau_plot(out: Path, floor_bar: float = 2e-3):
+    """Analyse the runs of :func:`tau`: per eps the steadiness of the meander before the switch (meander_analysis
+    on the last 30 L_gb, and on its halves), the decay fit (fit_decay on _amplitude_envelope) and the fit
+    tau ~ eps^-a (least squares in log-log, 1-sigma from the slope's standard error); the eps = 0 sanity
+    run (lateral extent of the trace, lab-frame motion of the contact point over the last half). Writes
+    out/tau.json and out/fig4e_tau.png."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = []
+    for d in sorted(out.glob("eps_*_decay")):
+        e = float(d.name.split("_")[1])
+        sd = out / f"eps_{e:.3f}_steady"
+        if not (d / "summary.json").exists():
+            continue
+        summ = json.loads((d / "summary.json").read_text())
+        lgb = summ["derived"]["Lgb_m"]
+        st, dec = _load_trace(sd) / lgb, _load_trace(d) / lgb
+        x_sw = summ["metrics"]["start_contact_x_m"] / lgb
+        steady = meander_analysis(st * lgb, lgb, last_bar=30.0)
+        xm, a = _amplitude_envelope(np.vstack([st[-40:], dec]), x_sw, floor_bar)
+        fit = fit_decay(xm, a)
+        a_st = steady["amplitude_bar"] or np.inf
+        fit_tail = fit_decay(xm, a, a_max=0.5 * a_st)  # only the pairs below half the steady amplitude
+        rows.append({"eps": e, "steady": steady, "fit": fit, "fit_tail": fit_tail, "x_switch_bar": x_sw, "xm": xm, "a": a,
+                     "st": st, "dec": dec, "decay_deposited_bar":
+                         float(np.sum(np.linalg.norm(np.diff(dec, axis=0), axis=1)))})
+    rows.sort(key=lambda r: r["eps"])
+    res = {"cases": [], "exponent": None}
+    for r in rows:
+        f = r["fit"]
+        print(f"eps = {r['eps']:.3f}: steady A (last 30 L_gb) = {r['steady']['amplitude_bar']}, halves "
+              f"{r['steady']['amplitude_halves_bar']}; tau = {f and round(f['tau_bar'], 3)} +/- "
+              f"{f and round(f['tau_err_bar'], 3)} L_gb over {f and f['n_pairs']} half-periods, x' in "
+              f"{f and [round(x, 2) for x in f['x_range_bar']]}, rms log residual {f and round(f['rms_log_residual'], 3)}")
+        ft = r["fit_tail"]
+        print(f"    tail window (a < A_steady/2): tau = {ft and round(ft['tau_bar'], 3)} +/- "
+              f"{ft and round(ft['tau_err_bar'], 3)} over {ft and ft['n_pairs']} half-periods")
+        res["cases"].append({k: r[k] for k in ("eps", "steady", "fit", "fit_tail", "x_switch_bar",
+                                               "decay_deposited_bar")})
+        res["cases"][-1]["envelope"] = {"x_bar": r["xm"].tolist(), "a_bar": r["a"].tolist()}
+    good = [r for r in rows if r["fit"] is not None]
+    if len(good) >= 2:
+        le = np.log([r["eps"] for r in good])
+        lt = np.log([r["fit"]["tau_bar"] for r in good])
+        w = None
+        if len(good) >= 3:
+            (sl, ic), cov = np.polyfit(le, lt, 1, cov=True)
+            err = float(np.sqrt(cov[0, 0]))
+        else:
+            sl, ic = np.polyfit(le, lt, 1)
+            err = None
+        res["exponent"] = {"a": float(-sl), "a_err": err, "prefactor_bar": float(np.exp(ic)),
+                           "eps": [r["eps"] for r in good], "paper": "0.47-0.49 (+/- 0.05-0.06)"}
+        del w
+        print(f"tau ~ eps^-a: a = {-sl:.3f} +/- {err if err is None else round(err, 3)} (1 sigma, {len(good)} points); "
+              f"tau(eps) = {np.exp(ic):.3f} eps^{sl:.3f} L_gb  (paper a = 0.47-0.49)")
+        tail = [r for r in rows if r["fit_tail"] is not None]
+        if len(tail) >= 3:
+            (sl2, ic2), cov2 = np.polyfit(np.log([r["eps"] for r in tail]),
+                                          np.log([r["fit_tail"]["tau_bar"] for r in tail]), 1, cov=True)
+            res["exponent_tail"] = {"a": float(-sl2), "a_err": float(np.sqrt(cov2[0, 0])),
+                                    "eps": [r["eps"] for r in tail]}
+            print(f"tail window: a = {-sl2:.3f} +/- {np.sqrt(cov2[0, 0]):.3f}")
+    san = out / "eps_0_scratch"
+    if (san / "summary.json").exists():
+        ss = json.loads((san / "summary.json").read_text())
+        lgb = ss["derived"]["Lgb_m"]
+        tr = _load_trace(san) / lgb
+        ser = dict(np.load(san / "series.npz"))
+        half = ser["t"] >= 0.5 * ser["t"][-1]
+        lab_x = ser["contact_x"][half] / lgb + ss["params"]["belt.speed"] * ser["t"][half] / lgb
+        lab_y = ser["contact_y"][half] / lgb
+        rest = tr[tr.shape[0] // 3:]
+        s_tr = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(tr, axis=0), axis=1))])
+        res["sanity_eps0"] = {"deposited_bar": float(np.sum(np.linalg.norm(np.diff(tr, axis=0), axis=1))),
+                              "y_range_last_two_thirds_bar": float(np.ptp(rest[:, 1])),
+                              "y_range_all_bar": float(np.ptp(tr[:, 1])),
+                              "y_range_last_10_lgb_bar": float(np.ptp(tr[s_tr >= s_tr[-1] - 10.0][:, 1])),
+                              "contact_lab_x_range_last_half_bar": float(np.ptp(lab_x)),
+                              "contact_lab_x_mean_last_half_bar": float(np.mean(lab_x)),
+                              "contact_y_range_last_half_bar": float(np.ptp(lab_y)),
+                              "heel_twist_range_last_half": float(np.ptp(ser["heel_twist_bar"][half])),
+                              "pattern": ss["metrics"].get("pattern")}
+        print("eps = 0 from scratch:", json.dumps(res["sanity_eps0"]))
+    (out / "tau.json").write_text(json.dumps(res, indent=1))
+    if not rows:
+        print("no decay runs")
+        return res
+    fig = plt.figure(figsize=(12, 7.5))
+    gs = fig.add_gridspec(2, 2)
+    ax0 = fig.add_subplot(gs[0, :])
+    for k, r in enumerate(rows):
+        tr = np.vstack([r["st"], r["dec"]])
+        xp = r["x_switch_bar"] - tr[:, 0]
+        m = (xp > -25) & (xp < 60)
+        ax0.plot(xp[m], tr[m, 1] - 3.0 * k, lw=0.7, label=f"eps = {r['eps']:.2f} -> 0")
+    ax0.axvline(0, color="k", lw=0.6)
+    ax0.set_xlabel("x' / L_gb (belt frame, from the contact point at the switch)")
+    ax0.set_ylabel("y / L_gb (offset 3 per case)")
+    ax0.set_title("DER traces: steady meander, belt speed stepped to v (eps = 0) at x' = 0", fontsize=9)
+    ax0.legend(fontsize=7, loc="upper right")
+    ax1 = fig.add_subplot(gs[1, 0])
+    for r in rows:
+        l, = ax1.semilogy(r["xm"], r["a"], "o", ms=3, label=f"eps = {r['eps']:.2f}")
+        f = r["fit"]
+        if f:
+            xx = np.linspace(*f["x_range_bar"], 50)
+            ax1.semilogy(xx, f["A_bar"] * np.exp(-xx / f["tau_bar"]), "-", color=l.get_color(), lw=0.8)
+    ax1.set_xlabel("x' / L_gb")
+    ax1.set_ylabel("half peak-to-peak |y| / L_gb")
+    ax1.set_title("amplitude after the switch; lines: A exp(-x'/tau) fits", fontsize=9)
+    ax1.legend(fontsize=7)
+    ax2 = fig.add_subplot(gs[1, 1])
+    if good:
+        ee = np.array([r["eps"] for r in good])
+        tt = np.array([r["fit"]["tau_bar"] for r in good])
+        te = np.array([r["fit"]["tau_err_bar"] for r in good])
+        ax2.errorbar(ee, tt, yerr=te, fmt="o", capsize=3, label="DER")
+        if res["exponent"]:
+            x = np.linspace(ee.min() * 0.9, ee.max() * 1.1, 50)
+            ex = res["exponent"]
+            ax2.plot(x, ex["prefactor_bar"] * x ** (-ex["a"]), "-",
+                     label=f"fit: a = {ex['a']:.2f}" + (f" +/- {ex['a_err']:.2f}" if ex["a_err"] else ""))
+            gm = np.exp(np.mean(np.log(tt)) + 0.48 * np.mean(np.log(ee)))
+            ax2.plot(x, gm * x ** -0.48, "--", label="slope a = 0.48 (paper 0.47-0.49)")
+        ax2.set_xscale("log")
+        ax2.set_yscale("log")
+        from matplotlib.ticker import NullFormatter, ScalarFormatter
+        for axis in (ax2.xaxis, ax2.yaxis):
+            axis.set_minor_formatter(NullFormatter())
+            axis.set_major_formatter(ScalarFormatter())
+        ax2.set_xticks(list(ee))
+        ax2.set_yticks([t for t in (2, 3, 4, 5, 6, 7, 8, 10, 12, 15, 20) if 0.7 * tt.min() <= t <= 1.4 * tt.max()])
+    ax2.set_xlabel("eps before the switch")
+    ax2.set_ylabel("tau / L_gb")
+    ax2.set_title("Fig. 4E: decay length against eps", fontsize=9)
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "fig4e_tau.png", dpi=90)
+    print(f"figure: {out / 'fig4e_tau.png'}")
+    return res
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("what", choices=["meander", "static", "curved", "notwist", "eps", "kappa", "plot", "plot-static",
-                                     "plot-eps"])
+                                     "plot-eps", "tau", "tau-plot"])
     ap.add_argument("eps", nargs="*", type=float, help="eps values (eps) or kappa_n_bar values (kappa)")
     ap.add_argument("--dl", type=float)
     ap.add_argument("--dt", type=float)
@@ -276,6 +521,10 @@ def main(argv=None):
                     help="extra scene override (float or true/false), e.g. --set belt.stick_speed=1e-5")
     ap.add_argument("--from", dest="src", action="append", default=[], help="plot-static: result folders")
     ap.add_argument("--name", help="case name suffix for the stored results (diagnostic runs)")
+    ap.add_argument("--first-lgb", type=float, default=60.0, help="tau: L_gb deposited by the first (largest eps) meander")
+    ap.add_argument("--step-lgb", type=float, default=30.0, help="tau: L_gb deposited after each eps step down the chain")
+    ap.add_argument("--decay-lgb", type=float, default=25.0, help="tau: L_gb deposited after the switch to eps = 0")
+    ap.add_argument("--sanity-lgb", type=float, default=20.0, help="tau: L_gb of the from-scratch eps = 0 run (0: none)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -305,6 +554,10 @@ def main(argv=None):
         for kb in a.eps:  # static coiling (vb = 0) of a rod of natural curvature kappa_n_bar = kb
             run_case(f"kappa_{kb:.3f}{sfx}", "belt-static-curved", {**num, "rod.kappa_n": kb / LGB_PRESET}, out,
                      a.lgb_deposited)
+    elif a.what == "tau":
+        tau(a.eps or [0.1, 0.2, 0.3, 0.4], num, out, a.first_lgb, a.step_lgb, a.decay_lgb, a.sanity_lgb)
+    elif a.what == "tau-plot":
+        tau_plot(out)
     elif a.what == "plot-eps":
         plot_eps(a.src or [out], out)
     elif a.what == "plot-static":

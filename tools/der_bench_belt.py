@@ -1,96 +1,246 @@
 #!/usr/bin/env python3
-"""Belt benchmark for the DER backend: time per step against deposited length, wall time, peak memory.
+"""Belt benchmark for the DER backend (issue 3, performance): wall/CPU time, time per step against deposited
+length, peak memory, and the speed-up against another checkout (the committed "before" version).
 
-Runs a belt preset (default belt-meander) until `--lgb` gravito-bending lengths are deposited and
-reports, per deposited-length bin, the mean wall time per step and the active node count; the total
-wall time against simulated time; and the peak traced memory (tracemalloc) at the end, next to the
-size of the stored trace. With --twice it repeats at half dl and half dt.
+Every measurement runs in its own subprocess (``--worker``) that imports ``solvers`` / ``coilbench`` from
+the checkout given by ``--root`` (default: this one), so two versions can be timed side by side in one
+run of this script. Each worker first compiles/loads the numba kernels with a few throw-away steps, then
+times a fresh simulation. CPU time (process time) is reported beside wall time: on a shared machine it is
+the fairer measure of the code's own cost.
 
-    nice python tools/der_bench_belt.py --lgb 40 [--preset belt-meander] [--twice] [--no-twist]
+    # before vs after on the default preset to 40 L_gb, and the twice-resolution run (dl/2, dt/2)
+    git worktree add /tmp/der_old HEAD       # the committed version (does not touch the main checkout)
+    nice -n 10 python tools/der_bench_belt.py compare --old /tmp/der_old --lgb 40 [--twice] [--twice-old]
+    git worktree remove /tmp/der_old
+    # time per step against deposited length, and resident memory, in one long run
+    nice -n 10 python tools/der_bench_belt.py long --lgb 500
+    # one run (any preset / overrides)
+    nice -n 10 python tools/der_bench_belt.py run --lgb 40 --set numerics.dl=2.5e-3 --set numerics.dt=5e-3
+
+Output: a table on stdout and JSON in --out (default runs/der_bench_belt_MODE.json).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import resource
+import subprocess
 import sys
 import time
-import tracemalloc
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from coilbench.backends.der import belt_params  # noqa: E402
-from coilbench.scene import load_scene  # noqa: E402
-from solvers.der.belt import BeltSimulation  # noqa: E402
+HERE = Path(__file__).resolve().parent.parent
 
 
-def bench(preset, lgb_dep, overrides, memory=False):
+def _rss_bytes() -> int:
+    """Current resident set size [bytes] (Linux /proc; 0 elsewhere)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except OSError:
+        return 0
+
+
+def _worker(root, preset, lgb_dep, overrides, record_every_lgb, trace_out=None):
+    sys.path.insert(0, str(root))
+    from coilbench.backends.der import belt_params
+    from coilbench.scene import load_scene
+    from solvers.der.belt import BeltSimulation
+
     sc = load_scene(preset, overrides)
     mat, bp = belt_params(sc)
+    warm = BeltSimulation(mat, bp)  # numba compile / cache load, not timed
+    for _ in range(20):
+        warm.advance()
+    del warm
     sim = BeltSimulation(mat, bp)
     lgb = sim.lgb
     target = lgb_dep * lgb
-    if memory:
-        tracemalloc.start()
     rows = []
-    t_wall0 = time.perf_counter()
-    t_chunk = t_wall0
-    steps_chunk = 0
-    next_mark = lgb
+    rss0 = _rss_bytes()
+    w0, c0 = time.perf_counter(), time.process_time()
+    w_last, c_last, s_last = w0, c0, 0
+    next_mark = record_every_lgb * lgb
+    status = "ok"
     while sim.deposited * bp.dl < target:
         ok, msg = sim.advance()
         if not ok:
-            print("diverged:", msg)
+            status = f"diverged: {msg}"
             break
-        steps_chunk += 1
         if sim.deposited * bp.dl >= next_mark:
-            now = time.perf_counter()
-            rows.append({"deposited_lgb": sim.deposited * bp.dl / lgb, "s_per_step": (now - t_chunk) / steps_chunk,
-                         "n_active": sim.rod.n_nodes, "t": sim.t})
-            t_chunk, steps_chunk = now, 0
-            next_mark += lgb
-    wall = time.perf_counter() - t_wall0
-    peak = None
-    if memory:
-        _, peak = tracemalloc.get_traced_memory()
-        tracemalloc.stop()
-    return {"preset": preset, "overrides": overrides, "dl": bp.dl, "dt": bp.dt, "dl_over_lgb": bp.dl / lgb,
-            "wall_s": wall, "sim_time_s": sim.t, "steps": sim.steps, "wall_over_real": wall / sim.t,
-            "n_active_max": sim.n_active_max, "trace_points": len(sim.trace), "peak_traced_bytes": peak,
+            w, c = time.perf_counter(), time.process_time()
+            n = sim.steps - s_last
+            rows.append({"deposited_lgb": sim.deposited * bp.dl / lgb, "t": sim.t, "steps": sim.steps,
+                         "wall_ms_per_step": 1e3 * (w - w_last) / n, "cpu_ms_per_step": 1e3 * (c - c_last) / n,
+                         "n_active": sim.rod.n_nodes, "rss_bytes": _rss_bytes(), "trace_points": len(sim.trace)})
+            w_last, c_last, s_last = w, c, sim.steps
+            next_mark += record_every_lgb * lgb
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    if trace_out:
+        np.save(trace_out, sim.trace_array())
+    return {"root": str(root), "preset": preset, "overrides": overrides, "status": status, "dl": bp.dl,
+            "dt": bp.dt, "dl_over_lgb": bp.dl / lgb, "lgb_m": lgb, "deposited_lgb": sim.deposited * bp.dl / lgb,
+            "wall_s": wall, "cpu_s": cpu, "sim_time_s": sim.t, "steps": sim.steps,
+            "wall_over_real": wall / sim.t, "cpu_over_real": cpu / sim.t,
+            "wall_ms_per_step": 1e3 * wall / max(sim.steps, 1), "cpu_ms_per_step": 1e3 * cpu / max(sim.steps, 1),
+            "n_active_max": sim.n_active_max, "trace_points": len(sim.trace),
+            "newton_iterations": sim.newton_iterations, "corrector_steps": sim.corrector_steps,
+            "rss_start_bytes": rss0, "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
             "rows": rows}
 
 
+def run_worker(root, preset, lgb, overrides, every=1.0, trace_out=None):
+    """Run one measurement in a subprocess with the code of checkout root; returns its result dict."""
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", json.dumps(
+        {"root": str(root), "preset": preset, "lgb": lgb, "overrides": overrides, "every": every,
+         "trace_out": None if trace_out is None else str(trace_out)})]
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+           "NUMBA_NUM_THREADS": "1"}  # one core, as the issue's targets say
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=str(root), env=env)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _line(r, label):
+    return (f"{label:>6}: {r['preset']} dl/L_gb = {r['dl_over_lgb']:.3f}, dt = {r['dt']:g} s -> "
+            f"{r['deposited_lgb']:.1f} L_gb: wall {r['wall_s']:7.1f} s, CPU {r['cpu_s']:7.1f} s for "
+            f"{r['sim_time_s']:.1f} s simulated (wall {r['wall_over_real']:.3f} x real time, CPU "
+            f"{r['cpu_over_real']:.3f} x); {r['steps']} steps, {r['cpu_ms_per_step']:.2f} ms CPU/step, "
+            f"n_active_max {r['n_active_max']}, {r['newton_iterations'] / r['steps']:.2f} Newton it/step, "
+            f"status {r['status']}")
+
+
+def _parse_sets(sets):
+    ov = {}
+    for s in sets or []:
+        k, v = s.split("=", 1)
+        try:
+            ov[k] = json.loads(v)
+        except json.JSONDecodeError:
+            ov[k] = v
+    return ov
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser()
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "--worker":
+        a = json.loads(argv[1])
+        print(json.dumps(_worker(a["root"], a["preset"], a["lgb"], a["overrides"], a["every"], a.get("trace_out"))))
+        return
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("mode", choices=["compare", "long", "run", "resolution"])
+    ap.add_argument("--levels", default="5e-3:1e-2,2.5e-3:1e-2,5e-3:5e-3",
+                    help="resolution: comma-separated dl:dt pairs [m:s]; the first is the base")
     ap.add_argument("--preset", default="belt-meander")
-    ap.add_argument("--lgb", type=float, default=40.0)
-    ap.add_argument("--twice", action="store_true", help="also at half dl and half dt")
-    ap.add_argument("--no-twist", action="store_true")
-    ap.add_argument("--memory", action="store_true", help="trace peak memory (slower)")
-    ap.add_argument("--out", default="runs/der_bench_belt.json")
+    ap.add_argument("--lgb", type=float, default=40.0, help="deposited length to reach [L_gb]")
+    ap.add_argument("--old", help="checkout of the 'before' version (compare), e.g. a git worktree of HEAD")
+    ap.add_argument("--twice", action="store_true", help="compare: also this checkout at dl/2, dt/2")
+    ap.add_argument("--twice-old", action="store_true", help="compare: also the old checkout at dl/2, dt/2")
+    ap.add_argument("--set", action="append", help="scene override KEY=VALUE (repeatable)")
+    ap.add_argument("--out")
     a = ap.parse_args(argv)
-    ov = {"run.twist": False} if a.no_twist else {}
-    res = [bench(a.preset, a.lgb, ov, memory=a.memory)]
-    if a.twice:
-        sc = load_scene(a.preset)
-        res.append(bench(a.preset, a.lgb, {**ov, "numerics.dl": 0.5 * sc["numerics.dl"],
-                                           "numerics.dt": 0.5 * sc["numerics.dt"]}, memory=a.memory))
-    for r in res:
-        sp = np.array([x["s_per_step"] for x in r["rows"]])
-        dep = np.array([x["deposited_lgb"] for x in r["rows"]])
-        late = sp[dep >= 10] if np.any(dep >= 10) else sp
-        flat = float(late.max() / late.min()) if late.size > 1 else None
-        print(f"{r['preset']} dl/L_gb = {r['dl_over_lgb']:.3f}, dt = {r['dt']:g} s: {r['wall_s']:.1f} s wall for "
-              f"{r['sim_time_s']:.1f} s simulated ({r['wall_over_real']:.2f} x real time), {r['steps']} steps, "
-              f"n_active_max = {r['n_active_max']}, trace points = {r['trace_points']}, "
-              f"peak traced memory = {r['peak_traced_bytes']}; "
-              f"time per step max/min over deposited >= 10 L_gb: {flat}")
-        for x in r["rows"][:: max(1, len(r["rows"]) // 10)]:
-            print(f"   {x['deposited_lgb']:6.1f} L_gb  {1e3 * x['s_per_step']:7.2f} ms/step  {x['n_active']} active nodes")
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text(json.dumps(res, indent=1))
+    ov = _parse_sets(a.set)
+    out_path = Path(a.out or f"runs/der_bench_belt_{a.mode}.json")
+    result = {"mode": a.mode}
+    if a.mode == "run":
+        r = run_worker(HERE, a.preset, a.lgb, ov)
+        print(_line(r, "this"))
+        result["run"] = r
+    elif a.mode == "compare":
+        if not a.old:
+            ap.error("compare needs --old CHECKOUT (e.g. git worktree add /tmp/der_old HEAD)")
+        new = run_worker(HERE, a.preset, a.lgb, ov)
+        print(_line(new, "after"), flush=True)
+        old = run_worker(Path(a.old).resolve(), a.preset, a.lgb, ov)
+        print(_line(old, "before"), flush=True)
+        same = (old["steps"] == new["steps"] and old["newton_iterations"] == new["newton_iterations"]
+                and old["trace_points"] == new["trace_points"])
+        print(f"speed-up before/after: wall {old['wall_s'] / new['wall_s']:.2f}x, CPU {old['cpu_s'] / new['cpu_s']:.2f}x;"
+              f" same steps, Newton iterations and trace length: {same}")
+        result.update(after=new, before=old, speedup_wall=old["wall_s"] / new["wall_s"],
+                      speedup_cpu=old["cpu_s"] / new["cpu_s"], same_counts=same)
+        if a.twice or a.twice_old:
+            sys.path.insert(0, str(HERE))
+            from coilbench.scene import load_scene  # this checkout's scene defaults
+            sc = load_scene(a.preset, ov)
+            ov2 = {**ov, "numerics.dl": 0.5 * sc["numerics.dl"], "numerics.dt": 0.5 * sc["numerics.dt"]}
+            if a.twice:
+                r2 = run_worker(HERE, a.preset, a.lgb, ov2)
+                print(_line(r2, "after"), flush=True)
+                result["twice_after"] = r2
+            if a.twice_old:
+                r2o = run_worker(Path(a.old).resolve(), a.preset, a.lgb, ov2)
+                print(_line(r2o, "before"), flush=True)
+                result["twice_before"] = r2o
+    elif a.mode == "resolution":
+        sys.path.insert(0, str(HERE))
+        from solvers.der.traces import meander_analysis
+        rows = []
+        for lev in a.levels.split(","):
+            dl, dt = (float(v) for v in lev.split(":"))
+            tr_path = out_path.with_name(f"{out_path.stem}_dl{dl:g}_dt{dt:g}_trace.npy")
+            out_path.parent.mkdir(parents=True, exist_ok=True)
+            r = run_worker(HERE, a.preset, a.lgb, {**ov, "numerics.dl": dl, "numerics.dt": dt}, every=10.0,
+                           trace_out=tr_path)
+            m = meander_analysis(np.load(tr_path), r["lgb_m"], last_bar=40.0)
+            r["meander"] = m
+            rows.append(r)
+            print(_line(r, "level"), flush=True)
+            print(f"        meander_analysis (last 40 L_gb): A/L_gb = {m['amplitude_bar']}, lambda/L_gb = "
+                  f"{m['wavelength_bar']}, maxima {m['n_maxima']}", flush=True)
+        base = rows[0]["meander"]
+        for r in rows[1:]:
+            m = r["meander"]
+            if base["amplitude_bar"] and m["amplitude_bar"]:
+                print(f"dl = {r['dl']:g}, dt = {r['dt']:g} against dl = {rows[0]['dl']:g}, dt = {rows[0]['dt']:g}: "
+                      f"amplitude {100 * (m['amplitude_bar'] / base['amplitude_bar'] - 1):+.2f} %, wavelength "
+                      f"{100 * (m['wavelength_bar'] / base['wavelength_bar'] - 1):+.2f} %, CPU "
+                      f"{r['cpu_s'] / rows[0]['cpu_s']:.2f}x")
+        result["levels"] = rows
+    else:  # long
+        r = run_worker(HERE, a.preset, a.lgb, ov)
+        print(_line(r, "this"))
+        rows = r["rows"]
+        dep = np.array([x["deposited_lgb"] for x in rows])
+        cpu = np.array([x["cpu_ms_per_step"] for x in rows])
+        wall = np.array([x["wall_ms_per_step"] for x in rows])
+        rss = np.array([x["rss_bytes"] for x in rows], float)
+        print(" deposited [L_gb]   CPU ms/step  wall ms/step  active nodes   RSS [MB]  (means over 10 L_gb bins)")
+        bins = []
+        for lo in np.arange(0.0, dep.max() if dep.size else 0.0, 10.0):
+            m = (dep > lo) & (dep <= lo + 10.0)
+            if not np.any(m):
+                continue
+            b = {"lo": lo, "hi": lo + 10, "cpu_ms": float(cpu[m].mean()), "wall_ms": float(wall[m].mean()),
+                 "n_active": float(np.mean([x["n_active"] for x, k in zip(rows, m) if k])),
+                 "rss_mb": float(rss[m].max() / 2 ** 20)}
+            bins.append(b)
+            print(f"   {lo:5.0f}-{lo + 10:<5.0f}   {b['cpu_ms']:10.2f}  {b['wall_ms']:11.2f}  {b['n_active']:11.1f}"
+                  f"  {b['rss_mb']:9.1f}")
+        sel = [b for b in bins if b["lo"] >= 10 and b["hi"] <= 200]
+        if len(sel) > 1:
+            c = np.array([b["cpu_ms"] for b in sel])
+            wv = np.array([b["wall_ms"] for b in sel])
+            print(f"time per step over 10-200 L_gb (10 L_gb bins): CPU max/min = {c.max() / c.min():.3f}, "
+                  f"wall max/min = {wv.max() / wv.min():.3f} (target: flat within 20 %, i.e. <= 1.2)")
+            result["flat_cpu_max_over_min"] = float(c.max() / c.min())
+            result["flat_wall_max_over_min"] = float(wv.max() / wv.min())
+        if dep.size > 2:
+            late = dep >= 0.2 * dep.max()
+            slope = float(np.polyfit(dep[late], rss[late], 1)[0]) if np.sum(late) > 2 else float("nan")
+            print(f"RSS: start {r['rss_start_bytes'] / 2 ** 20:.1f} MB, end {rss[-1] / 2 ** 20:.1f} MB, peak "
+                  f"{r['peak_rss_bytes'] / 2 ** 20:.1f} MB; growth over the last 80 % of the run "
+                  f"{slope / 1024:.2f} kB per L_gb deposited (the trace stores {r['trace_points']} points, "
+                  f"{r['trace_points'] / r['deposited_lgb']:.1f} per L_gb; as a list of (2,) float64 arrays about "
+                  f"{r['trace_points'] / r['deposited_lgb'] * 128 / 1024:.2f} kB per L_gb)")
+            result["rss_growth_bytes_per_lgb"] = slope
+        result["bins"] = bins
+        result["run"] = r
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(json.dumps(result, indent=1))
+    print(f"written {out_path}")
 
 
 if __name__ == "__main__":

@@ -4,7 +4,9 @@ cantilever: static equilibrium (Newton with load continuation) of a rod clamped 
     loaded by its own weight, a downward tip force or an end moment about -y (rolls the rod upwards).
     metrics: tip_deflection_m (|z| of the tip) and tip_deflection_theory_m (q L^4/8EI, P L^3/3EI, or the
     exact elastica R (1 - cos(L/R)), R = EI/M), tip_deflection_rel_error, n_segments, newton_iterations.
-belt: see :mod:`solvers.der.belt` and :func:`run_belt`.
+belt: see :mod:`solvers.der.belt` and :func:`run_belt`. final_state.npz also holds the simulation's complete
+    state (``der_belt.*`` entries, :meth:`solvers.der.belt.BeltSimulation.state_dict`), which a later belt run
+    continues from with ``run.initial_state`` (the sweep's hysteresis mode does this).
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ from ..result import RunResult, Status
 from ..schema import ConfigError
 
 SCENE_KINDS = ("cantilever", "belt")
+INITIAL_STATE_KINDS = ("belt",)  # scene kinds that can continue from run.initial_state (sweep hysteresis mode)
 
 
 def available() -> str | None:
@@ -132,8 +135,10 @@ def _directors(rod):
 
 # ---------------------------------------------------------------------------------------------- belt
 
-def belt_params(scene):
-    """BeltParams and RodMaterial from a belt scene (ConfigError for what the DER does not model)."""
+def belt_params(scene, t_start: float = 0.0):
+    """BeltParams and RodMaterial from a belt scene (ConfigError for what the DER does not model).
+    t_start [s]: the simulation clock at the start of this run (a continued run's saved time); the
+    scene's belt.switch_time is counted from it."""
     from solvers.der.belt import BeltParams
     p = scene.params
     if p["belt.friction"] != "none":
@@ -144,8 +149,38 @@ def belt_params(scene):
                     alpha=p["belt.alpha"], seed=int(p["run.seed"]), perturbation=p["run.perturbation"],
                     gravity=p["run.gravity"],
                     damping=p["run.damping"], newton_tol=p["numerics.newton_tol"],
-                    newton_max_iter=int(p["numerics.newton_max_iter"]), twist=bool(p["run.twist"]))
+                    newton_max_iter=int(p["numerics.newton_max_iter"]), twist=bool(p["run.twist"]),
+                    belt_speed_after=p.get("belt.speed_after"),
+                    switch_time=None if p.get("belt.switch_time") is None else t_start + p["belt.switch_time"])
     return _material(p), bp
+
+
+def load_initial_state(scene):
+    """The saved DER belt state named by run.initial_state (a dict of arrays), or None if unset.
+    ConfigError (before any work) if the file is not a DER belt state or its rod differs from the scene's."""
+    path = scene.params.get("run.initial_state")
+    if path is None:
+        return None
+    from solvers.der.belt import BeltSimulation, BeltStateError
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            state = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"run.initial_state: must be a readable final_state.npz of a DER belt run [path], "
+                          f"got {path!r} ({exc})") from None
+    try:
+        meta = BeltSimulation.state_meta(state)
+    except BeltStateError as exc:
+        raise ConfigError(f"run.initial_state: {exc} [path], got {path!r}") from None
+    mat, bp = belt_params(scene, float(meta["t"]))
+    bad = BeltSimulation.state_mismatch(state, mat, bp)
+    if bad:
+        names = {"dl": "numerics.dl", "height": "deploy.height", "twist": "run.twist"}
+        txt = "; ".join(names.get(b.split(":")[0], "rod." + b.split(":")[0].replace("material ", "")) + b[b.index(":"):]
+                        for b in bad)
+        raise ConfigError(f"run.initial_state: the saved run has a different rod or geometry ({txt}); a run can "
+                          f"only continue the state of a compatible rod [path], got {path!r}")
+    return state
 
 
 def belt_metrics(trace, lgb, series, n_active_max):
@@ -182,8 +217,16 @@ def run_belt(scene, out_dir=None, *, recorder=None, progress=None) -> RunResult:
     from solvers.der.belt import BeltSimulation, BeltStatus
     from ..record import NullRecorder
     rec = recorder or NullRecorder()
-    mat, bp = belt_params(scene)
-    sim = BeltSimulation(mat, bp)
+    state = load_initial_state(scene)
+    if state is None:
+        mat, bp = belt_params(scene)
+        sim = BeltSimulation(mat, bp)
+    else:
+        mat, bp = belt_params(scene, float(BeltSimulation.state_meta(state)["t"]))
+        sim = BeltSimulation.from_state(mat, bp, state)
+    t_start, n_start = sim.t, len(sim.trace)  # this run's trace starts at trace index n_start
+    ic = sim.contact_index()
+    start_contact = (sim.rod.x[ic, 0] - sim.belt_travel(), sim.rod.x[ic, 1]) if ic >= 0 else (None, None)
     duration = scene.params["run.duration"]
 
     def on_step(s):
@@ -203,7 +246,8 @@ def run_belt(scene, out_dir=None, *, recorder=None, progress=None) -> RunResult:
             rec.points(s.steps, s.t, "contact", rod.x[ic:ic + 1].copy())
 
     res = sim.run(duration, progress=progress, on_step=on_step)
-    metrics = belt_metrics(res.trace, sim.lgb, res.series, res.n_active_max)
+    trace = res.trace[n_start:] if state is not None else res.trace
+    metrics = belt_metrics(trace, sim.lgb, res.series, res.n_active_max)
     metrics["heel_twist_final_rad"] = sim.heel_twist_total()  # same definition as the MuJoCo backend's
     if not scene["run.twist"]:
         # no twist DOFs: the "twist" of the frames is only the reference twist of the transported frame,
@@ -211,7 +255,18 @@ def run_belt(scene, out_dir=None, *, recorder=None, progress=None) -> RunResult:
         metrics["heel_twist_bar"] = metrics["heel_twist_final_rad"] = None
     metrics.update(newton_iterations_per_step=res.newton_iterations / max(res.steps, 1),
                    corrector_steps=res.corrector_steps, n_frozen_unstuck=res.n_frozen_unstuck)
+    # continuation and belt-speed step bookkeeping (times on the simulation clock, positions in the belt frame)
+    metrics.update(start_time_s=t_start, start_trace_points=n_start if state is not None else 0,
+                   start_contact_x_m=start_contact[0], start_contact_y_m=start_contact[1],
+                   initial_state=scene.params.get("run.initial_state"))
+    sw = [s for s in sim.switches if s[0] >= t_start - 0.5 * bp.dt]
+    if sw:
+        t_sw, vb0, vb1, n_sw, cx, cy = sw[-1]
+        metrics.update(switch_time_s=t_sw, switch_belt_speed_before=vb0, switch_belt_speed_after=vb1,
+                       switch_trace_index=n_sw - (n_start if state is not None else 0),
+                       switch_contact_x_m=cx, switch_contact_y_m=cy)
     status = Status.OK if res.status is BeltStatus.OK else Status.DIVERGED
     series = dict(res.series)
     return RunResult(status=status, message=res.message, metrics=metrics, sim_time_s=res.t, steps=res.steps,
-                     positions=res.rod.x.copy(), twist=res.rod.theta.copy(), trace=res.trace, series=series)
+                     positions=res.rod.x.copy(), twist=res.rod.theta.copy(), trace=trace, series=series,
+                     extra={"final_state": sim.state_dict()})

@@ -44,6 +44,8 @@ def save_model(scene, path) -> Path:
 
 def run(scene, out_dir, *, recorder=None, progress=None):
     _check_kind(scene)
+    from ..schema.core import refuse_der_only
+    refuse_der_only(scene, "mujoco")
     from ..mujoco import run as r
     if scene.kind == "belt":
         res = r.run_belt(scene, recorder=recorder, progress=progress)

@@ -36,6 +36,8 @@ def save_model(scene, path) -> Path:
 
 
 def run(scene, out_dir, *, recorder=None, progress=None):
+    from ..schema.core import refuse_der_only
+    refuse_der_only(scene, "mujoco-cable")
     from ..mujoco.cable import run_cable
     res = run_cable(scene, recorder=recorder, progress=progress)
     if out_dir is not None:

@@ -31,6 +31,12 @@ BELT = [
       "which is the behaviour SI S7 reports", lo=0.0, lo_open=True, hi=1.0),
     P("belt.alpha", 5.0, "-", "edges more than alpha*L_gb behind the contact point have their twist frozen and "
       "leave the solve", lo=0.5, hi=1e3),
+    P("belt.speed_after", None, "m/s", "belt scenes, DER: the belt speed after a step at belt.switch_time (e.g. "
+      "deploy.speed for a step of eps to 0, Fig. 4E); must be <= deploy.speed; unset = no step",
+      type=float, nullable=True, lo=0.0, hi=100.0),
+    P("belt.switch_time", None, "s", "belt scenes, DER: when the belt speed steps to belt.speed_after, counted "
+      "from the start of this run (also when it continues from run.initial_state); must be < run.duration; "
+      "give both keys or neither", type=float, nullable=True, lo=0.0, hi=1e5),
 ]
 
 RUN = [
@@ -46,6 +52,12 @@ RUN = [
       lo_open=True, hi=0.5),
     P("run.perturbation", 2e-3, "m", "belt scenes, DER: amplitude of the seeded (run.seed) random lateral "
       "displacement of the initial rod (a smooth sum of 3 sine modes, peak value) that breaks the symmetry", lo=0.0, hi=0.1),
+    P("run.initial_state", None, "path", "belt scenes, DER: continue from this final_state.npz of an earlier DER "
+      "belt run (same rod.* material, numerics.dl, deploy.height and run.twist, else refused). The saved clock, "
+      "trace, contacts and RNG continue: sim_time_s and the time series go on from the saved time, run.duration "
+      "is the time simulated in this run, trace.csv holds only the rod deposited in this run, and the belt moves "
+      "at this scene's belt.speed from the first step on. run.seed and run.perturbation are then unused. "
+      "unset = start from the initial shape", type=str, nullable=True),
 ]
 
 NUMERICS = [
@@ -55,6 +67,46 @@ NUMERICS = [
       lo=0.0, lo_open=True, hi=1.0),
     P("numerics.newton_max_iter", 25, "-", "Newton iterations before the step is cut", lo=1, hi=1000),
 ]
+
+def cross_check(scene) -> None:
+    """belt.speed_after / belt.switch_time (both or neither, vb <= v, switch inside the run) and
+    run.initial_state (belt scenes only; an existing .npz file; its contents are checked by the backend)."""
+    from pathlib import Path
+    from .base import ConfigError
+    p = scene.params
+    after, ts, init = p.get("belt.speed_after"), p.get("belt.switch_time"), p.get("run.initial_state")
+    if init is not None and scene.kind != "belt":
+        raise ConfigError(f"run.initial_state: only belt scenes can continue from a saved state [path], got {init!r} "
+                          f"for a scene of kind '{scene.kind}'")
+    if scene.kind != "belt":
+        return
+    if (after is None) != (ts is None):
+        missing = "belt.switch_time" if ts is None else "belt.speed_after"
+        raise ConfigError(f"{missing}: must be given with {'belt.speed_after' if ts is None else 'belt.switch_time'} "
+                          f"(a belt-speed step needs both) [{'s' if ts is None else 'm/s'}], got None")
+    if after is not None:
+        v = p["deploy.speed"]
+        if after > v and p["belt.friction"] == "none":
+            raise ConfigError(f"belt.speed_after: must be <= deploy.speed = {v:g} [m/s] with belt.friction = 'none' "
+                              f"(the paper's stick model needs vb <= v), got {after!r}")
+        if ts >= p["run.duration"]:
+            raise ConfigError(f"belt.switch_time: must be < run.duration = {p['run.duration']:g} [s] (counted from "
+                              f"the start of this run), got {ts!r}")
+    if init is not None:
+        f = Path(init)
+        if f.suffix != ".npz" or not f.is_file():
+            raise ConfigError(f"run.initial_state: must be an existing final_state.npz of a DER belt run [path], "
+                              f"got {init!r}" + ("" if f.is_file() else " (no such file)"))
+
+
+def refuse_der_only(scene, backend: str) -> None:
+    """ConfigError if the scene uses a key only the DER belt implements (a backend that would ignore it)."""
+    from .base import ConfigError
+    for k, unit in (("run.initial_state", "path"), ("belt.speed_after", "m/s")):
+        if scene.params.get(k) is not None:
+            raise ConfigError(f"{k}: only --backend der implements it; leave it unset for --backend {backend} "
+                              f"[{unit}], got {scene.params[k]!r}")
+
 
 CANTILEVER = [
     P("cantilever.load", "gravity", "-", "cantilever loading: own weight ('gravity'), a vertical tip force "

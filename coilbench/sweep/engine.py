@@ -4,7 +4,11 @@ The client process expands and validates every point, takes the store's lock, in
 and submits one Dask task per run (:func:`execute_point`, which calls ``coilbench.cli.run_scene``).
 In hysteresis mode each run of a chain is submitted with the previous run's future as an argument,
 so Dask itself sequences the chain and hands the previous result to the next run; chains run in
-parallel. Only the client writes the store, one transaction per finished run.
+parallel. The run then continues from the previous run's state: the scene gets
+``run.initial_state = PREV_OUT_DIR/final_state.npz`` (backends list the scene kinds they can continue in
+``INITIAL_STATE_KINDS``; the DER continues belt runs with the saved clock, trace and contacts, at the new
+belt speed). A backend without that hook restarts each run from scratch, and the report says so.
+Only the client writes the store, one transaction per finished run.
 
 ``workers=0`` runs the points in this process with a plain loop (no Dask): for debugging and as the
 reference of the overhead benchmark (tools/sweep_bench.py).
@@ -12,7 +16,6 @@ reference of the overhead benchmark (tools/sweep_bench.py).
 from __future__ import annotations
 
 import enum
-import inspect
 import logging
 import os
 import socket
@@ -65,12 +68,14 @@ def out_root_for(store_path: Path, spec: SweepSpec) -> Path:
 # ------------------------------------------------------------------------------- worker side
 
 def backend_supports_initial_state(backend: str, kind: str) -> bool:
+    """True if the backend can continue a scene of this kind from run.initial_state (its module lists the
+    kind in INITIAL_STATE_KINDS)."""
     from ..backends import load_backend
     mod = load_backend(backend, kind)
-    try:
-        return "initial_state" in inspect.signature(mod.run).parameters
-    except (TypeError, ValueError):
-        return False
+    return kind in tuple(getattr(mod, "INITIAL_STATE_KINDS", ()))
+
+
+STATE_FILE = "final_state.npz"
 
 
 def execute_point(task: dict, prev: dict | None = None) -> dict:
@@ -90,7 +95,8 @@ def execute_point(task: dict, prev: dict | None = None) -> dict:
             BACKENDS[task["backend"]] = tuple(task["backend_entry"])
         from ..cli import run_scene
         from ..scene import load_scene
-        scene = load_scene(task["scene"], dict(task["overrides"]))
+        overrides = dict(task["overrides"])
+        scene = load_scene(task["scene"], overrides)
         out = Path(task["out_dir"])
         out.mkdir(parents=True, exist_ok=True)
         old = out / "summary.json"
@@ -106,9 +112,16 @@ def execute_point(task: dict, prev: dict | None = None) -> dict:
                 src = None
             elif src is None and task.get("chain_pos"):
                 base["note"] = "restart from scratch: the previous run of the chain did not finish ok"
-            initial = src
+            if src is not None:
+                state_file = Path(src) / STATE_FILE
+                if state_file.is_file():
+                    initial = str(state_file)
+                    overrides["run.initial_state"] = initial
+                    scene = load_scene(task["scene"], overrides)
+                else:
+                    base["note"] = f"restart from scratch: the previous run left no {STATE_FILE} in {src}"
         base["initial_state"] = initial
-        summary = run_scene(scene, task["backend"], out, quiet=True, initial_state=initial)
+        summary = run_scene(scene, task["backend"], out, quiet=True)
     except Exception as exc:  # the sweep must record the failure, not die
         import traceback
         base.update(status="error", message=f"{type(exc).__name__}: {exc}", summary=None,
@@ -269,7 +282,10 @@ def _adopt(store: ResultStore, spec: SweepSpec, pt: Point, row: dict) -> bool:
     except (OSError, ValueError):
         return False
     from .store import _dumps
-    if _dumps(summ.get("params", {})) != _dumps(row["params"]) or summ.get("status") not in FINISHED:
+    params = dict(summ.get("params", {}))
+    if row["chain"] is not None:  # hysteresis: the run's scene also named the state it continued from
+        params["run.initial_state"] = row["params"].get("run.initial_state")
+    if _dumps(params) != _dumps(row["params"]) or summ.get("status") not in FINISHED:
         return False
     store.record(spec.name, pt.key, summ, status=summ["status"], message=summ.get("message", "") +
                  " [recovered from summary.json on resume]", worker="")

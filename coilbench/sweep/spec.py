@@ -25,6 +25,10 @@ A spec file::
     [hysteresis]                  # mode = "hysteresis" (Fig. 3A protocol)
     speeds = [0.01, 0.02]         # deploy.speed values v [m/s]; one chain per v
     step_fraction = 0.05          # belt-speed step as a fraction of v; at most 1/20 (the paper's v/20)
+    vb_range = [0.0, 1.0]         # optional: only the belt speeds vb/v in this window (default: all of [0, 1])
+
+    Each run of a chain continues from the previous run's final state (``run.initial_state``, see
+    :mod:`coilbench.sweep.engine`); the first run of a chain starts from the scene's initial shape.
 
 Axes may be any canonical key of the scene kind, or a dimensionless group, computed through
 :mod:`solvers.scales` only:
@@ -67,9 +71,12 @@ SWEEP_KEYS = ("name", "scene", "backend", "mode", "lgb_via", "description", "out
 @dataclass(frozen=True, kw_only=True)
 class HysteresisSpec:
     """speeds: deploy.speed values v [m/s], one chain each; step_fraction: belt-speed step / v [-]
-    in (0, 1/20]; the chain runs vb = 0, dv, ..., v (up) then v - dv, ..., 0 (down)."""
+    in (0, 1/20]; the chain runs vb = 0, dv, ..., v (up) then v - dv, ..., 0 (down). vb_range [-]: (lo, hi)
+    with 0 <= lo < hi <= 1, keep only the belt speeds with lo <= vb/v <= hi (the same grid k dv; up from the
+    lowest to the highest, then back down), e.g. to study one boundary without the whole range."""
     speeds: tuple[float, ...]
     step_fraction: float = MAX_HYSTERESIS_STEP
+    vb_range: tuple[float, float] = (0.0, 1.0)
 
     def __post_init__(self):
         if not self.speeds:
@@ -82,10 +89,26 @@ class HysteresisSpec:
                 and 0 < s <= MAX_HYSTERESIS_STEP):
             raise ConfigError(f"hysteresis.step_fraction: must be a finite number in (0, {MAX_HYSTERESIS_STEP:g}] [-] "
                               f"(the paper's step dvb <= v/20), got {s!r}")
+        r = self.vb_range
+        ok = (isinstance(r, (list, tuple)) and len(r) == 2 and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in r)
+            and 0.0 <= r[0] < r[1] <= 1.0)
+        if not ok:
+            raise ConfigError(f"hysteresis.vb_range: must be two numbers [lo, hi] with 0 <= lo < hi <= 1 [-] "
+                              f"(belt speed / deploy.speed), got {r!r}")
+        if len(self.steps_in_range()) < 2:
+            raise ConfigError(f"hysteresis.vb_range: must contain at least two belt speeds of the grid k * "
+                              f"{1.0 / self.n_steps():.4g} v [-], got {list(r)!r}")
 
     def n_steps(self) -> int:
         """Number of belt-speed steps from 0 to v: the smallest n with v/n <= step_fraction * v."""
         return int(math.ceil(1.0 / self.step_fraction - 1e-9))
+
+    def steps_in_range(self) -> list[int]:
+        """The k (vb = k v / n_steps) inside vb_range, ascending."""
+        n = self.n_steps()
+        lo, hi = self.vb_range
+        return [k for k in range(n + 1) if lo - 1e-12 <= k / n <= hi + 1e-12]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -207,16 +230,18 @@ def parse_spec(text: str, *, source: str = "<string>", base_dir: Path | None = N
         if not isinstance(h, dict):
             raise ConfigError(f"{source}: mode = 'hysteresis' needs a [hysteresis] table with speeds")
         for k in h:
-            if k not in ("speeds", "step_fraction"):
-                raise ConfigError(f"{source}: unknown key 'hysteresis.{k}' (allowed: speeds, step_fraction)")
+            if k not in ("speeds", "step_fraction", "vb_range"):
+                raise ConfigError(f"{source}: unknown key 'hysteresis.{k}' (allowed: speeds, step_fraction, vb_range)")
         speeds = h.get("speeds")
         if not isinstance(speeds, list):
             raise ConfigError(f"hysteresis.speeds: must be a non-empty list of numbers in (0, 100] [m/s], got {speeds!r}")
-        hyst = HysteresisSpec(speeds=tuple(speeds), step_fraction=h.get("step_fraction", MAX_HYSTERESIS_STEP))
-        for k in ("deploy.speed", "belt.speed", "eps"):
+        vr = h.get("vb_range", [0.0, 1.0])
+        hyst = HysteresisSpec(speeds=tuple(speeds), step_fraction=h.get("step_fraction", MAX_HYSTERESIS_STEP),
+                              vb_range=tuple(vr) if isinstance(vr, list) else vr)
+        for k in ("deploy.speed", "belt.speed", "eps", "run.initial_state"):
             if k in fixed:
-                raise ConfigError(f"set.{k}: cannot be fixed in hysteresis mode (the protocol sets deploy.speed "
-                                  "and belt.speed)")
+                raise ConfigError(f"set.{k}: cannot be fixed in hysteresis mode (the protocol sets deploy.speed, "
+                                  "belt.speed and run.initial_state)")
     for t, m in (("grid", "grid"), ("points", "list"), ("hysteresis", "hysteresis")):
         if t in doc and mode != m:
             raise ConfigError(f"{source}: table [{t}] is only used with mode = '{m}', but mode = '{mode}'")
@@ -341,9 +366,10 @@ def expand(spec: SweepSpec) -> list[Point]:
         n = h.n_steps()
         for v in h.speeds:
             chain = f"v={v:g}"
-            ks = list(range(0, n + 1)) + list(range(n - 1, -1, -1))
+            up = h.steps_in_range()
+            ks = up + up[-2::-1]
             for pos, k in enumerate(ks):
-                direction = "up" if pos <= n else "down"
+                direction = "up" if pos < len(up) else "down"
                 vb = v * k / n
                 raw.append(({"deploy.speed": v, "belt.speed": min(vb, v)}, chain, pos, direction))
 

@@ -12,8 +12,9 @@ the sweep, store, figures and fits can be tested end to end without the DER:
 * cantilever scenes: ``tip_deflection_m = q L^4 / (8 EI)``.
 
 Failure injection through ``run.seed``: 13 fails the first time in a folder and succeeds on the retry;
-14 always returns FAILED; 15 raises an exception. With ``initial_state`` (hysteresis mode) the metric
-``chain_depth`` is the previous run's plus one, so tests can check that each run starts from the last.
+14 always returns FAILED; 15 raises an exception. With ``run.initial_state`` (hysteresis mode: the previous
+run's final_state.npz) the metric ``chain_depth`` is the previous run's (read from the summary.json beside it)
+plus one, so tests can check that each run starts from the last.
 
 :func:`register` adds the backend to the registry of this process; the sweep engine ships the
 registry entry to its workers.
@@ -33,6 +34,7 @@ from ..result import RunResult, Status
 
 NAME = "sweep-toy"
 SCENE_KINDS = ("cantilever", "belt")
+INITIAL_STATE_KINDS = ("belt",)
 CPU_S_PER_SIM_S = 0.01
 TOY_D1, TOY_BETA, TOY_C1, TOY_C2 = 1.22, 7.14, -2.48, 3.20
 # pattern = the first name whose upper eps bound exceeds eps (bounds off the usual grids' points)
@@ -81,8 +83,9 @@ def toy_pattern(eps: float) -> str:
     return "static coiling"
 
 
-def run(scene, out_dir, *, recorder=None, progress=None, initial_state=None) -> RunResult:
+def run(scene, out_dir, *, recorder=None, progress=None) -> RunResult:
     p = scene.params
+    initial_state = p.get("run.initial_state")
     out_dir = Path(out_dir)
     with (out_dir / "toy_runs.log").open("a") as fh:  # one line per execution: tests count re-runs
         fh.write(f"{time.time():.6f}\n")
@@ -116,7 +119,7 @@ def run(scene, out_dir, *, recorder=None, progress=None, initial_state=None) -> 
         metrics["tip_deflection_m"] = q * p["rod.length"] ** 4 / (8 * scales.bending_stiffness(p["rod.radius"], p["rod.young"]))
     depth = 0
     if initial_state is not None:
-        prev = json.loads((Path(initial_state) / "summary.json").read_text())
+        prev = json.loads((Path(initial_state).parent / "summary.json").read_text())
         depth = int(prev["metrics"].get("chain_depth", 0)) + 1
         metrics["initial_state_from"] = str(initial_state)
     metrics["chain_depth"] = depth

@@ -309,6 +309,165 @@ def _bend_twist_local(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm):
     return k1, k2
 
 
+# ---------------------------------------------------------------------------------------------------------
+# Allocation-free joint kernel (the hot loop). Same arithmetic, in the same order, as _bend_twist_local
+# (kept above as the pre-change reference; tests/test_der_kernels.py checks they agree bitwise), but it writes
+# every intermediate vector into the scratch array s (18, 3) instead of allocating, and skips the Hessians
+# when they are not wanted.
+@njit(cache=True)
+def _cross_into(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
+def _bend_twist_local_into(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm, s, want_hessian):
+    """As _bend_twist_local; s (18, 3) scratch; H1, H2, Hm written only if want_hessian. Returns (k1, k2)."""
+    ne = np.sqrt(_dot(e, e))
+    nf = np.sqrt(_dot(f, f))
+    te = s[0]
+    tf = s[1]
+    tt = s[2]
+    kb = s[3]
+    td1 = s[4]
+    td2 = s[5]
+    for k in range(3):
+        te[k] = e[k] / ne
+        tf[k] = f[k] / nf
+    chi = 1.0 + _dot(te, tf)
+    _cross_into(te, tf, kb)
+    for k in range(3):
+        tt[k] = (te[k] + tf[k]) / chi
+        kb[k] = 2.0 * kb[k] / chi
+        td1[k] = (m1e[k] + m1f[k]) / chi
+        td2[k] = (m2e[k] + m2f[k]) / chi
+    k1 = 0.5 * (_dot(kb, m2e) + _dot(kb, m2f))
+    k2 = -0.5 * (_dot(kb, m1e) + _dot(kb, m1f))
+    tfc_d2 = s[6]
+    tec_d2 = s[7]
+    tfc_d1 = s[8]
+    tec_d1 = s[9]
+    _cross_into(tf, td2, tfc_d2)
+    _cross_into(te, td2, tec_d2)
+    _cross_into(tf, td1, tfc_d1)
+    _cross_into(te, td1, tec_d1)
+    for k in range(3):
+        g1[k] = (-k1 * tt[k] + tfc_d2[k]) / ne
+        g1[3 + k] = (-k1 * tt[k] - tec_d2[k]) / nf
+        g2[k] = (-k2 * tt[k] - tfc_d1[k]) / ne
+        g2[3 + k] = (-k2 * tt[k] + tec_d1[k]) / nf
+        gm[k] = kb[k] / (2.0 * ne)
+        gm[3 + k] = kb[k] / (2.0 * nf)
+    kbm1e = _dot(kb, m1e)
+    kbm1f = _dot(kb, m1f)
+    kbm2e = _dot(kb, m2e)
+    kbm2f = _dot(kb, m2f)
+    g1[6] = -0.5 * kbm1e
+    g1[7] = -0.5 * kbm1f
+    g2[6] = -0.5 * kbm2e
+    g2[7] = -0.5 * kbm2f
+    gm[6] = -1.0
+    gm[7] = 1.0
+    if not want_hessian:
+        return k1, k2
+    ne2 = ne * ne
+    nf2 = nf * nf
+    nef = ne * nf
+    for a in range(3):
+        for b in range(3):
+            d = 1.0 if a == b else 0.0
+            ttab = tt[a] * tt[b]
+            if a == b:
+                s2 = 0.0
+                s1 = 0.0
+                ste = 0.0
+            else:
+                c = 3 - a - b
+                sg = 1.0 if (b - a + 3) % 3 == 1 else -1.0
+                s2 = -sg * td2[c]
+                s1 = -sg * td1[c]
+                ste = -sg * te[c]
+            # kappa1
+            H1[a, b] = (2.0 * k1 * ttab - tfc_d2[a] * tt[b] - tt[a] * tfc_d2[b]) / ne2 \
+                - k1 / (chi * ne2) * (d - te[a] * te[b]) + (kb[a] * m2e[b] + m2e[a] * kb[b]) / (4.0 * ne2)
+            H1[3 + a, 3 + b] = (2.0 * k1 * ttab + tec_d2[a] * tt[b] + tt[a] * tec_d2[b]) / nf2 \
+                - k1 / (chi * nf2) * (d - tf[a] * tf[b]) + (kb[a] * m2f[b] + m2f[a] * kb[b]) / (4.0 * nf2)
+            c1 = -k1 / (chi * nef) * (d + te[a] * tf[b]) \
+                + (2.0 * k1 * ttab - tfc_d2[a] * tt[b] + tt[a] * tec_d2[b] - s2) / nef
+            H1[a, 3 + b] = c1
+            H1[3 + b, a] = c1
+            # kappa2
+            H2[a, b] = (2.0 * k2 * ttab + tfc_d1[a] * tt[b] + tt[a] * tfc_d1[b]) / ne2 \
+                - k2 / (chi * ne2) * (d - te[a] * te[b]) - (kb[a] * m1e[b] + m1e[a] * kb[b]) / (4.0 * ne2)
+            H2[3 + a, 3 + b] = (2.0 * k2 * ttab - tec_d1[a] * tt[b] - tt[a] * tec_d1[b]) / nf2 \
+                - k2 / (chi * nf2) * (d - tf[a] * tf[b]) - (kb[a] * m1f[b] + m1f[a] * kb[b]) / (4.0 * nf2)
+            c2 = -k2 / (chi * nef) * (d + te[a] * tf[b]) \
+                + (2.0 * k2 * ttab + tfc_d1[a] * tt[b] - tt[a] * tec_d1[b] + s1) / nef
+            H2[a, 3 + b] = c2
+            H2[3 + b, a] = c2
+            # reference twist
+            Hm[a, b] = -(kb[a] * (te[b] + tt[b]) + (te[a] + tt[a]) * kb[b]) / (4.0 * ne2)
+            Hm[3 + a, 3 + b] = -(kb[a] * (tf[b] + tt[b]) + (tf[a] + tt[a]) * kb[b]) / (4.0 * nf2)
+            cm = (2.0 / chi * ste - kb[a] * tt[b]) / (2.0 * nef)
+            Hm[a, 3 + b] = cm
+            Hm[3 + b, a] = cm
+    for r in range(6, 8):
+        for cidx in range(8):
+            H1[r, cidx] = 0.0
+            H1[cidx, r] = 0.0
+            H2[r, cidx] = 0.0
+            H2[cidx, r] = 0.0
+            Hm[r, cidx] = 0.0
+            Hm[cidx, r] = 0.0
+    H1[6, 6] = -0.5 * kbm2e
+    H1[7, 7] = -0.5 * kbm2f
+    H2[6, 6] = 0.5 * kbm1e
+    H2[7, 7] = 0.5 * kbm1f
+    c1e = s[10]
+    c1f = s[11]
+    d1e = s[12]
+    d1f = s[13]
+    c2e = s[14]
+    c2f = s[15]
+    d2e = s[16]
+    d2f = s[17]
+    _cross_into(tf, m1e, c1e)
+    _cross_into(tf, m1f, c1f)
+    _cross_into(te, m1e, d1e)
+    _cross_into(te, m1f, d1f)
+    _cross_into(tf, m2e, c2e)
+    _cross_into(tf, m2f, c2f)
+    _cross_into(te, m2e, d2e)
+    _cross_into(te, m2f, d2f)
+    for k in range(3):
+        v = (0.5 * kbm1e * tt[k] - c1e[k] / chi) / ne
+        H1[k, 6] = v
+        H1[6, k] = v
+        v = (0.5 * kbm1f * tt[k] - c1f[k] / chi) / ne
+        H1[k, 7] = v
+        H1[7, k] = v
+        v = (0.5 * kbm1e * tt[k] + d1e[k] / chi) / nf
+        H1[3 + k, 6] = v
+        H1[6, 3 + k] = v
+        v = (0.5 * kbm1f * tt[k] + d1f[k] / chi) / nf
+        H1[3 + k, 7] = v
+        H1[7, 3 + k] = v
+        v = (0.5 * kbm2e * tt[k] - c2e[k] / chi) / ne
+        H2[k, 6] = v
+        H2[6, k] = v
+        v = (0.5 * kbm2f * tt[k] - c2f[k] / chi) / ne
+        H2[k, 7] = v
+        H2[7, k] = v
+        v = (0.5 * kbm2e * tt[k] + d2e[k] / chi) / nf
+        H2[3 + k, 6] = v
+        H2[6, 3 + k] = v
+        v = (0.5 * kbm2f * tt[k] + d2f[k] / chi) / nf
+        H2[3 + k, 7] = v
+        H2[7, 3 + k] = v
+    return k1, k2
+
+
 @njit(cache=True)
 def _joint_map():
     """Sparse form of the 11 x 8 matrix T mapping local (e, f, theta_e, theta_f) derivatives to
@@ -347,6 +506,35 @@ def _map_joint(col, coef, g8, H8, g11, H11, tmp, want_hessian):
 
 
 @njit(cache=True)
+def _map_joint_sparse(g8, H8, g11, H11, tmp, want_hessian):
+    """_map_joint with T's pattern written out (rows x_{i-1}: -e; theta_{i-1}; x_i: e - f; theta_i;
+    x_{i+1}: f), so it skips the products with T's zero and unit entries. Same values as _map_joint
+    (a zero may differ in sign: -a + 0 b there vs -a here)."""
+    for k in range(3):
+        g11[k] = -g8[k]
+        g11[4 + k] = g8[k] - g8[3 + k]
+        g11[8 + k] = g8[3 + k]
+    g11[3] = g8[6]
+    g11[7] = g8[7]
+    if not want_hessian:
+        return
+    for d in range(8):
+        for k in range(3):
+            tmp[k, d] = -H8[k, d]
+            tmp[4 + k, d] = H8[k, d] - H8[3 + k, d]
+            tmp[8 + k, d] = H8[3 + k, d]
+        tmp[3, d] = H8[6, d]
+        tmp[7, d] = H8[7, d]
+    for a in range(11):
+        for k in range(3):
+            H11[a, k] = -tmp[a, k]
+            H11[a, 4 + k] = tmp[a, k] - tmp[a, 3 + k]
+            H11[a, 8 + k] = tmp[a, 3 + k]
+        H11[a, 3] = tmp[a, 6]
+        H11[a, 7] = tmp[a, 7]
+
+
+@njit(cache=True)
 def _add_banded(ab, pos, i0, Hl, m):
     """Add the m x m local block Hl at global offset i0 into the compressed banded matrix ab."""
     for a in range(m):
@@ -364,6 +552,104 @@ def _add_banded(ab, pos, i0, Hl, m):
 def assemble(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_rest, twist_rest,
              EA, EI, GJ, pos, grad, ab, energies, want_hessian):
     """Elastic energies, gradient (4 n_nodes - 1,) and banded Hessian (2*BAND+1, n_free).
+
+    l_rest (n_edges,) [m] rest edge lengths; l_vor (n_nodes,) [m] Voronoi rest lengths (interior nodes);
+    kappa1_rest, kappa2_rest (n_nodes,) [-] integrated rest curvatures; twist_rest (n_nodes,) [rad].
+    EA [N], EI, GJ [N m^2]. pos (4 n_nodes - 1,) int64: compressed index of each free DOF, -1 if fixed.
+    grad and ab are overwritten (ab only if want_hessian). energies (3,) <- (stretch, bend, twist) [J].
+    """
+    n = x.shape[0]
+    ne = n - 1
+    grad[:] = 0.0
+    if want_hessian:
+        ab[:, :] = 0.0
+    es = 0.0
+    eb = 0.0
+    et = 0.0
+    m1 = np.empty((ne, 3))
+    m2 = np.empty((ne, 3))
+    material_frames(d1, d2, theta, m1, m2)
+    # stretching
+    Hs = np.zeros((7, 7))
+    t = np.empty(3)
+    for j in range(ne):
+        le = 0.0
+        for k in range(3):
+            t[k] = x[j + 1, k] - x[j, k]
+            le += t[k] * t[k]
+        le = np.sqrt(le)
+        for k in range(3):
+            t[k] /= le
+        strain = le / l_rest[j] - 1.0
+        es += 0.5 * EA * l_rest[j] * strain * strain
+        for k in range(3):
+            gk = EA * strain * t[k]
+            grad[4 * j + k] -= gk
+            grad[4 * j + 4 + k] += gk
+        if want_hessian:
+            c1 = EA / l_rest[j]
+            c2 = EA * strain / le
+            for a in range(3):
+                for b in range(3):
+                    kab = (c1 - c2) * t[a] * t[b] + (c2 if a == b else 0.0)
+                    Hs[a, b] = kab
+                    Hs[4 + a, 4 + b] = kab
+                    Hs[a, 4 + b] = -kab
+                    Hs[4 + a, b] = -kab
+            _add_banded(ab, pos, 4 * j, Hs, 7)
+    # bending and twisting
+    g11 = np.empty(11)
+    H11 = np.empty((11, 11))
+    g1 = np.empty(8)
+    g2 = np.empty(8)
+    gm = np.empty(8)
+    g8 = np.empty(8)
+    H1 = np.empty((8, 8))
+    H2 = np.empty((8, 8))
+    Hm = np.empty((8, 8))
+    H8 = np.empty((8, 8))
+    tmp = np.empty((11, 8))
+    e = np.empty(3)
+    f = np.empty(3)
+    s = np.empty((18, 3))
+    for i in range(1, ne):
+        for k in range(3):
+            e[k] = x[i, k] - x[i - 1, k]
+            f[k] = x[i + 1, k] - x[i, k]
+        k1, k2 = _bend_twist_local_into(e, f, m1[i - 1], m2[i - 1], m1[i], m2[i], g1, g2, H1, H2, gm, Hm, s,
+                                        want_hessian)
+        cb = EI / l_vor[i]
+        dk1 = k1 - kappa1_rest[i]
+        dk2 = k2 - kappa2_rest[i]
+        eb += 0.5 * cb * (dk1 * dk1 + dk2 * dk2)
+        ct = GJ / l_vor[i]
+        mt = theta[i] - theta[i - 1] + ref_twist[i] - twist_rest[i]
+        et += 0.5 * ct * mt * mt
+        for a in range(8):
+            g8[a] = cb * (dk1 * g1[a] + dk2 * g2[a]) + ct * mt * gm[a]
+        if want_hessian:
+            for a in range(8):
+                for b in range(8):
+                    H8[a, b] = cb * (g1[a] * g1[b] + dk1 * H1[a, b] + g2[a] * g2[b] + dk2 * H2[a, b]) \
+                        + ct * (gm[a] * gm[b] + mt * Hm[a, b])
+        _map_joint_sparse(g8, H8, g11, H11, tmp, want_hessian)
+        for a in range(11):
+            grad[4 * i - 4 + a] += g11[a]
+        if want_hessian:
+            _add_banded(ab, pos, 4 * i - 4, H11, 11)
+    energies[0] = es
+    energies[1] = eb
+    energies[2] = et
+
+
+
+@njit(cache=True)
+def assemble_v0(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_rest, twist_rest,
+             EA, EI, GJ, pos, grad, ab, energies, want_hessian):
+    """The pre-change (allocating) assembly, kept verbatim as the reference of :func:`assemble`
+    (tests/test_der_kernels.py and tests/test_der_perf_equivalence.py check they agree bitwise).
+
+    Elastic energies, gradient (4 n_nodes - 1,) and banded Hessian (2*BAND+1, n_free).
 
     l_rest (n_edges,) [m] rest edge lengths; l_vor (n_nodes,) [m] Voronoi rest lengths (interior nodes);
     kappa1_rest, kappa2_rest (n_nodes,) [-] integrated rest curvatures; twist_rest (n_nodes,) [rad].
@@ -473,3 +759,63 @@ def curvatures(x, theta, d1, d2, ref_twist, kappa1, kappa2, twist):
         kappa1[i] = 0.5 * _dot(kb, m2[i - 1] + m2[i])
         kappa2[i] = -0.5 * _dot(kb, m1[i - 1] + m1[i])
         twist[i] = theta[i] - theta[i - 1] + ref_twist[i]
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Newton-loop helpers over the free DOFs (one pass instead of several NumPy temporaries). Same arithmetic, in
+# the same order, as the NumPy expressions they replace in solvers.der.stepper (tested bitwise).
+@njit(cache=True)
+def dynamic_residual(q, free, q0f, u0f, M, c, dt, dt2, grad, fextf, sf, rf):
+    """rf[k] = M (q - q0 - dt u0) / dt2 + c M (q - q0) / dt + grad - f_ext at DOF free[k] (dt2 = dt ** 2
+    computed by the caller); returns max_k |rf[k] sf[k]| (NaN if any entry is NaN, as np.max; 0 if there are
+    no free DOFs)."""
+    res = 0.0
+    for k in range(free.size):
+        i = free[k]
+        qk = q[i]
+        r = M[k] * (qk - q0f[k] - dt * u0f[k]) / dt2 + c * M[k] * (qk - q0f[k]) / dt + grad[i] - fextf[k]
+        rf[k] = r
+        a = abs(r * sf[k])
+        if a > res or np.isnan(a):
+            if np.isnan(res):
+                continue
+            res = a
+    return res
+
+
+@njit(cache=True)
+def capped_update(q, free, dq, free_x, free_theta, cap_x, cap_theta):
+    """The Newton update with its trust region: dq *= f, the largest f <= 1 keeping every position change
+    below cap_x and every angle change below cap_theta; q[free] += dq. Returns (all q finite,
+    max |dq| < 1e-14 (1 + max |q|)), the stagnation test (False when q is not finite)."""
+    dx = 0.0
+    for k in range(free_x.size):
+        a = abs(dq[free_x[k]])
+        if a > dx:
+            dx = a
+    dth = 0.0
+    for k in range(free_theta.size):
+        a = abs(dq[free_theta[k]])
+        if a > dth:
+            dth = a
+    f = 1.0
+    if dx > cap_x:
+        f = min(f, cap_x / dx)
+    if dth > cap_theta:
+        f = min(f, cap_theta / dth)
+    dqmax = 0.0
+    for k in range(free.size):
+        d = dq[k] * f
+        dq[k] = d
+        q[free[k]] += d
+        a = abs(d)
+        if a > dqmax:
+            dqmax = a
+    qmax = 0.0
+    for i in range(q.size):
+        if not np.isfinite(q[i]):
+            return False, False
+        a = abs(q[i])
+        if a > qmax:
+            qmax = a
+    return True, dqmax < 1e-14 * (1.0 + qmax)

@@ -24,7 +24,9 @@ Self-contact on the belt is neglected, as in the paper.
 """
 from __future__ import annotations
 
+import dataclasses
 import enum
+import json
 import math
 from dataclasses import dataclass, field
 
@@ -37,6 +39,24 @@ from .rod import Rod
 from .stepper import Constraints, StepStatus, elastic_gradient, step
 
 _MAX_CORRECTIONS = 4
+
+# Saved state of a BeltSimulation (state_dict / from_state): every array is stored under STATE_PREFIX, the
+# scalars, material, parameters and RNG state as one JSON string under STATE_PREFIX + "meta".
+STATE_VERSION = 1
+STATE_KIND = "solvers.der.belt.BeltSimulation"
+STATE_PREFIX = "der_belt."
+# BeltSimulation attributes carried by the saved state, and those rebuilt from (material, params) instead
+_STATE_SCALARS = ("t", "steps", "n_inj", "deposited", "n_active_max", "n_dropped", "dropped_length",
+                  "newton_iterations", "corrector_steps", "n_frozen_unstuck")
+_STATE_OTHER = ("rod", "state", "stuck_x", "trace", "belt_offset", "switches", "_rng")
+_REBUILT = ("mat", "p", "lgb", "env", "settings")
+_MATERIAL_FIELDS = ("radius", "density", "young", "poisson", "kappa_n")
+# parameters a continued run must share with the saved one (the rod and the injector geometry)
+_STATE_MUST_MATCH = ("dl", "height", "twist")
+
+
+class BeltStateError(DERParameterError):
+    """A saved belt state that cannot be restored (wrong kind or version, or an incompatible rod)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -53,6 +73,9 @@ class BeltParams:
     the time series; initial_shape 'arc' (vertical, then a quarter circle of radius initial_radius_lgb L_gb
     [-] tangent to the belt) or 'vertical'; nozzle_jitter [m]: each newly injected node is offset laterally
     (x and y) by nozzle_jitter times a seeded standard normal number, a persistent symmetry-breaking noise.
+    belt_speed_after [m/s] in [0, speed] and switch_time [s] (both or neither): a step of the belt speed
+    from belt_speed to belt_speed_after at the first step that starts at t >= switch_time - dt/2 (t is the
+    simulation's own clock, which continues across :meth:`BeltSimulation.from_state`).
     """
     height: float
     speed: float
@@ -72,6 +95,8 @@ class BeltParams:
     initial_shape: str = "vertical"
     initial_radius_lgb: float = 2.0
     nozzle_jitter: float = 0.0
+    belt_speed_after: float | None = None
+    switch_time: float | None = None
 
     def __post_init__(self):
         check_number("height", self.height, "m", lo=0.0, lo_open=True)
@@ -89,6 +114,12 @@ class BeltParams:
         check_number("nozzle_jitter", self.nozzle_jitter, "m", lo=0.0)
         if not isinstance(self.seed, int) or self.seed < 0:
             raise DERParameterError(f"seed: must be an integer in [0, inf) [-], got {self.seed!r}")
+        if (self.belt_speed_after is None) != (self.switch_time is None):
+            raise DERParameterError("belt_speed_after, switch_time: give both or neither [m/s, s], got "
+                                    f"{self.belt_speed_after!r}, {self.switch_time!r}")
+        if self.belt_speed_after is not None:
+            check_number("belt_speed_after", self.belt_speed_after, "m/s", lo=0.0, hi=self.speed)
+            check_number("switch_time", self.switch_time, "s", lo=0.0)
 
 
 class BeltStatus(str, enum.Enum):
@@ -131,6 +162,8 @@ class BeltSimulation:
                                        max_iter=p.newton_max_iter, twist=p.twist)
         self.t = 0.0
         self.steps = 0
+        self.belt_offset = 0.0  # [m] belt travel minus belt_speed * t (nonzero after a belt-speed change)
+        self.switches: list[tuple[float, float, float, int]] = []  # (t, vb before, vb after, trace length)
         self.n_inj = 3  # constrained injector nodes
         r0 = material.radius
         x = self._initial_centreline(r0)
@@ -220,21 +253,19 @@ class BeltSimulation:
         rod, p = self.rod, self.p
         c = Constraints.for_rod(rod)
         n = rod.n_nodes
-        for i in range(n - self.n_inj, n):
-            c.fix_node(rod, i, position=rod.x[i] - np.array([0.0, 0.0, p.speed * dt]))
-        for j in range(n - self.n_inj, n - 1):
-            c.fix_edge(rod, j, 0.0)
+        # vectorised (same values, same order of writes as one fix_node / fix_edge call per node / edge)
+        inj = np.arange(n - self.n_inj, n)
+        c.fix_nodes(inj, rod.x[inj] - np.array([0.0, 0.0, p.speed * dt]))
+        c.fix_dofs(4 * inj[:-1] + 3, 0.0)
         r0 = self.mat.radius
-        for i in np.flatnonzero(self.state == 1):
-            c.fix_dofs(4 * i + 2, r0)
+        c.fix_dofs(4 * np.flatnonzero(self.state == 1) + 2, r0)
         stuck = np.flatnonzero(self.state == 2)
-        for i in stuck:
-            c.fix_node(rod, i, position=rod.x[i] + np.array([p.belt_speed * dt, 0.0, 0.0]))
+        c.fix_nodes(stuck, rod.x[stuck] + np.array([p.belt_speed * dt, 0.0, 0.0]))
         if stuck.size:
             ic = int(stuck.max())
             s_behind = np.cumsum(rod.l_rest[:ic][::-1])[::-1]  # arclength from edge j's start to node ic
-            for j in np.flatnonzero(s_behind > p.alpha * self.lgb):
-                c.fix_edge(rod, j)
+            frozen = np.flatnonzero(s_behind > p.alpha * self.lgb)
+            c.fix_dofs(4 * frozen + 3, rod.theta[frozen])
         return c
 
     def contact_index(self) -> int:
@@ -244,6 +275,7 @@ class BeltSimulation:
     # ------------------------------------------------------------------ one step
     def advance(self) -> tuple[bool, str]:
         """One step of dt with the predictor-corrector contact. Returns (ok, message)."""
+        self._maybe_switch_belt_speed()
         p, rod = self.p, self.rod
         dt = p.dt
         r0 = self.mat.radius
@@ -320,13 +352,12 @@ class BeltSimulation:
         # record newly stuck nodes into the trace (node order); trace index = global node id
         stuck = np.flatnonzero(self.state == 2)
         # global ids: self.deposited counts stuck nodes already in the trace (they are a prefix)
-        n_prefix = 0
-        while n_prefix < self.state.size and self.state[n_prefix] == 2:
-            n_prefix += 1
+        not_stuck = np.flatnonzero(self.state != 2)
+        n_prefix = int(not_stuck[0]) if not_stuck.size else self.state.size  # length of the stuck prefix
         offset = self.n_dropped
         while self.deposited - offset < n_prefix:
             i = self.deposited - offset
-            self.trace.append(np.array([rod.x[i, 0] - p.belt_speed * self.t, rod.x[i, 1]]))
+            self.trace.append(np.array([rod.x[i, 0] - self.belt_travel(), rod.x[i, 1]]))
             self.deposited += 1
         del stuck
         # remove nodes beyond the frozen-twist zone (keep two fixed edges as the clamp)
@@ -344,7 +375,7 @@ class BeltSimulation:
                 if k > n_prefix - 2:
                     while self.deposited - offset < k:
                         i = self.deposited - offset
-                        self.trace.append(np.array([rod.x[i, 0] - p.belt_speed * self.t, rod.x[i, 1]]))
+                        self.trace.append(np.array([rod.x[i, 0] - self.belt_travel(), rod.x[i, 1]]))
                         self.deposited += 1
                         if self.state[i] != 2:
                             self.n_frozen_unstuck += 1
@@ -355,6 +386,121 @@ class BeltSimulation:
                 rod.drop_first(k)
                 self.state = self.state[k:]
                 self.n_dropped = offset + k
+
+    # ------------------------------------------------------------------ belt speed, saved state
+    def belt_travel(self) -> float:
+        """Distance the belt has moved since t = 0 [m]; x_belt = x - belt_travel() is the belt frame."""
+        return self.p.belt_speed * self.t + self.belt_offset
+
+    def _maybe_switch_belt_speed(self) -> None:
+        """Apply the belt-speed step of the parameters (belt_speed_after at switch_time) once it is due."""
+        p = self.p
+        if p.switch_time is None or self.t + 0.5 * p.dt < p.switch_time:
+            return
+        travel = self.belt_travel()
+        ic = self.contact_index()
+        cx, cy = (self.rod.x[ic, 0] - travel, self.rod.x[ic, 1]) if ic >= 0 else (math.nan, math.nan)
+        self.switches.append((self.t, p.belt_speed, p.belt_speed_after, len(self.trace), float(cx), float(cy)))
+        self.p = dataclasses.replace(p, belt_speed=p.belt_speed_after, belt_speed_after=None, switch_time=None)
+        self.belt_offset = travel - self.p.belt_speed * self.t
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """The complete state (version STATE_VERSION) as arrays for ``np.savez``: every array of the rod
+        (nodes, angles, velocities, reference frames and twist, rest shape, masses), the node states
+        (free / on the belt / stuck), the trace so far, and in ``meta`` (a JSON string) the time, step
+        count, belt travel, counters, belt-speed switches, RNG state, material and parameters.
+        :meth:`from_state` rebuilds a simulation that continues bitwise identically."""
+        out: dict[str, np.ndarray] = {}
+        for k, v in vars(self.rod).items():
+            if isinstance(v, np.ndarray):
+                out[f"{STATE_PREFIX}rod.{k}"] = v.copy()
+        out[STATE_PREFIX + "node_state"] = self.state.copy()
+        out[STATE_PREFIX + "trace"] = self.trace_array().copy()
+        keys = sorted(self.stuck_x)
+        out[STATE_PREFIX + "stuck_x_nodes"] = np.array(keys, dtype=np.int64)
+        out[STATE_PREFIX + "stuck_x"] = np.array([self.stuck_x[k] for k in keys], dtype=float).reshape(-1, 3)
+        meta = {"kind": STATE_KIND, "version": STATE_VERSION,
+                "material": {k: float(getattr(self.mat, k)) for k in _MATERIAL_FIELDS},
+                "params": dataclasses.asdict(self.p), "belt_travel": self.belt_travel(),
+                "belt_speed": self.p.belt_speed, "switches": [list(s) for s in self.switches],
+                "rng": self._rng.bit_generator.state}
+        for k in _STATE_SCALARS:
+            meta[k] = getattr(self, k)
+        meta = json.loads(json.dumps(meta))  # plain JSON types only (floats round-trip exactly)
+        out[STATE_PREFIX + "meta"] = np.array(json.dumps(meta))
+        return out
+
+    @staticmethod
+    def state_meta(state) -> dict:
+        """The JSON metadata of a saved state (a mapping such as ``np.load(...)``), or BeltStateError."""
+        key = STATE_PREFIX + "meta"
+        if key not in state:
+            raise BeltStateError("state: not a DER belt state (no '" + key + "' entry); it must be the "
+                                 "final_state.npz of a DER belt run")
+        try:
+            meta = json.loads(str(np.asarray(state[key])[()]))
+        except (TypeError, ValueError) as exc:
+            raise BeltStateError(f"state: unreadable '{key}' entry ({exc})") from None
+        if meta.get("kind") != STATE_KIND:
+            raise BeltStateError(f"state: kind must be '{STATE_KIND}', got {meta.get('kind')!r}")
+        if meta.get("version") != STATE_VERSION:
+            raise BeltStateError(f"state: version must be {STATE_VERSION}, got {meta.get('version')!r} "
+                                 "(saved by another version of solvers.der.belt)")
+        return meta
+
+    @staticmethod
+    def state_mismatch(state, material: RodMaterial, params: BeltParams) -> list[str]:
+        """What makes a saved state incompatible with (material, params): one text per mismatch of the rod
+        material (rod.radius, density, young, poisson, kappa_n), dl, nozzle height or twist."""
+        meta = BeltSimulation.state_meta(state)
+        bad = []
+        for k in _MATERIAL_FIELDS:
+            a, b = meta["material"][k], float(getattr(material, k))
+            if not math.isclose(a, b, rel_tol=1e-12, abs_tol=0.0):
+                bad.append(f"material {k}: state {a!r}, now {b!r}")
+        for k in _STATE_MUST_MATCH:
+            a, b = meta["params"][k], getattr(params, k)
+            same = (a == b) if isinstance(b, bool) else math.isclose(a, b, rel_tol=1e-12, abs_tol=0.0)
+            if not same:
+                bad.append(f"{k}: state {a!r}, now {b!r}")
+        return bad
+
+    @classmethod
+    def from_state(cls, material: RodMaterial, params: BeltParams, state) -> "BeltSimulation":
+        """A simulation continuing from ``state`` (:meth:`state_dict`, or the mapping ``np.load`` returns).
+
+        The material, dl, nozzle height and twist must be those of the saved run (BeltStateError
+        otherwise). Everything else comes from ``params``: in particular the belt moves at
+        ``params.belt_speed`` from the first step on (the belt frame continues: x_belt = x - belt travel),
+        and the time step, stick speed, alpha and injection speed may change. The clock continues (t and
+        the step count are the saved ones); seed, perturbation and initial_shape are not used (the RNG
+        continues from its saved state)."""
+        bad = cls.state_mismatch(state, material, params)
+        if bad:
+            raise BeltStateError("state: incompatible with this rod/run: " + "; ".join(bad))
+        meta = cls.state_meta(state)
+        sim = cls(material, params)  # derived settings; its rod and counters are replaced below
+        rod = sim.rod
+        pre = STATE_PREFIX + "rod."
+        saved = {k[len(pre):]: np.array(state[k]) for k in state if k.startswith(pre)}
+        mine = {k for k, v in vars(rod).items() if isinstance(v, np.ndarray)}
+        if set(saved) != mine:
+            raise BeltStateError(f"state: rod arrays {sorted(set(saved) ^ mine)} differ from this version's")
+        for k, v in saved.items():
+            setattr(rod, k, np.ascontiguousarray(v))
+        sim.state = np.array(state[STATE_PREFIX + "node_state"], dtype=np.int8)
+        sim.trace = [np.array(r, dtype=float) for r in np.asarray(state[STATE_PREFIX + "trace"]).reshape(-1, 2)]
+        nodes = np.asarray(state[STATE_PREFIX + "stuck_x_nodes"])
+        xs = np.asarray(state[STATE_PREFIX + "stuck_x"]).reshape(-1, 3)
+        sim.stuck_x = {int(i): np.array(x, dtype=float) for i, x in zip(nodes, xs)}
+        for k in _STATE_SCALARS:
+            setattr(sim, k, meta[k])
+        sim.switches = [tuple(s) for s in meta["switches"]]
+        sim.belt_offset = meta["belt_travel"] - sim.p.belt_speed * sim.t
+        sim._rng.bit_generator.state = meta["rng"]
+        if sim.state.shape[0] != rod.n_nodes:
+            raise BeltStateError(f"state: {sim.state.shape[0]} node states for {rod.n_nodes} nodes")
+        return sim
 
     # ------------------------------------------------------------------ diagnostics
     def _heel_twist(self) -> tuple[float, float]:
@@ -398,7 +544,7 @@ class BeltSimulation:
                 ser["t"].append(self.t)
                 ser["heel_twist_bar"].append(self.heel_twist_bar())
                 ser["n_active"].append(self.rod.n_nodes)
-                cx = self.rod.x[ic, 0] - self.p.belt_speed * self.t if ic >= 0 else np.nan
+                cx = self.rod.x[ic, 0] - self.belt_travel() if ic >= 0 else np.nan
                 ser["contact_x"].append(cx)
                 ser["contact_y"].append(self.rod.x[ic, 1] if ic >= 0 else np.nan)
                 ser["deposited_m"].append(self.deposited * self.p.dl)

@@ -9,10 +9,11 @@ so the solve costs O(number of free DOFs).
 from __future__ import annotations
 
 import enum
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import solve_banded
+from scipy.linalg import LinAlgError, get_lapack_funcs, solve_banded
 
 from . import _kernels as K
 from .errors import DERParameterError
@@ -53,6 +54,14 @@ class Constraints:
     def fix_dofs(self, idx, values) -> None:
         self.fixed[idx] = True
         self.value[idx] = values
+
+    def fix_nodes(self, idx, positions) -> None:
+        """Fix all three components of the nodes idx (k,) at positions (k, 3) [m] (vectorised fix_node)."""
+        idx = np.asarray(idx, dtype=np.int64)
+        positions = np.asarray(positions, dtype=float).reshape(-1, 3)
+        for c in range(3):
+            self.fixed[4 * idx + c] = True
+            self.value[4 * idx + c] = positions[:, c]
 
     def fix_node(self, rod: Rod, i: int, position=None, components=(0, 1, 2)) -> None:
         """Fix node i's given components at position (3,) [m] (default: where it is now)."""
@@ -141,8 +150,9 @@ def roundoff_force_floor(rod: Rod) -> float:
     return 1e3 * np.finfo(float).eps * m.EA / float(np.min(rod.l_rest)) * ext
 
 
-class _Work:
-    """Scratch arrays for one rod size."""
+class _WorkV0:
+    """Scratch arrays for one rod size (the pre-change version, used by the reference path
+    :func:`_newton_dynamic_v0`)."""
 
     def __init__(self, rod: Rod, fixed: np.ndarray):
         ne = rod.n_edges
@@ -159,12 +169,112 @@ class _Work:
         self.scale[3::4] = 1.0 / float(np.mean(rod.l_rest))  # torques -> forces for the convergence test
 
 
+# Per-thread caches (a sweep may step rods in several threads): the index maps of a fixed-DOF pattern, and
+# scratch arrays per rod size. The belt's pattern changes only when a node touches, sticks or is dropped, so
+# most steps reuse both.
+_TLS = threading.local()
+_CACHE_MAX = 32
+
+
+def _cache(name):
+    d = getattr(_TLS, name, None)
+    if d is None:
+        d = {}
+        setattr(_TLS, name, d)
+    elif len(d) > _CACHE_MAX:
+        d.clear()
+    return d
+
+
+def _pattern(fixed: np.ndarray):
+    """(pos, free, free_x, free_theta) for the boolean pattern fixed: pos the compressed index of each DOF
+    (-1 if fixed), free the free DOFs, free_x / free_theta the positions in free of position / angle DOFs."""
+    cache = _cache("patterns")
+    key = fixed.tobytes()
+    hit = cache.get(key)
+    if hit is None:
+        free = np.flatnonzero(~fixed)
+        is_theta = (free % 4) == 3
+        hit = (_positions_map(fixed), free, np.flatnonzero(~is_theta), np.flatnonzero(is_theta))
+        cache[key] = hit
+    return hit
+
+
+class _Work:
+    """Scratch arrays for one rod size and fixed-DOF pattern (cached per thread: do not keep a _Work across
+    calls; _commit copies what it keeps). ab (2 BAND + 1, n_free) is a view into ab_lapack
+    (3 BAND + 1, n_free), the LAPACK gbsv layout with BAND extra rows for the LU fill-in, so the banded
+    solve needs no repacking."""
+
+    def __init__(self, rod: Rod, fixed: np.ndarray):
+        self.pos, self.free, self.free_x, self.free_theta = _pattern(fixed)
+        nf = self.free.size
+        sizes = _cache("scratch")
+        key = (rod.n_nodes, nf)
+        s = sizes.get(key)
+        if s is None:
+            ne = rod.n_edges
+            s = (np.empty((ne, 3)), np.empty((ne, 3)), np.empty((ne, 3)), np.empty(rod.n_nodes),
+                 np.empty(rod.n_dofs), np.empty(3), np.zeros((3 * K.BAND + 1, nf)))
+            sizes[key] = s
+        self.d1, self.d2, self.t, self.rt, self.grad, self.en, self.ab_lapack = s
+        self.ab = self.ab_lapack[K.BAND:]
+        # torques -> forces for the convergence test, over the free DOFs
+        self.theta_scale = 1.0 / float(np.mean(rod.l_rest))
+        self.scale_free = np.ones(nf)
+        self.scale_free[self.free_theta] = self.theta_scale
+
+    @property
+    def scale(self) -> np.ndarray:
+        """(n_dofs,) scale of each residual entry (1, or 1 / mean edge length for torques)."""
+        s = np.ones(self.grad.size)
+        s[3::4] = self.theta_scale
+        return s
+
+
+_HESSIAN_FIRST_RATIO = 1e3
+_GBSV = get_lapack_funcs(("gbsv",), (np.zeros((1, 1)),))[0]
+
+
+def _solve_band(w: _Work, rhs: np.ndarray) -> np.ndarray:
+    """Solve (w.ab) x = rhs: the same LAPACK gbsv call as scipy.linalg.solve_banded((BAND, BAND), w.ab, rhs)
+    (bitwise equal results, tested), without its argument checks and repacking copy. Overwrites w.ab."""
+    n = rhs.size
+    if n == 0:
+        return np.empty(0)
+    if n == 1:
+        return rhs / w.ab[K.BAND, 0]
+    w.ab_lapack[:K.BAND] = 0.0
+    _, _, x, info = _GBSV(K.BAND, K.BAND, w.ab_lapack, rhs, overwrite_ab=True, overwrite_b=True)
+    if info > 0:
+        raise LinAlgError("singular matrix")
+    if info < 0:
+        raise ValueError(f"illegal value in {-info}-th argument of internal gbsv")
+    return x
+
+
 def _evaluate(rod: Rod, q, w: _Work, GJ: float, want_hessian: bool, loads, scale):
     x, theta = Rod.split(q)
     K.update_frames(x, rod.d1, rod.tangent, rod.ref_twist, w.d1, w.d2, w.t, w.rt)
     m = rod.material
     K.assemble(x, theta, w.d1, w.d2, w.rt, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
                rod.twist_rest, m.EA, m.EI, GJ, w.pos, w.grad, w.ab, w.en, want_hessian)
+    if loads is not None and loads.moments:
+        blocks = []
+        for mo in loads.moments:
+            mo.add(x, w.grad, blocks, scale)
+        if want_hessian:
+            for i0, Hl in blocks:
+                K._add_banded(w.ab, w.pos, i0, Hl, Hl.shape[0])
+    return x, theta
+
+
+def _evaluate_v0(rod: Rod, q, w: _WorkV0, GJ: float, want_hessian: bool, loads, scale):
+    x, theta = Rod.split(q)
+    K.update_frames(x, rod.d1, rod.tangent, rod.ref_twist, w.d1, w.d2, w.t, w.rt)
+    m = rod.material
+    K.assemble_v0(x, theta, w.d1, w.d2, w.rt, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
+                  rod.twist_rest, m.EA, m.EI, GJ, w.pos, w.grad, w.ab, w.en, want_hessian)
     if loads is not None and loads.moments:
         blocks = []
         for mo in loads.moments:
@@ -187,8 +297,76 @@ def _commit(rod: Rod, q, v, w: _Work):
 
 def _newton_dynamic(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
     """One implicit-Euler step from (q0, u0) without cutting. Returns (ok, q, iters, residual, info):
-    info is the work space evaluated at q when ok (its frames are committed), else a message."""
+    info is the work space evaluated at q when ok (its frames are committed), else a message.
+
+    Same iterates as the pre-change loop (:func:`_newton_dynamic_v0`, bitwise), cheaper: the allocation-free
+    kernel; an iterate whose residual is likely to pass (the previous one was below 1e3 tol) gets its gradient
+    alone first and its Hessian only if it fails; the residual (over the free DOFs only) and the capped update
+    are one-pass numba kernels; the index maps and scratch arrays are cached; the banded system goes straight
+    to LAPACK gbsv."""
     w = _Work(rod, fixed)
+    free = w.free
+    GJ = rod.material.GJ if settings.twist else 0.0
+    M = rod.mass[free]
+    c = env.damping
+    diag = M / dt ** 2 + c * M / dt
+    tol = max(settings.force_tol, roundoff_force_floor(rod))
+    q0f = q0[free]
+    u0f = u0[free]
+    fextf = fext[free]
+    sf = w.scale_free
+    cap_x = 0.5 * float(np.min(rod.l_rest))
+    q = q0 + dt * u0
+    q[fixed] = target[fixed]
+    res = np.inf
+    dt2 = dt ** 2
+    rf = np.empty(free.size)
+
+    def residual():
+        return rf, K.dynamic_residual(q, free, q0f, u0f, M, c, dt, dt2, w.grad, fextf, sf, rf)
+
+    for it in range(1, settings.max_iter + 1):
+        # Whether to assemble the Hessian together with the gradient, or the gradient alone first (and the
+        # Hessian only if the iterate is not accepted). This choice changes the work, never the iterates.
+        # The first iterate is never accepted; Newton rarely brings a residual above 1e3 tol below tol in one
+        # update (measured on belt-meander: the first update takes ~1e5 tol to 1e2-1e4 tol).
+        hessian_now = it == 1 or res > _HESSIAN_FIRST_RATIO * tol
+        _evaluate(rod, q, w, GJ, hessian_now, loads, 1.0)
+        rf, res = residual()
+        if not np.isfinite(res):
+            return False, q, it, res, "non-finite residual"
+        if res < tol and it > 1:
+            return True, q, it, res, w
+        if not hessian_now:
+            _evaluate(rod, q, w, GJ, True, loads, 1.0)  # the same gradient, now with the Hessian
+        w.ab[K.BAND] += diag
+        try:
+            dq = _solve_band(w, -rf)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            return False, q, it, res, f"singular Newton matrix ({exc})"
+        # the same trust region as the static solver (inactive for ordinary steps, |dq| << dl/2), the update,
+        # the finiteness and the stagnation tests in one kernel
+        finite, stagnated = K.capped_update(q, free, dq, w.free_x, w.free_theta, cap_x, 0.5)
+        if not finite:
+            return False, q, it, res, "non-finite update"
+        if stagnated:
+            _evaluate(rod, q, w, GJ, False, loads, 1.0)
+            rf, res = residual()
+            return res < tol, q, it, res, w if res < tol else "stagnated"
+    # final check after the last update
+    _evaluate(rod, q, w, GJ, False, loads, 1.0)
+    rf, res = residual()
+    if res < tol:
+        return True, q, settings.max_iter, res, w
+    return False, q, settings.max_iter, res, f"no convergence in {settings.max_iter} Newton iterations"
+
+
+def _newton_dynamic_v0(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
+    """The pre-change Newton loop, kept verbatim as the reference of :func:`_newton_dynamic` (allocating
+    kernel, a Hessian at every iterate, scipy solve_banded); tests/test_der_perf_equivalence.py checks
+    the two give bitwise equal steps. One implicit-Euler step from (q0, u0) without cutting. Returns (ok, q, iters, residual, info):
+    info is the work space evaluated at q when ok (its frames are committed), else a message."""
+    w = _WorkV0(rod, fixed)
     GJ = rod.material.GJ if settings.twist else 0.0
     M = rod.mass
     c = env.damping
@@ -198,7 +376,7 @@ def _newton_dynamic(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
     q[fixed] = target[fixed]
     res = np.inf
     for it in range(1, settings.max_iter + 1):
-        _evaluate(rod, q, w, GJ, True, loads, 1.0)
+        _evaluate_v0(rod, q, w, GJ, True, loads, 1.0)
         r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + w.grad - fext
         rf = r[w.free]
         res = float(np.max(np.abs(rf * w.scale[w.free]))) if rf.size else 0.0
@@ -217,12 +395,12 @@ def _newton_dynamic(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
         if not np.all(np.isfinite(q)):
             return False, q, it, res, "non-finite update"
         if np.max(np.abs(dq)) < 1e-14 * (1.0 + np.max(np.abs(q))):
-            _evaluate(rod, q, w, GJ, False, loads, 1.0)
+            _evaluate_v0(rod, q, w, GJ, False, loads, 1.0)
             r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + w.grad - fext
             res = float(np.max(np.abs(r[w.free] * w.scale[w.free]))) if w.free.size else 0.0
             return res < tol, q, it, res, w if res < tol else "stagnated"
     # final check after the last update
-    _evaluate(rod, q, w, GJ, False, loads, 1.0)
+    _evaluate_v0(rod, q, w, GJ, False, loads, 1.0)
     r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + w.grad - fext
     res = float(np.max(np.abs(r[w.free] * w.scale[w.free]))) if w.free.size else 0.0
     if res < tol:
@@ -318,6 +496,18 @@ def _step_cap(dq, free, *, cap_x: float, cap_theta: float) -> float:
     return f
 
 
+def _step_cap_split(dq, free_x, free_theta, *, cap_x: float, cap_theta: float) -> float:
+    """:func:`_step_cap` with the position / angle entries of dq given as index arrays."""
+    dx = np.abs(dq[free_x]).max(initial=0.0)
+    dth = np.abs(dq[free_theta]).max(initial=0.0)
+    f = 1.0
+    if dx > cap_x:
+        f = min(f, cap_x / dx)
+    if dth > cap_theta:
+        f = min(f, cap_theta / dth)
+    return f
+
+
 def _solve_static(rod, constraints, env, settings, loads, load_steps, rest_full):
     loads = loads or Loads()
     fixed = constraints.fixed.copy()
@@ -344,7 +534,7 @@ def _solve_static(rod, constraints, env, settings, loads, load_steps, rest_full)
         def resid(qq, hess):
             _evaluate(rod, qq, w, GJ, hess, loads, lam)
             r = (w.grad - fext)[w.free]
-            return r, float(np.max(np.abs(r * w.scale[w.free]))) if r.size else 0.0
+            return r, float(np.max(np.abs(r * w.scale_free))) if r.size else 0.0
 
         def potential(qq):
             _evaluate(rod, qq, w, GJ, False, loads, lam)
@@ -356,7 +546,7 @@ def _solve_static(rod, constraints, env, settings, loads, load_steps, rest_full)
         while not converged and it < settings.max_iter:
             it += 1
             try:
-                dq = solve_banded((K.BAND, K.BAND), w.ab, -r, overwrite_ab=True, check_finite=False)
+                dq = _solve_band(w, -r)
             except (np.linalg.LinAlgError, ValueError) as exc:
                 return StepReport(StepStatus.FAILED, total + it, 0, res, f"singular stiffness matrix ({exc})")
             # Trust region: a Newton step of a soft (bending-dominated) rod from a far-off state can predict
@@ -407,4 +597,4 @@ def elastic_hessian_banded(rod: Rod, q=None, fixed=None, twist: bool = True):
     fixed = np.zeros(rod.n_dofs, dtype=bool) if fixed is None else fixed
     w = _Work(rod, fixed)
     _evaluate(rod, rod.q() if q is None else q, w, rod.material.GJ if twist else 0.0, True, None, 1.0)
-    return w.grad.copy(), w.ab.copy(), w.free
+    return w.grad.copy(), w.ab.copy(), w.free.copy()

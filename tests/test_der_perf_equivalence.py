@@ -1,0 +1,148 @@
+"""The DER speed-ups leave results unchanged: bitwise equality with the pre-change algorithm.
+
+The pre-change code is kept as slow references: ``stepper._newton_dynamic_v0`` (allocating kernel
+``_kernels.assemble_v0``, a Hessian at every iterate, ``scipy.linalg.solve_banded``) and, below, the
+pre-change belt constraint builder (one ``fix_node`` / ``fix_edge`` call per node and edge). Each test
+runs the same problem through the new and the reference path and requires equal states, value for value
+(tolerance 0; ``assert_array_equal``, so a zero may differ in sign). A failure here means a "performance"
+change changed the numbers.
+"""
+import numpy as np
+import pytest
+from scipy.linalg import solve_banded
+
+from solvers.der import (Constraints, EndMoment, Environment, Loads, NewtonSettings, RodMaterial, solve_static,
+                         step, straight_rod)
+from solvers.der import _kernels as K
+from solvers.der import stepper as S
+from solvers.der.belt import BeltParams, BeltSimulation
+
+MAT = RodMaterial(radius=1.6e-3, density=1180.0, young=1.3e6, poisson=0.5)
+
+
+def _constraints_v0(self, dt):
+    """The pre-change BeltSimulation._constraints, verbatim."""
+    rod, p = self.rod, self.p
+    c = Constraints.for_rod(rod)
+    n = rod.n_nodes
+    for i in range(n - self.n_inj, n):
+        c.fix_node(rod, i, position=rod.x[i] - np.array([0.0, 0.0, p.speed * dt]))
+    for j in range(n - self.n_inj, n - 1):
+        c.fix_edge(rod, j, 0.0)
+    r0 = self.mat.radius
+    for i in np.flatnonzero(self.state == 1):
+        c.fix_dofs(4 * i + 2, r0)
+    stuck = np.flatnonzero(self.state == 2)
+    for i in stuck:
+        c.fix_node(rod, i, position=rod.x[i] + np.array([p.belt_speed * dt, 0.0, 0.0]))
+    if stuck.size:
+        ic = int(stuck.max())
+        s_behind = np.cumsum(rod.l_rest[:ic][::-1])[::-1]
+        for j in np.flatnonzero(s_behind > p.alpha * self.lgb):
+            c.fix_edge(rod, j)
+    return c
+
+
+def _solve_band_scipy(w, rhs):
+    return solve_banded((K.BAND, K.BAND), w.ab, rhs, overwrite_ab=True, check_finite=False)
+
+
+@pytest.fixture
+def reference_path():
+    """Switch the solver to the pre-change algorithm for the duration of a `with` block."""
+    class _Switch:
+        def __enter__(self):
+            self.mp = pytest.MonkeyPatch()
+            self.mp.setattr(S, "_newton_dynamic", S._newton_dynamic_v0)
+            self.mp.setattr(S, "_solve_band", _solve_band_scipy)
+            self.mp.setattr(BeltSimulation, "_constraints", _constraints_v0)
+            return self
+
+        def __exit__(self, *exc):
+            self.mp.undo()
+    return _Switch()
+
+
+def _belt_run(n_steps):
+    # belt-meander's rod and speeds at dl = L_gb/3.3, H = 20 cm and alpha at its minimum, so that within a few
+    # hundred steps the run has contacts, correctors, sticking, frozen twist and nodes dropped out of the model
+    bp = BeltParams(height=0.2, speed=0.023, belt_speed=0.020, dl=0.01, dt=0.01, stick_speed=1e-3, alpha=0.5,
+                    seed=3)
+    sim = BeltSimulation(MAT, bp)
+    for _ in range(n_steps):
+        ok, msg = sim.advance()
+        assert ok, msg
+    return sim
+
+
+def test_belt_run_bitwise_equal_to_pre_change_path(reference_path):
+    new = _belt_run(450)
+    with reference_path:
+        ref = _belt_run(450)
+    # the run exercised the bookkeeping the speed-ups touch
+    assert new.corrector_steps > 0 and new.n_dropped > 0 and len(new.trace) > 5
+    assert np.any(new.state == 2)
+    np.testing.assert_array_equal(new.trace_array(), ref.trace_array())
+    for k in ("x", "theta", "v", "omega", "d1", "d2", "tangent", "ref_twist"):
+        np.testing.assert_array_equal(getattr(new.rod, k), getattr(ref.rod, k), err_msg=k)
+    np.testing.assert_array_equal(new.state, ref.state)
+    assert (new.newton_iterations, new.corrector_steps, new.n_dropped) == \
+        (ref.newton_iterations, ref.corrector_steps, ref.n_dropped)
+
+
+def test_belt_constraints_equal_to_pre_change_builder():
+    sim = _belt_run(300)
+    assert np.any(sim.state == 2)
+    sim.state[sim.rod.n_nodes // 2] = 1  # also a vertically constrained node
+    a, b = sim._constraints(0.01), _constraints_v0(sim, 0.01)
+    np.testing.assert_array_equal(a.fixed, b.fixed)
+    np.testing.assert_array_equal(a.value, b.value)
+
+
+def _cantilever_dynamic(n_steps, twist):
+    rod = straight_rod([0, 0, 0], [1, 0, 0], 0.05, 30, material=MAT, clamp_offset=True, d1=[0, 0, 1])
+    c = Constraints.for_rod(rod)
+    c.clamp_start(rod)
+    f = np.zeros((rod.n_nodes, 3))
+    f[-1] = [0.0, 2e-4, -1e-4]
+    tq = np.zeros(rod.n_edges)
+    tq[-1] = 2e-6
+    loads = Loads(force=f, torque=tq, moments=[EndMoment(edge=rod.n_edges - 1, axis=np.array([0.0, 1.0, 0.0]),
+                                                         moment=1e-5)])
+    st = NewtonSettings(force_tol=1e-9 * MAT.EI / 0.05 ** 2, twist=twist)
+    env = Environment(gravity=9.81, damping=5.0)
+    iters = []
+    for _ in range(n_steps):
+        rep = step(rod, 2e-3, constraints=c, env=env, settings=st, loads=loads)
+        assert rep.status == "converged", rep.message
+        iters.append(rep.iterations)
+    return rod, iters
+
+
+@pytest.mark.parametrize("twist", [True, False])
+def test_cantilever_dynamics_bitwise_equal_to_pre_change_path(reference_path, twist):
+    new, it_new = _cantilever_dynamic(60, twist)
+    with reference_path:
+        ref, it_ref = _cantilever_dynamic(60, twist)
+    assert it_new == it_ref
+    assert np.abs(new.x[-1, 1:]).max() > 1e-4  # the tip moved off the axis
+    for k in ("x", "theta", "v", "omega", "d1", "d2", "tangent", "ref_twist"):
+        np.testing.assert_array_equal(getattr(new, k), getattr(ref, k), err_msg=k)
+
+
+def test_static_solve_bitwise_equal_with_scipy_solve_banded(reference_path):
+    def run():
+        rod = straight_rod([0, 0, 0], [1, 0, 0], 0.1, 30, material=MAT, clamp_offset=True, d1=[0, 0, 1])
+        c = Constraints.for_rod(rod)
+        c.clamp_start(rod)
+        rep = solve_static(rod, constraints=c, env=Environment(gravity=9.81),
+                           settings=NewtonSettings(force_tol=1e-9), load_steps=5)
+        assert rep.status == "converged", rep.message
+        return rod, rep.iterations
+    new, it_new = run()
+    with reference_path:
+        ref, it_ref = run()
+    assert it_new == it_ref and it_new > 2
+    assert new.x[-1, 2] < -1e-3  # it sagged
+    np.testing.assert_array_equal(new.x, ref.x)
+    np.testing.assert_array_equal(new.theta, ref.theta)
