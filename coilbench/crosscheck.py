@@ -114,8 +114,16 @@ def heel_from_positions(x: np.ndarray, *, height: float, radius: float) -> tuple
     contact node position (3,) (None if the rod does not touch the belt).
 
     Works for any node ordering: it starts at the node nearest the nozzle (0, 0, H) and walks towards the
-    end whose first step goes down, stopping at the first node touching the belt."""
+    end whose first step goes down, stopping at the first node touching the belt: less than CONTACT_TOL r0
+    above the rod's resting height (the median height of the lying nodes, at most r0). The rod meets the belt
+    tangentially (zero curvature at touchdown, height ~ s^4 / (48 L_gb^3)), so the point found lies about
+    (48 CONTACT_TOL r0 L_gb^3)^(1/4) ~ 0.9 L_gb of arclength before the true touchdown, in every backend."""
     x = np.asarray(x, dtype=float)
+    # the rod's resting height on the belt: r0 in the DER (z = r0 imposed), r0 minus the contact penetration in
+    # MuJoCo (about 0.2 r0 with its soft contact); measured as the median height of the nodes within the
+    # tolerance of r0, so that the same touching criterion (CONTACT_TOL r0 above it) applies to both
+    lying = x[:, 2] < radius * (1.0 + CONTACT_TOL)
+    z_rest = min(radius, float(np.median(x[lying, 2]))) if lying.any() else radius
     i0 = int(np.argmin(np.linalg.norm(x - np.array([0.0, 0.0, height]), axis=1)))
     down = -1
     if i0 + 1 < len(x) and (i0 == 0 or x[i0 + 1, 2] < x[i0 - 1, 2]):
@@ -124,7 +132,7 @@ def heel_from_positions(x: np.ndarray, *, height: float, radius: float) -> tuple
     out = []
     for i in idx:
         out.append(x[i])
-        if x[i, 2] < radius * (1.0 + CONTACT_TOL):
+        if x[i, 2] < z_rest + radius * CONTACT_TOL:
             return np.array(out), x[i].copy()
     return np.array(out), None
 

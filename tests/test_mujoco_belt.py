@@ -112,7 +112,8 @@ def test_natural_curvature_points_along_belt_velocity_at_the_nozzle():
     (the DER's convention: kappa_n along the belt velocity)."""
     from coilbench.mujoco.belt import BeltSim
     kappa = 20.0
-    sc = belt(run__duration=1.0, run__gravity=0.0, rod__kappa_n=kappa, deploy__height=0.1)
+    # no symmetry-breaking field: its lateral bending would add to the curvature being measured
+    sc = belt(run__duration=1.0, run__gravity=0.0, rod__kappa_n=kappa, deploy__height=0.1, run__perturbation=0.0)
     sim = BeltSim.from_scene(sc)
     sim.m.flex_damping[:] = 0.02
     for _ in range(int(round(1.0 / sim.m.opt.timestep))):
@@ -227,3 +228,102 @@ def test_frozen_rod_is_carried_at_belt_speed_without_contacts():
     # static friction, about 4e-4 v): the boundary edge stretches. Spec: no tear (< 1 %); measured 0.23 %,
     # above the 0.1 % design stretch of the suspended part, which is why mujoco.freeze is off by default.
     assert fz.max_strain() < 0.01
+
+
+def test_initial_perturbation_is_the_ders_field():
+    """MuJoCo starts from the DER's symmetry-breaking field: same seeded shape (3 sine modes in x and y, tip
+    to nozzle) and the same amplitude run.perturbation. (It used to be a 0.1 mm tip tilt, 20 times smaller
+    than the DER's 2 mm, which delayed the lateral instability; tools/mujoco_belt_diagnose.py.)"""
+    from coilbench.backends.der import belt_params
+    from coilbench.mujoco.build import belt_layout
+    from coilbench.mujoco.settings import derive_settings
+    from solvers.der.belt import BeltSimulation
+    for seed in (0, 7):
+        sc = belt(run__seed=seed)
+        amp = sc["run.perturbation"]
+        lay = belt_layout(sc, derive_settings(sc))
+        mj = lay.start_points[: lay.i_nozzle + 1, :2]           # free vertices, tip (u = 0) to nozzle (u = 1)
+        u_mj = np.arange(len(mj)) / (len(mj) - 1)
+        mat, bp = belt_params(sc)
+        der = BeltSimulation(mat, bp)
+        m = der.rod.n_nodes - der.n_inj                      # DER free nodes 0 .. m-1, belt (u = 0) to nozzle
+        xd = der.rod.x[:m, :2]
+        u_d = np.arange(m) / (m - 1)
+        for c in (0, 1):
+            assert np.max(np.abs(mj[:, c])) == pytest.approx(amp, rel=2e-2)
+            # the same function of u; the grids differ (one node), so compare by interpolation
+            assert np.max(np.abs(np.interp(u_mj, u_d, xd[:, c]) - mj[:, c])) < 0.03 * amp, (seed, c)
+        assert np.max(np.abs(lay.start_points[lay.i_nozzle:, :2])) < 1e-15   # held part on the nozzle axis
+        # the start pose keeps every edge dl long (the field bends the rod, it does not stretch it)
+        le = np.linalg.norm(np.diff(lay.start_points, axis=0), axis=1)
+        assert np.max(np.abs(le / lay.dl - 1.0)) < 1e-12
+    # a short rod (H = 6.6 cm, 12 edges), where adding the field to a vertical line stretched edges by 4 %
+    sc = belt(deploy__height=0.066)
+    lay = belt_layout(sc, derive_settings(sc))
+    le = np.linalg.norm(np.diff(lay.start_points, axis=0), axis=1)
+    assert np.max(np.abs(le / lay.dl - 1.0)) < 1e-12 and lay.start_points[0, 2] > 2 * sc["rod.radius"]
+
+
+def test_laid_down_arclength_rate_is_the_feed_speed():
+    """Once the heel has formed, the rod is laid down on the belt at the feed speed v (not at the belt speed
+    vb = 0.87 v): the material arclength from the tip to the contact vertex grows at v, within 5 % (measured
+    0.98-0.99 v at H = 0.1, 0.2 and 0.5 m, eps = 0.13: the small deficit is the heel growing while the contact
+    point drifts upstream at about v - vb, in the DER as well)."""
+    from coilbench.mujoco.belt import BeltSim
+    sc = load_scene("belt-meander", {**BASE, "deploy.height": 0.1, "run.duration": 8.0})
+    v, vb = sc["deploy.speed"], sc["belt.speed"]
+    sim = BeltSim.from_scene(sc)
+    t, laid = [], []
+    for k in range(int(round(sc["run.duration"] / sim.m.opt.timestep))):
+        sim.step()
+        if k % 20 == 0 and sim.t > 3.0:
+            ic = sim.contact_index()
+            assert ic >= 0
+            t.append(sim.t)
+            laid.append(ic * sim.dl)
+    rate = np.polyfit(t, laid, 1)[0]
+    assert abs(rate / v - 1.0) < 0.05, (rate / v, vb / v)
+
+
+def test_twist_angle_is_right_handed_about_the_edge_tangent_as_in_the_der():
+    """The heel twist sums theta_{e+1} - theta_e + reference twist, the DER's definition, so theta must turn the
+    material frame right-handed about the edge tangent x_{e+1} - x_e, as the DER's theta does (d1 -> d2 = t x d1).
+    Known twist: a free rod curved at rest along +x, started straight along +z with every edge's theta = phi,
+    bends towards +x rotated by +phi about +z (phi = pi/2: +y)."""
+    kappa, dl, n = 20.0, 2.5e-3, 30
+    m = mujoco.MjModel.from_xml_string(free_rod_xml(arc_points(n, dl, kappa), radius=1.6e-3, density=1180.0,
+                                                    young=1.3e6, poisson=0.5, timestep=2e-3, damping=0.01))
+    idx = RodIndex(m)
+    straight = np.zeros((n, 3))
+    straight[:, 2] = dl * np.arange(n)
+    for phi in (math.pi / 2, -math.pi / 2, 0.3):
+        d = mujoco.MjData(m)
+        idx.set_start_pose(d, straight)
+        d.qpos[idx.twist_qadr[idx.twist_qadr >= 0]] = phi
+        mujoco.mj_step(m, d, 2000)
+        kv = curvature_vectors(idx.positions(d))
+        ang = np.arctan2(kv[:, 1], kv[:, 0])
+        assert np.allclose(ang, phi, atol=1e-6), (phi, ang[[0, -1]])
+        assert abs(np.sum(idx.vertex_twist(d))) < 1e-9          # uniform theta: no twist
+
+
+def test_heel_twist_readout_is_zero_for_a_twist_free_3d_rod():
+    """The reference-twist part of the readout (d.plastic) has the sign and addresses that make the total
+    frame-invariant: a free rod with a helical rest shape, started straight, relaxes with free twist to a
+    twist-free 3-D shape, where the edge-angle part and the reference-twist part are each about 0.4 rad but
+    cancel (a wrong sign would read 2 x 0.4 rad)."""
+    dl, n, R, c = 2.5e-3, 40, 0.02, 0.006
+    s = dl / math.hypot(R, c) * np.arange(n)
+    rest = np.stack([R * np.cos(s) - R, R * np.sin(s), c * s], axis=1)
+    m = mujoco.MjModel.from_xml_string(free_rod_xml(rest, radius=1.6e-3, density=1180.0, young=1.3e6,
+                                                    poisson=0.5, timestep=2e-3, damping=0.02))
+    d = mujoco.MjData(m)
+    idx = RodIndex(m)
+    straight = np.zeros((n, 3))
+    straight[:, 2] = dl * np.arange(n)
+    idx.set_start_pose(d, straight)
+    mujoco.mj_step(m, d, 2000)
+    theta_part = float(np.sum(np.diff(idx.twist(d))))
+    ref_part = float(np.sum(idx.reference_twist(d)))
+    assert abs(theta_part) > 0.1 and abs(ref_part) > 0.1          # a genuinely 3-D configuration
+    assert abs(np.sum(idx.vertex_twist(d))) < 1e-6 * abs(theta_part)

@@ -90,3 +90,27 @@ def test_crosscheck_refuses_bad_backends(capsys):
     assert "--backends: each backend at most once" in capsys.readouterr().err
     assert main(["crosscheck", "cantilever", "--backends", "mujocoo"]) == 2
     assert "unknown backend 'mujocoo'; did you mean 'mujoco'" in capsys.readouterr().err
+
+
+def test_contact_point_does_not_depend_on_the_contact_penetration():
+    """A rod that sinks into the belt (MuJoCo's soft contact: about 0.2 r0) touches down at the same node as
+    one resting at z = r0 (the DER): the touching height is measured from the rod's own resting height. The
+    rod meets the belt tangentially (height ~ s^4), so an absolute threshold r0 (1 + tol) would put the
+    sunken rod's contact point several nodes up the heel."""
+    sc = load_scene("belt-meander")
+    H, r0, dl = sc["deploy.height"], sc["rod.radius"], 2.5e-3
+    s = dl * np.arange(201)                                  # arclength from the touchdown up to the nozzle
+    S = s[-1]
+    heel = np.stack([0.03 - 0.3 * np.minimum(s, 0.1), np.zeros_like(s), r0 + (H - r0) * (s / S) ** 4], axis=1)
+    lie = np.stack([0.03 + dl * np.arange(30, 0, -1), np.zeros(30), np.full(30, r0)], axis=1)
+    x = np.vstack([lie, heel])                               # tip first (lying), then the heel up to the nozzle
+    _, c_rest = heel_from_positions(x, height=H, radius=r0)
+    sunk = x.copy()
+    sunk[:, 2] -= 0.2 * r0
+    _, c_sunk = heel_from_positions(sunk, height=H, radius=r0)
+    assert c_rest is not None and c_sunk is not None
+    assert abs(c_sunk[0] - c_rest[0]) < 1e-12                 # the same node
+    # the control: with the absolute threshold the sunken rod's contact would be higher up the heel
+    i_abs = np.nonzero(sunk[:, 2] < r0 * 1.25)[0].max()
+    i_rel = int(np.argmin(np.linalg.norm(sunk - c_sunk, axis=1)))
+    assert i_abs > i_rel + 2

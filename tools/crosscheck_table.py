@@ -49,6 +49,30 @@ def run_one(scene, backend: str, out: Path, *, cable_python: Path | None = None)
     return run_scene(scene, backend, out, quiet=True)
 
 
+def write_tables(out: Path, rows: list, comps_all: list, backends: list, a) -> None:
+    """OUT/table.json and OUT/table.md from the rows so far (rewritten after every point)."""
+    (out / "table.json").write_text(json.dumps({"rows": rows, "comparisons": comps_all}, indent=2, default=str) + "\n")
+    lines = ["# DER vs MuJoCo on the coiling study's example points", "",
+             f"Backends: {', '.join(backends)}{' + mujoco-cable (meander)' if a.cable else ''}; resolutions dl and "
+             f"dl/{a.refine:g}; durations as listed. Lengths over L_gb.", "",
+             "| point | backend | dl [mm] | T [s] | status | pattern | A | lambda | R_coil | R_loop | contact | "
+             "heel twist [rad] | wall [s] | cost [s/s] |", "|" + "---|" * 14]
+    for r in rows:
+        lines.append("| " + " | ".join(_fmt(x) for x in (
+            r["point"], r["backend"], r["dl_m"] * 1e3, r.get("duration_s"), r.get("status"), r.get("pattern"),
+            r.get("amplitude_bar"), r.get("wavelength_bar"), r.get("coil_radius_bar"), r.get("loop_radius_bar"),
+            r.get("contact_bar"), r.get("heel_twist_rad"), r.get("wall_s"), r.get("cost_s_per_s"))) + " |")
+    if comps_all:
+        lines += ["", "## Comparisons (reference: DER at the same dl)", "",
+                  "| point | dl [mm] | pair | quantity | values | rel. diff | result |", "|" + "---|" * 7]
+        for c in comps_all:
+            res = "info" if c["passed"] is None else ("PASS" if c["passed"] else "FAIL")
+            vals = "; ".join(f"{k}: {_fmt(v)}" for k, v in c["values"].items())
+            lines.append(f"| {c['point']} | {c['dl_m'] * 1e3:.3g} | {c['pair']} | {c['name']} | {vals} | "
+                         f"{_fmt(c['rel_diff'])} | {res} |")
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--points", default=",".join(POINTS))
@@ -57,6 +81,8 @@ def main(argv=None) -> int:
     ap.add_argument("--backends", default="der,mujoco")
     ap.add_argument("--cable", action="store_true", help="also mujoco-cable on the meandering point")
     ap.add_argument("--out", default="runs/crosscheck-table")
+    ap.add_argument("--reuse", action="store_true", help="reuse a run folder whose summary.json has the same "
+                    "parameters (an interrupted table resumes)")
     a = ap.parse_args(argv)
     from coilbench.crosscheck import compare, load_run
     from coilbench.scene import load_scene
@@ -83,7 +109,12 @@ def main(argv=None) -> int:
                     rows.append({"point": pname, "backend": b, "dl_m": dl, "status": "skipped (.venv-cable missing)"})
                     continue
                 print(f"[table] {pname} dl={dl:g} {b} ...", flush=True)
-                summ = run_one(sc, b, d, cable_python=cpy)
+                summ = None
+                if a.reuse and (d / "summary.json").exists():
+                    old = json.loads((d / "summary.json").read_text())
+                    if old.get("params") == json.loads(json.dumps(sc.params, default=str)):
+                        summ = old
+                summ = summ or run_one(sc, b, d, cable_python=cpy)
                 if not summ:
                     rows.append({"point": pname, "backend": b, "dl_m": dl, "status": "no summary"})
                     continue
@@ -112,27 +143,8 @@ def main(argv=None) -> int:
                         comps_all.append({"point": pname, "dl_m": dl, "pair": f"der vs {r.backend}",
                                           "name": c.name, "values": c.values, "rel_diff": c.rel_diff,
                                           "passed": c.passed, "tolerance": c.tolerance})
-            (out / "table.json").write_text(json.dumps({"rows": rows, "comparisons": comps_all}, indent=2,
-                                                       default=str) + "\n")
-    lines = ["# DER vs MuJoCo on the coiling study's example points", "",
-             f"Backends: {', '.join(backends)}{' + mujoco-cable (meander)' if a.cable else ''}; resolutions dl and "
-             f"dl/{a.refine:g}; durations as listed. Lengths over L_gb.", "",
-             "| point | backend | dl [mm] | T [s] | status | pattern | A | lambda | R_coil | R_loop | contact | "
-             "heel twist [rad] | wall [s] | cost [s/s] |", "|" + "---|" * 14]
-    for r in rows:
-        lines.append("| " + " | ".join(_fmt(x) for x in (
-            r["point"], r["backend"], r["dl_m"] * 1e3, r.get("duration_s"), r.get("status"), r.get("pattern"),
-            r.get("amplitude_bar"), r.get("wavelength_bar"), r.get("coil_radius_bar"), r.get("loop_radius_bar"),
-            r.get("contact_bar"), r.get("heel_twist_rad"), r.get("wall_s"), r.get("cost_s_per_s"))) + " |")
-    if comps_all:
-        lines += ["", "## Comparisons (reference: DER at the same dl)", "",
-                  "| point | dl [mm] | pair | quantity | values | rel. diff | result |", "|" + "---|" * 7]
-        for c in comps_all:
-            res = "info" if c["passed"] is None else ("PASS" if c["passed"] else "FAIL")
-            vals = "; ".join(f"{k}: {_fmt(v)}" for k, v in c["values"].items())
-            lines.append(f"| {c['point']} | {c['dl_m'] * 1e3:.3g} | {c['pair']} | {c['name']} | {vals} | "
-                         f"{_fmt(c['rel_diff'])} | {res} |")
-    (out / "table.md").write_text("\n".join(lines) + "\n")
+            write_tables(out, rows, comps_all, backends, a)
+    write_tables(out, rows, comps_all, backends, a)
     print(f"table: {out / 'table.md'}")
     return 0
 

@@ -95,6 +95,27 @@ def arc_points(n_nodes: int, dl: float, kappa: float) -> np.ndarray:
     return np.vstack([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
 
 
+def smooth_perturbation(n_free_nodes: int, amplitude: float, seed: int) -> np.ndarray:
+    """The DER's symmetry-breaking field (solvers.der.belt.BeltSimulation._smooth_perturbation), (n, 2) [m]:
+    in x and in y, a sum of the first three sine modes sin(k pi u), u = i / (n - 1) from the tip (u = 0) to
+    the nozzle (u = 1), with standard-normal weights drawn from ``default_rng(seed)`` in the DER's order (x
+    then y), each scaled so that its largest absolute value is ``amplitude``. Both mirror symmetries (x-z and
+    y-z) are broken, and the same seed gives the same shape in both backends (the DER applies it to its nodes
+    from the belt to the nozzle, MuJoCo to its free vertices from the tip to the nozzle)."""
+    out = np.zeros((n_free_nodes, 2))
+    if n_free_nodes < 3 or amplitude == 0.0:
+        return out
+    rng = np.random.default_rng(seed)
+    u = np.arange(n_free_nodes) / (n_free_nodes - 1)
+    modes = np.stack([np.sin(k * np.pi * u) for k in (1, 2, 3)], axis=1)
+    for comp in (0, 1):
+        f = modes @ rng.standard_normal(3)
+        peak = float(np.max(np.abs(f)))
+        if peak > 0:
+            out[:, comp] = amplitude * f / peak
+    return out
+
+
 def belt_layout(scene, settings: MujocoSettings) -> RodLayout:
     p = scene.params
     H, v, T, dl, r0 = p["deploy.height"], p["deploy.speed"], p["run.duration"], p["numerics.dl"], p["rod.radius"]
@@ -102,22 +123,25 @@ def belt_layout(scene, settings: MujocoSettings) -> RodLayout:
     n_held = int(math.ceil(v * T / dl)) + settings.held_constrained + 1
     n_nodes = n_free + n_held + 1
     top = np.array([0.0, 0.0, H + n_held * dl])
-    start = np.zeros((n_nodes, 3))
-    start[:, 2] = top[2] - dl * np.arange(n_nodes)[::-1]
-    # symmetry breaking: tilt the free part so the tip is offset horizontally by `perturbation` in a seeded
-    # random direction (both the x-z and the y-z mirror symmetries must be broken: with vb = 0 an offset
-    # along y alone keeps the motion in the y-z plane, and the rod folds instead of coiling)
-    rng = np.random.default_rng(p["run.seed"])
-    phi = 2.0 * math.pi * rng.random()
-    frac = np.clip((n_free - np.arange(n_nodes)) / max(n_free, 1), 0.0, None)
-    start[:, 0] = math.cos(phi) * settings.perturbation * frac
-    start[:, 1] = math.sin(phi) * settings.perturbation * frac
+    line = np.zeros((n_nodes, 3))
+    line[:, 2] = top[2] - dl * np.arange(n_nodes)[::-1]
+    start = line.copy()
+    # symmetry breaking: the DER's smooth seeded lateral field (see smooth_perturbation), on the free part;
+    # the heights are then re-spaced from the nozzle down so that every edge keeps its length dl (adding the
+    # field to a vertical line would stretch the edges by O((3 pi amplitude / H)^2 / 2): 4 % on a 6.6 cm rod)
+    start[: n_free + 1, :2] += smooth_perturbation(n_free + 1, settings.perturbation, p["run.seed"])
+    for i in range(n_free - 1, -1, -1):
+        dxy2 = float(np.sum((start[i, :2] - start[i + 1, :2]) ** 2))
+        if dxy2 >= dl * dl:
+            from ..schema import ConfigError
+            raise ConfigError(f"run.perturbation: must tilt no edge of the {n_free}-edge free rod past horizontal "
+                              f"[m], got {settings.perturbation!r} (lateral step {math.sqrt(dxy2):.3g} m > dl = {dl:g} m)")
+        start[i, 2] = start[i + 1, 2] - math.sqrt(dl * dl - dxy2)
     kappa = p["rod.kappa_n"]
     if kappa > 0:
-        rest = arc_points(n_nodes, dl, kappa) + np.array([0.0, 0.0, start[0, 2]])
+        rest = arc_points(n_nodes, dl, kappa) + np.array([0.0, 0.0, line[0, 2]])
     else:
-        rest = start.copy()
-        rest[:, :2] = 0.0
+        rest = line
     return RodLayout(rest_points=rest, start_points=start, dl=dl, i_nozzle=n_free)
 
 

@@ -24,7 +24,8 @@ class MujocoSettings:
     friction [-], rolling_friction [m], torsional_friction [m]: belt-contact friction (condim 6).
     solver: 'Newton' or 'CG'.  cone, impratio: friction cone and impedance ratio (creep of static friction).
     held_constrained: held vertices tied to the feeder by equalities.
-    perturbation [m]: lateral offset of the free tip at t = 0.  record_stride: steps between recorded frames.
+    perturbation [m]: peak of the DER's smooth seeded lateral field on the free part at t = 0 (run.perturbation).
+    record_stride: steps between recorded frames.
     freeze: freeze the rod lying more than belt.alpha * L_gb behind the contact point; freeze_lift [r0]:
     how far frozen vertices are lifted clear of the belt (so they make no contacts).
     """
@@ -91,6 +92,6 @@ def derive_settings(scene) -> MujocoSettings:
         friction=float(mu), rolling_friction=float(p["mujoco.rolling_friction"] or mu * r0),
         torsional_friction=float(p["mujoco.torsional_friction"] or mu * r0),
         solver=p["mujoco.solver"], held_constrained=int(p["mujoco.held_constrained"]),
-        perturbation=float(p["mujoco.perturbation"]), record_stride=int(stride),
+        perturbation=float(p["mujoco.perturbation"] or p.get("run.perturbation", 0.0)), record_stride=int(stride),
         freeze=bool(p["mujoco.freeze"]), freeze_lift=float(p["mujoco.freeze_lift"]),
         cone=p["mujoco.cone"], impratio=float(p["mujoco.impratio"]))

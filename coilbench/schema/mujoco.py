@@ -10,7 +10,11 @@ in :func:`coilbench.mujoco.settings.derive_settings` and repeated here in each k
   (edge-equality) constraints, with k = g L_susp / (max_stretch dl^2): the stiffness at which the weight of
   the suspended rod (length L_susp = H, or the cantilever length) stretches an edge by max_stretch.
 - ``mujoco.contact_timeconst``: 2 * timestep (the smallest time constant MuJoCo's solref accepts, i.e. the
-  stiffest stable contact), damping ratio 1.
+  stiffest stable contact), damping ratio 1. A lying vertex then sinks about g (2 dt)^2 into the belt
+  (0.17-0.22 r0 measured at dt = 2.9 ms; tools/mujoco_belt_diagnose.py).
+- ``mujoco.perturbation``: run.perturbation, with the DER's field shape (the same seed gives the same
+  initial shape in both backends; the earlier 0.1 mm tip tilt was 20 times smaller than the DER's 2 mm and
+  delayed the lateral instability, measured in tools/mujoco_belt_diagnose.py).
 - ``mujoco.rolling_friction`` / ``mujoco.torsional_friction``: mu * r0 [m], the resisting torque a sliding
   friction force exerts at the rod's lever arm r0; it stops a lying rod rolling on the belt.
 """
@@ -39,8 +43,9 @@ SECTIONS = {"mujoco": [
       "elliptic)", lo=1.0, hi=1e3),
     P("mujoco.held_constrained", 3, "-", "held vertices above the nozzle tied to the feeder by equality "
       "constraints; the rest of the held rod is moved kinematically (cheaper)", lo=2, hi=1000),
-    P("mujoco.perturbation", 1e-4, "m", "horizontal offset of the rod's free tip at t = 0 (the hanging part is "
-      "tilted), in a direction drawn from run.seed; breaks the x-z and y-z mirror symmetries", lo=0.0, hi=0.1),
+    P("mujoco.perturbation", 0.0, "m", "peak of the symmetry-breaking lateral displacement of the hanging rod at "
+      "t = 0: the DER's smooth seeded field (3 sine modes in x and y, run.seed), so that both backends start from "
+      "the same shape; 0 = derive: run.perturbation (the DER's amplitude)", lo=0.0, hi=0.1),
     P("mujoco.freeze", False, "-", "freeze the rod lying more than belt.alpha * L_gb behind the contact point "
       "that sticks (slips < 1e-3 v): it is carried kinematically at vb, lifted clear of the belt by "
       "mujoco.freeze_lift * rod.radius so that it makes no contacts, and its twist is fixed. Off by default: "
