@@ -14,6 +14,8 @@ the fairer measure of the code's own cost.
     git worktree remove /tmp/der_old
     # time per step against deposited length, and resident memory, in one long run
     nice -n 10 python tools/der_bench_belt.py long --lgb 500
+    # resolution check: meander_analysis (last 40 L_gb) at several (dl, dt), relative to the first
+    nice -n 10 python tools/der_bench_belt.py resolution --lgb 100 --levels 5e-3:1e-2,2.5e-3:1e-2,5e-3:5e-3
     # one run (any preset / overrides)
     nice -n 10 python tools/der_bench_belt.py run --lgb 40 --set numerics.dl=2.5e-3 --set numerics.dt=5e-3
 
@@ -75,7 +77,8 @@ def _worker(root, preset, lgb_dep, overrides, record_every_lgb, trace_out=None):
             n = sim.steps - s_last
             rows.append({"deposited_lgb": sim.deposited * bp.dl / lgb, "t": sim.t, "steps": sim.steps,
                          "wall_ms_per_step": 1e3 * (w - w_last) / n, "cpu_ms_per_step": 1e3 * (c - c_last) / n,
-                         "n_active": sim.rod.n_nodes, "rss_bytes": _rss_bytes(), "trace_points": len(sim.trace)})
+                         "n_active": sim.rod.n_nodes, "rss_bytes": _rss_bytes(), "trace_points": len(sim.trace),
+                         "newton_iterations": sim.newton_iterations, "corrector_steps": sim.corrector_steps})
             w_last, c_last, s_last = w, c, sim.steps
             next_mark += record_every_lgb * lgb
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
@@ -207,7 +210,9 @@ def main(argv=None):
         cpu = np.array([x["cpu_ms_per_step"] for x in rows])
         wall = np.array([x["wall_ms_per_step"] for x in rows])
         rss = np.array([x["rss_bytes"] for x in rows], float)
-        print(" deposited [L_gb]   CPU ms/step  wall ms/step  active nodes   RSS [MB]  (means over 10 L_gb bins)")
+        its = np.array([x["newton_iterations"] for x in rows], float)
+        stp = np.array([x["steps"] for x in rows], float)
+        print(" deposited [L_gb]   CPU ms/step  wall ms/step  active nodes   RSS [MB]  Newton it/step  (10 L_gb bins)")
         bins = []
         for lo in np.arange(0.0, dep.max() if dep.size else 0.0, 10.0):
             m = (dep > lo) & (dep <= lo + 10.0)
@@ -216,15 +221,22 @@ def main(argv=None):
             b = {"lo": lo, "hi": lo + 10, "cpu_ms": float(cpu[m].mean()), "wall_ms": float(wall[m].mean()),
                  "n_active": float(np.mean([x["n_active"] for x, k in zip(rows, m) if k])),
                  "rss_mb": float(rss[m].max() / 2 ** 20)}
+            k = np.flatnonzero(m)
+            i0 = k[0] - 1
+            b["newton_it_per_step"] = float((its[k[-1]] - (its[i0] if i0 >= 0 else 0.0))
+                                            / (stp[k[-1]] - (stp[i0] if i0 >= 0 else 0.0)))
             bins.append(b)
             print(f"   {lo:5.0f}-{lo + 10:<5.0f}   {b['cpu_ms']:10.2f}  {b['wall_ms']:11.2f}  {b['n_active']:11.1f}"
-                  f"  {b['rss_mb']:9.1f}")
+                  f"  {b['rss_mb']:9.1f}  {b['newton_it_per_step']:10.3f}")
         sel = [b for b in bins if b["lo"] >= 10 and b["hi"] <= 200]
         if len(sel) > 1:
             c = np.array([b["cpu_ms"] for b in sel])
             wv = np.array([b["wall_ms"] for b in sel])
             print(f"time per step over 10-200 L_gb (10 L_gb bins): CPU max/min = {c.max() / c.min():.3f}, "
                   f"wall max/min = {wv.max() / wv.min():.3f} (target: flat within 20 %, i.e. <= 1.2)")
+            nit = np.array([b["newton_it_per_step"] for b in sel])
+            print(f"work per step over 10-200 L_gb: Newton iterations per step max/min = {nit.max() / nit.min():.3f}, "
+                  f"active nodes max/min = {max(b['n_active'] for b in sel) / min(b['n_active'] for b in sel):.3f}")
             result["flat_cpu_max_over_min"] = float(c.max() / c.min())
             result["flat_wall_max_over_min"] = float(wv.max() / wv.min())
         if dep.size > 2:
