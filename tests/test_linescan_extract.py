@@ -168,3 +168,21 @@ def test_state_frames_of_a_rod_laid_on_a_moving_belt():
     m = trace_metrics(ex.trace, LGB, steady_from=0.0)
     assert m["amplitude_bar"] == pytest.approx(A, rel=0.02)
     assert m["wavelength_bar"] == pytest.approx(LAM, rel=0.02)
+
+
+@pytest.mark.parametrize("codec", list(CODECS))
+@pytest.mark.parametrize("colour", [False, True])
+def test_raw_pixel_format_read_equals_bgr_decode(frames, codec, colour, tmp_path):
+    # the fast path (codec's own pixel format, luma plane of YUV) gives the grey levels of the BGR decode:
+    # within 1 grey level (measured 0.54 for mp4v, whose luma is limited-range 16..235 and is rescaled;
+    # 0 for MJPG and FFV1), for videos written from grey and from colour frames
+    import cv2
+    path = tmp_path / f"scan{CODECS[codec]}"
+    src = [cv2.cvtColor(f, cv2.COLOR_GRAY2BGR) for f in frames[:60]] if colour else frames[:60]
+    write_video(iter(src), path, fps=FPS, codec=codec)
+    fast, slow = stack_columns(path, 160), stack_columns(path, 160, raw=False)
+    assert fast.shape == slow.shape == (240, 60)
+    assert np.abs(fast - slow).max() <= 1.0
+    assert stack_columns(path, 160, max_frames=7).shape == (240, 7)
+    with pytest.raises(ConfigError, match=r"max_frames: must be an integer in \[1, inf\) \[frames\], got 0"):
+        stack_columns(path, 160, max_frames=0)

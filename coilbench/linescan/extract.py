@@ -2,6 +2,10 @@
 
 ``stack_columns(source, column)`` reads a video file (anything OpenCV reads) or an iterable of frames and
 returns the space-time image, shape (height, n_frames) float32 [grey level]: image column k is frame k.
+A video is read with OpenCV's FFmpeg backend in the codec's own pixel format when that checks out on the
+first frame (the luma plane of mp4v/MJPG, GRAY8 or BGR0 of FFV1: no full-frame colour conversion), into
+one reused buffer, keeping one column per frame; decoding is then most of the cost
+(tools/linescan_bench.py).
 
 ``extract_trace(spacetime, calibration)`` recovers the deposited centreline y(x) [m] in the belt frame:
 
@@ -89,6 +93,9 @@ def _positive(name, value, unit, why=None):
     return v
 
 
+_BGR = np.array([0.114, 0.587, 0.299], np.float32)   # the weights of cv2.COLOR_BGR2GRAY
+
+
 def _open_capture(path: Path):
     import cv2
     path = Path(path)
@@ -102,47 +109,113 @@ def _open_capture(path: Path):
     return cap, frame
 
 
-def stack_columns(source, column: int, *, max_frames: int | None = None) -> np.ndarray:
-    """Space-time image (height, n_frames) float32 from a video path or an iterable of frames.
+def _raw_capture(path: Path, ref_bgr: np.ndarray, backend: str):
+    """A capture that returns frames in the codec's own pixel format (no colour conversion), and the
+    affine map (a, b) that turns its grey estimate into the grey of the BGR frame: grey = a * raw + b.
 
-    column: image column index [px], 0 <= column < frame width. Colour frames are converted to grey.
+    With FFmpeg and ``CAP_PROP_CONVERT_RGB = 0`` a planar YUV frame (mp4v, MJPG) comes back as its luma
+    plane (h, w) and a packed one (FFV1 here: BGR0) as (h, w, 4). The map is fitted on the first frame
+    against the normally decoded one (it absorbs the limited-range luma of mp4v, 16..235); the raw
+    path is used only if it reproduces that frame's grey levels within 2.5 grey levels everywhere,
+    else None (the caller decodes to BGR)."""
+    import cv2
+    if backend != "FFMPEG":
+        return None
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)   # "BGR conversion turned OFF" warnings
+    try:
+        cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG, [cv2.CAP_PROP_CONVERT_RGB, 0])
+        ok, raw = cap.read() if cap.isOpened() else (False, None)
+    finally:
+        cv2.utils.logging.setLogLevel(level)
+    h, w = ref_bgr.shape[:2]
+    if not ok or raw is None or raw.dtype != np.uint8 or raw.shape[:2] != (h, w) or \
+            not (raw.ndim == 2 or (raw.ndim == 3 and raw.shape[2] in (3, 4))):
+        cap.release()
+        return None
+    g_raw = raw.astype(np.float32) if raw.ndim == 2 else raw[..., :3] @ _BGR
+    g_ref = ref_bgr.astype(np.float32) if ref_bgr.ndim == 2 else ref_bgr @ _BGR
+    A = np.column_stack([g_raw.ravel(), np.ones(g_raw.size, np.float32)])
+    (a, b), *_ = np.linalg.lstsq(A, g_ref.ravel(), rcond=None)
+    if not (a > 0.5) or float(np.abs(a * g_raw + b - g_ref).max()) > 2.5:
+        cap.release()
+        return None
+    return cap, raw, float(a), float(b)
+
+
+def stack_columns(source, column: int, *, max_frames: int | None = None, raw: bool = True) -> np.ndarray:
+    """Space-time image (height, n_frames) float32 [grey level] from a video path or an iterable of frames.
+
+    column: image column index [px], 0 <= column < frame width. Colour frames are converted to grey
+    (the weights of cv2.COLOR_BGR2GRAY), on the kept column only.
+    raw: for a video, read the frames in the codec's own pixel format (the luma plane of YUV video:
+    no colour conversion of the whole frame) when OpenCV's FFmpeg backend allows it and the first frame
+    checks out (see :func:`_raw_capture`); False always decodes to BGR. Decoded frames are read into
+    one reused buffer, and only the column is copied.
     Raises ConfigError for an unreadable video, an empty source, or a column outside the frame.
     """
     if isinstance(column, bool) or not isinstance(column, (int, np.integer)):
         raise ConfigError(f"column: must be an integer pixel index [px], got {column!r}")
-    cols: list[np.ndarray] = []
+    column = int(column)
 
-    bgr = np.array([0.114, 0.587, 0.299], np.float32)   # the weights of cv2.COLOR_BGR2GRAY
-
-    def take(frame):
-        w = frame.shape[1]
+    def check(w):
         if not (0 <= column < w):
             raise ConfigError(f"column: must be an integer in [0, {w - 1}] [px] (the frame is {w} px wide), got {column}")
-        c = frame[:, column]
-        cols.append(c @ bgr if c.ndim == 2 else c.astype(np.float32))
+
+    if max_frames is not None and max_frames < 1:
+        raise ConfigError(f"max_frames: must be an integer in [1, inf) [frames], got {max_frames!r}")
+    limit = max_frames if max_frames is not None else 1 << 62
 
     if isinstance(source, (str, Path)):
         cap, first = _open_capture(Path(source))
+        check(first.shape[1])
+        h = first.shape[0]
+        import cv2
+        n_guess = max(int(cap.get(cv2.CAP_PROP_FRAME_COUNT)), 0)   # a hint only
+        rawcap = _raw_capture(Path(source), first, cap.getBackendName()) if raw else None
+        if rawcap is not None:
+            cap.release()
+            cap, buf, a, b = rawcap
+        else:
+            buf, a, b = first, 1.0, 0.0
+        nch = 1 if buf.ndim == 2 else buf.shape[2]
+        out = np.empty((max(n_guess, 16), h) if nch == 1 else (max(n_guess, 16), h, nch), np.uint8)
+        out[0] = buf[:, column]
+        n = 1
+        level = cv2.utils.logging.getLogLevel()
+        if rawcap is not None:   # OpenCV warns once that the raw frame format is "treated as 8UC1"
+            cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
         try:
-            take(first)
-            while max_frames is None or len(cols) < max_frames:
-                ok, frame = cap.read()
+            while n < limit:
+                ok, buf = cap.read(buf)
                 if not ok:
                     break
-                take(frame)
+                if n == len(out):
+                    out = np.concatenate([out, np.empty_like(out)])
+                out[n] = buf[:, column]
+                n += 1
         finally:
             cap.release()
-    else:
-        for frame in source:
-            frame = np.asarray(frame)
-            if frame.ndim not in (2, 3) or frame.size == 0:
-                raise ConfigError(f"frames: must be (h, w) or (h, w, 3) images, got shape {frame.shape}")
-            take(frame)
-            if max_frames is not None and len(cols) >= max_frames:
-                break
+            cv2.utils.logging.setLogLevel(level)
+        cols = out[:n]
+        g = cols.astype(np.float32) if nch == 1 else cols[..., :3] @ _BGR
+        if a != 1.0 or b != 0.0:
+            g = g * np.float32(a) + np.float32(b)
+        return np.ascontiguousarray(g.T)
+
+    cols: list[np.ndarray] = []
+    for frame in source:
+        frame = np.asarray(frame)
+        if frame.ndim not in (2, 3) or frame.size == 0:
+            raise ConfigError(f"frames: must be (h, w) or (h, w, 3) images, got shape {frame.shape}")
+        check(frame.shape[1])
+        c = frame[:, column]
+        cols.append(c.copy() if c.ndim == 1 else c[:, :3] @ _BGR)
+        if len(cols) >= limit:
+            break
     if not cols:
         raise ConfigError("frames: must contain at least one frame, got none")
-    return np.stack(cols, axis=1)
+    return np.stack(cols, axis=1).astype(np.float32, copy=False)
 
 
 def segment(spacetime: np.ndarray, *, rod_width_px: float = 3.0, k_sigma: float = 5.0,

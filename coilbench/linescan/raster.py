@@ -164,6 +164,9 @@ def state_frames(states, *, view: BeltView, belt_speed: float, fps: float, x_cen
 def write_video(frames, path: Path, *, fps: float, codec: str = "FFV1") -> int:
     """Write grayscale or BGR frames to a video with a codec that works here (mp4v, MJPG, FFV1).
 
+    The first frame decides: grayscale (h, w) frames make a grayscale video (OpenCV's isColor = False:
+    FFV1 stores GRAY8, a third of the data of BGR, and decodes faster; mp4v and MJPG store their luma
+    with neutral chroma), BGR (h, w, 3) frames a colour one. Later frames are converted to match.
     Returns the number of frames written. Raises ConfigError for an unknown codec.
     """
     import cv2
@@ -173,12 +176,17 @@ def write_video(frames, path: Path, *, fps: float, codec: str = "FFV1") -> int:
     writer = None
     n = 0
     try:
+        grey = None
         for f in frames:
-            if f.ndim == 2:
+            if grey is None:
+                grey = f.ndim == 2
+            if grey and f.ndim == 3:
+                f = cv2.cvtColor(f, cv2.COLOR_BGR2GRAY)
+            elif not grey and f.ndim == 2:
                 f = cv2.cvtColor(f, cv2.COLOR_GRAY2BGR)
             if writer is None:
                 h, w = f.shape[:2]
-                writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*codec), float(fps), (w, h))
+                writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*codec), float(fps), (w, h), not grey)
                 if not writer.isOpened():
                     raise ConfigError(f"path: OpenCV cannot write a {codec} video to {str(path)!r}")
             writer.write(f)

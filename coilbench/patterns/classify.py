@@ -124,7 +124,8 @@ def classify_metrics(m: dict, *, straight_tol: float = 0.02, straight_exc: float
                                   features={**f, "rule": "4a stretched coiling"})
         if cv <= 0.4:
             if alternating:
-                conf = min(_sig(alt - 0.75, 0.05), _sig(need - gap, 0.2 * need), _sig(1.5 - cpl, 0.1),
+                # the stretched test this trace passed compared the gap with need_s (a loop length)
+                conf = min(_sig(alt - 0.75, 0.05), _sig(need_s - gap, 0.2 * need_s), _sig(1.5 - cpl, 0.1),
                            _sig(0.4 - cv, 0.05), _sig(side - 0.75, 0.05))
                 return Classification(label="alternating loops", confidence=conf,
                                       features={**f, "rule": "4b alternating loops"})
