@@ -103,10 +103,18 @@ def run_cantilever(scene, *, recorder=None, progress=None) -> RunResult:
     static_iter = max(p["numerics.newton_max_iter"], int(4 * n) + 50)
     settings = NewtonSettings(force_tol=p["numerics.newton_tol"] * scale, max_iter=static_iter,
                               twist=p["run.twist"])
+    if p.get("run.planar", False):
+        from solvers.der.quasistatic import planar_constraints
+        c, settings = planar_constraints(rod, c, settings)  # y of every node and all angles held
     if progress:
         progress(0.0, f"static Newton, {n} segments, {steps} load steps")
-    rep = solve_static(rod, constraints=c, env=Environment(gravity=g), loads=loads, load_steps=steps,
-                       settings=settings, continue_rest_curvature=True)
+    if p.get("run.quasi_static", False):
+        # the cantilever is already a static solve: quasi-static mode takes the belt's quasi-static step instead
+        # (one step from the straight rod, no load continuation); it equals solve_static (tested)
+        rep, steps = _cantilever_quasi_static(rod, c, g, loads, settings, p), 1
+    else:
+        rep = solve_static(rod, constraints=c, env=Environment(gravity=g), loads=loads, load_steps=steps,
+                           settings=settings, continue_rest_curvature=True)
     theory = cantilever_theory(p) if p["rod.kappa_n"] == 0 else None  # closed forms are for straight rods
     tip = float(-rod.x[-1, 2])
     metrics = {"tip_deflection_m": tip, "tip_deflection_theory_m": theory,
@@ -125,6 +133,17 @@ def run_cantilever(scene, *, recorder=None, progress=None) -> RunResult:
         rep.message + "; try a smaller load per step (numerics) or a larger numerics.newton_max_iter")
     return RunResult(status=status, message=msg, metrics=metrics, sim_time_s=0.0, steps=steps,
                      positions=rod.x.copy(), twist=rod.theta.copy())
+
+
+def _cantilever_quasi_static(rod, c, g, loads, settings, p):
+    """One quasi-static step (solvers.der.quasistatic.static_step) of the clamped rod from its straight state,
+    with the full loads and rest curvature at once."""
+    from solvers.der import Environment
+    from solvers.der.quasistatic import static_step
+    rod.v[:] = 0.0
+    rod.omega[:] = 0.0
+    return static_step(rod, p["numerics.dt"], constraints=c, env=Environment(gravity=g), settings=settings,
+                       loads=loads, inertia=float(p.get("run.quasi_static_inertia", 0.0)))
 
 
 def _directors(rod):
@@ -150,6 +169,9 @@ def belt_params(scene, t_start: float = 0.0):
                     gravity=p["run.gravity"],
                     damping=p["run.damping"], newton_tol=p["numerics.newton_tol"],
                     newton_max_iter=int(p["numerics.newton_max_iter"]), twist=bool(p["run.twist"]),
+                    quasi_static=bool(p.get("run.quasi_static", False)),
+                    quasi_static_inertia=float(p.get("run.quasi_static_inertia", 0.0)),
+                    planar=bool(p.get("run.planar", False)),
                     belt_speed_after=p.get("belt.speed_after"),
                     switch_time=None if p.get("belt.switch_time") is None else t_start + p["belt.switch_time"])
     return _material(p), bp

@@ -44,6 +44,14 @@ RUN = [
     P("run.seed", 0, "-", "seed of the symmetry-breaking perturbation", lo=0, hi=2**31 - 1),
     P("run.gravity", 9.81, "m/s^2", "gravitational acceleration (along -z)", lo=0.0, hi=1e3),
     P("run.twist", True, "-", "model twist; false removes the twist DOFs from the solve"),
+    P("run.quasi_static", False, "-", "DER: drop the inertial term; each step solves static equilibrium with the "
+      "step's prescribed injector/belt constraints (issue 10 shortcut; allows a larger numerics.dt; see "
+      "solvers/der/NOTES.md 'Shortcuts' for when it is safe: not for meandering)"),
+    P("run.quasi_static_inertia", 0.0, "-", "DER, run.quasi_static: regularisation eta, keeps eta*M*(q - q_n)/dt^2 "
+      "(a fraction eta of the inertia, no velocity memory) where the static problem is singular; 0 = pure statics",
+      lo=0.0, hi=1.0),
+    P("run.planar", False, "-", "DER: hold every node's y and all angles (twist off); only for scenes in the x-z "
+      "plane: cantilever, or a belt scene with belt.speed = deploy.speed (eps = 0) and run.perturbation = 0"),
     P("run.damping", 0.0, "1/s", "viscous damping rate c (force -c*m*v per node)", lo=0.0, hi=1e6),
     P("run.max_self_weight_strain", 0.10, "-", "belt scenes: largest allowed self-weight strain rho g H / E "
       "(solvers.scales.self_weight_strain; 0.4 % for the presets' rod, 2.8 % for the paper's L_gb = 1.8 cm rod at "
@@ -78,8 +86,21 @@ def cross_check(scene) -> None:
     if init is not None and scene.kind != "belt":
         raise ConfigError(f"run.initial_state: only belt scenes can continue from a saved state [path], got {init!r} "
                           f"for a scene of kind '{scene.kind}'")
+    for k in ("run.quasi_static", "run.planar"):
+        if p.get(k) and scene.kind not in ("belt", "cantilever"):
+            raise ConfigError(f"{k}: only belt and cantilever scenes (DER) implement it [-], got {p[k]!r} for a scene "
+                              f"of kind '{scene.kind}'")
     if scene.kind != "belt":
         return
+    if p.get("run.planar"):
+        v, vb, pert = p["deploy.speed"], p["belt.speed"], p["run.perturbation"]
+        if vb != v:
+            raise ConfigError(f"run.planar: needs belt.speed = deploy.speed = {v:g} m/s (eps = 0; a belt scene with "
+                              f"eps = {(v - vb) / v:.4g} > 0 meanders or coils out of the x-z plane, so it is not "
+                              f"planar) [-], got true with belt.speed = {vb!r}")
+        if pert != 0:
+            raise ConfigError(f"run.planar: needs run.perturbation = 0 (the seeded perturbation displaces the initial "
+                              f"rod out of the x-z plane) [-], got true with run.perturbation = {pert!r}")
     if (after is None) != (ts is None):
         missing = "belt.switch_time" if ts is None else "belt.speed_after"
         raise ConfigError(f"{missing}: must be given with {'belt.speed_after' if ts is None else 'belt.switch_time'} "
@@ -106,6 +127,10 @@ def refuse_der_only(scene, backend: str) -> None:
         if scene.params.get(k) is not None:
             raise ConfigError(f"{k}: only --backend der implements it; leave it unset for --backend {backend} "
                               f"[{unit}], got {scene.params[k]!r}")
+    for k in ("run.quasi_static", "run.planar"):
+        if scene.params.get(k):
+            raise ConfigError(f"{k}: only --backend der implements it; leave it false for --backend {backend} [-], "
+                              f"got {scene.params[k]!r}")
 
 
 CANTILEVER = [

@@ -37,6 +37,7 @@ from .errors import DERParameterError, check_number
 from .params import Environment, NewtonSettings, RodMaterial
 from .rod import Rod
 from .stepper import Constraints, StepStatus, elastic_gradient, step
+from . import quasistatic as _qs
 
 _MAX_CORRECTIONS = 4
 
@@ -97,6 +98,11 @@ class BeltParams:
     nozzle_jitter: float = 0.0
     belt_speed_after: float | None = None
     switch_time: float | None = None
+    # issue 10 shortcuts (solvers/der/quasistatic.py): quasi-static steps (inertia dropped; quasi_static_inertia
+    # [-] is the stated regularisation eta) and planar mode (y and angles held; eps = 0 and perturbation = 0 only)
+    quasi_static: bool = False
+    quasi_static_inertia: float = 0.0
+    planar: bool = False
 
     def __post_init__(self):
         check_number("height", self.height, "m", lo=0.0, lo_open=True)
@@ -283,7 +289,8 @@ class BeltSimulation:
                                                      "ref_twist")}
         for attempt in range(_MAX_CORRECTIONS + 1):
             c = self._constraints(dt)
-            rep = step(rod, dt, constraints=c, env=self.env, settings=self.settings)
+            rep = (_qs.belt_step(self, c) if (p.quasi_static or p.planar)
+                   else step(rod, dt, constraints=c, env=self.env, settings=self.settings))
             self.newton_iterations += rep.iterations
             if rep.status != StepStatus.CONVERGED:
                 return False, rep.message
