@@ -16,7 +16,12 @@ Invariants (from the run's outputs, not from the backend's own judgement):
       run.max_self_weight_strain (10 %) are refused up front;
     * energy bounded: when a total-energy series is saved, it is finite and does not grow by more than
       10x between the first and second half of the run (no blow-up);
-    * whip: relative energy drift below 1e-3; perversion: first-integral drift below 1e-6.
+    * whip: relative energy drift below 1e-3; perversion: perversion_invariants (first-integral drift,
+      projection and centre residuals, total twist, axial advance).
+    * MuJoCo belt points (mujoco_invariants, measured during the run by a MotionProbe every PROBE_EVERY
+      steps): finite state, edge strain of the whole rod below the limit, and energy bounded: no vertex
+      faster than speed_bound (free fall from the nozzle plus the bending energy at the coiling
+      curvature plus the feed and belt speeds); the belt is driven, so total energy is not conserved.
 
 Material extremes keep H_bar and dl/L_gb at the preset's values, so that each axis is varied alone.
 """
@@ -121,21 +126,65 @@ def whip_points(*, full: bool = False, base: str = "whip-crack") -> list[Point]:
 
 
 def perversion_points(*, full: bool = False, base: str = "perversion") -> list[Point]:
-    """The perversion extremes of issue 10: the reported orbit at T = 1e-3 T_c up to (1 - 1e-4) T_c,
-    Gamma = 2/3 and 1, A = 0.5 and 2. Without ``full`` the family has 6 orbits (CI size). Points below
-    the self-contact limit of the rod must be refused or reported, never silently solved as if the rod
-    could pass through itself."""
-    ov = {} if full else {"perversion.n_orbits": 6}
+    """The perversion extremes of issue 10: the reported orbit at T = 1e-3 T_c, 0.5 T_c and (1 - 1e-4) T_c, for
+    Gamma in {2/3, 1} and A in {0.5, 1, 2}, plus the refusals.
+
+    The base rod (preset 'perversion', D kappa_hat = 1) self-contacts below T_min = 0.0913 T_c (Gamma = 0.75):
+    with perversion.contact_limit = true a tension below that is refused up front; with contact_limit = false
+    (a phantom rod) it is solved and flagged (metric self_contact, and the run's message). A thin rod
+    (D kappa_hat = 0.005, T_min = 4.5e-4 T_c) admits 1e-3 T_c. Refused: 1e-3 T_c for the preset rod with
+    contact; 1e-4 T_c (the coil needs more than perversion.max_nodes mesh nodes).
+
+    ``full``: the product T x Gamma x A with the scene's numerics (6-orbit families down to min(T, 0.05 T_c)).
+    Otherwise (CI size): the low end at 1e-2 T_c instead of 1e-3 (a 1e-3 T_c point costs minutes), at a reduced
+    half line and tolerance (S_factor = 10, tol = 1e-6), families down to min(T, 0.5 T_c), and the Gamma and A
+    corners at (1 - 1e-4) T_c only."""
+    fam = {"perversion.n_orbits": 6}
+    low_num = {} if full else {"perversion.S_factor": 10.0, "perversion.tol": 1e-6}
+    ph = {"perversion.contact_limit": False}
+    f_low = 1e-3 if full else 1e-2
+
+    def tension(f):
+        return {"perversion.tension_fraction": f, "perversion.T_stop_fraction": min(f, 0.05 if full else 0.5)}
+
     pts = []
-    for f in (1e-3, 0.5, 1 - 1e-4):
-        pts.append(Point("perversion T", f"T = {f:g} T_c", base, "perversion",
-                         {**ov, "perversion.tension_fraction": f, "perversion.contact_limit": False,
-                          "perversion.T_stop_fraction": min(f, 0.05)}))
-    for g, lab in ((2.0 / 3.0, "2/3"), (1.0, "1")):
-        pts.append(Point("perversion Gamma", f"Gamma = {lab}", base, "perversion", {**ov, "perversion.Gamma": g}))
-    for a in (0.5, 2.0):
-        pts.append(Point("perversion A", f"A = {a:g}", base, "perversion", {**ov, "perversion.A": a}))
+    for f in (f_low, 0.5, 1 - 1e-4):
+        num = low_num if f < 0.01 else {}
+        pts.append(Point("perversion T", f"T = {f:g} T_c, phantom rod (D kappa_hat = 1, contact off)", base,
+                         "perversion", {**fam, **ph, **num, **tension(f)}))
+    pts.append(Point("perversion T", f"T = {f_low:g} T_c, thin rod (D kappa_hat = 0.005, contact on)", base,
+                     "perversion", {**fam, **low_num, **tension(f_low), "perversion.contact_limit": True,
+                                    "rod.radius": 1.25e-5}))
+    pts.append(Point("perversion T", "T = 0.001 T_c, D kappa_hat = 1, contact on (must be refused: self-contact)",
+                     base, "perversion", {**fam, **tension(1e-3), "perversion.contact_limit": True}))
+    pts.append(Point("perversion T", "T = 0.0001 T_c, phantom rod (must be refused: mesh)", base, "perversion",
+                     {**fam, **ph, **tension(1e-4)}))
+    for g, glab in ((2.0 / 3.0, "2/3"), (1.0, "1")):
+        for a in (0.5, 1.0, 2.0):
+            fs = (f_low, 0.5, 1 - 1e-4) if full else (1 - 1e-4,)
+            for f in fs:
+                num = low_num if f < 0.01 else {}
+                pts.append(Point("perversion Gamma, A", f"Gamma = {glab}, A = {a:g}, T = {f:g} T_c (phantom rod)",
+                                 base, "perversion", {**fam, **ph, **num, **tension(f), "perversion.Gamma": g,
+                                                      "perversion.A": a}))
     return pts
+
+
+def perversion_invariants(metrics: dict) -> list[str]:
+    """The perversion's invariants from its metrics (EQUATIONS.md A.8 checks): first-integral drift below 1e-6;
+    ends within 1e-6 of the helices (projection conditions); F3(0) = T and lab force T e3 within 1e-6 T_c; total
+    twist below 1e-8; axial advance tau/lambda within 1e-4. A missing metric counts as a failure."""
+    bad = []
+    T = metrics.get("T_c")   # A.8: F3(0) = T and |F_lab| = T to 1e-6 in units E I1 kappa_hat^2 (T_c = 1/Gamma there)
+    checks = (("invariant_drift", 1e-6, 1.0), ("end_error", 1e-6, 1.0), ("F3_centre_error", 1e-6, T),
+              ("lab_force_error", 1e-6, T), ("total_twist", 1e-8, 1.0), ("axial_advance_error", 1e-4, 1.0))
+    for key, tol, scale in checks:
+        v = metrics.get(key)
+        if not isinstance(v, (int, float)) or not isinstance(scale, (int, float)) or not math.isfinite(v):
+            bad.append(f"perversion metric {key} missing or not finite ({v!r})")
+        elif abs(v) > tol * scale:
+            bad.append(f"{key} = {v:.3g} > {tol:g}" + (" T_c" if scale is T else ""))
+    return bad
 
 
 def stretch_limit(scene) -> float:
@@ -188,11 +237,134 @@ def check_invariants(scene, summary: dict, out_dir: Path) -> list[str]:
                             bad.append(f"{key} grew {b / max(a, 1e-300):.3g}x from the first to the second half")
     if scene.kind == "whip" and isinstance(m.get("energy_drift_rel"), (int, float)) and abs(m["energy_drift_rel"]) > 1e-3:
         bad.append(f"whip energy drift {m['energy_drift_rel']:.3g} > 1e-3")
-    drift = m.get("max_invariant_drift", m.get("invariant_drift"))  # the perversion backend: invariant_drift
-    if scene.kind == "perversion" and isinstance(drift, (int, float)) and drift > 1e-6:
-        bad.append(f"first-integral drift {drift:.3g} > 1e-6")
+    if scene.kind == "perversion":
+        bad += perversion_invariants(m)
     return bad
 
+
+
+# ------------------------------------------------------------------ MuJoCo belt points
+MUJOCO_BACKENDS = ("mujoco", "mujoco-cable")
+#: steps between the pairs of consecutive frames the MuJoCo probe looks at (strain and vertex speeds)
+PROBE_EVERY = 10
+
+
+class MotionProbe:
+    """A recording sink (interface of coilbench.record) that keeps only what the MuJoCo invariants need.
+
+    It asks for every pair of consecutive steps (k, k + 1) with k a multiple of ``every``; on each frame it
+    measures the largest edge strain of the whole rod (held part included: every MuJoCo edge is built dl
+    long) and, on the second frame of a pair, the vertex speeds |x_{k+1} - x_k| / (t_{k+1} - t_k) (exact for
+    MuJoCo's discrete integrator, which updates positions with the new velocities), and the kinetic energy
+    sum 1/2 m_vertex |u|^2 [J] (m_vertex = rho pi r0^2 dl)."""
+
+    path = None
+
+    def __init__(self, dl: float, vertex_mass: float, every: int = PROBE_EVERY):
+        self.dl, self.m, self.every = float(dl), float(vertex_mass), int(every)
+        self.prev = None
+        self.frames = 0
+        self.nonfinite_step = None
+        self.max_strain, self.max_strain_step, self.max_strain_t = 0.0, -1, 0.0
+        self.max_speed, self.max_speed_step, self.max_speed_t, self.max_speed_vertex = 0.0, -1, 0.0, -1
+        self.t, self.kinetic = [], []
+
+    def wants(self, step: int) -> bool:
+        return step % self.every in (0, 1)
+
+    def rod(self, step, t, positions, directors=None, name="rod", twist=None):
+        if name != "rod":
+            return
+        x = np.asarray(positions, dtype=float)
+        self.frames += 1
+        if not np.all(np.isfinite(x)):
+            if self.nonfinite_step is None:
+                self.nonfinite_step = step
+            self.prev = None
+            return
+        strain = float(np.max(np.abs(np.linalg.norm(np.diff(x, axis=0), axis=1) / self.dl - 1.0)))
+        if strain > self.max_strain:
+            self.max_strain, self.max_strain_step, self.max_strain_t = strain, step, float(t)
+        if self.prev is not None and self.prev[0] == step - 1 and t > self.prev[1]:
+            u = np.linalg.norm(x - self.prev[2], axis=1) / (t - self.prev[1])
+            i = int(np.argmax(u))
+            if u[i] > self.max_speed:
+                self.max_speed, self.max_speed_step, self.max_speed_t, self.max_speed_vertex = float(u[i]), step, float(t), i
+            self.t.append(float(t))
+            self.kinetic.append(0.5 * self.m * float(np.sum(u * u)))
+        self.prev = (step, float(t), x.copy())
+
+    def scalars(self, *a, **k): pass
+    def trace(self, *a, **k): pass
+    def belt(self, *a, **k): pass
+    def points(self, *a, **k): pass
+    def trail(self, *a, **k): pass
+    def strip(self, *a, **k): pass
+    def image(self, *a, **k): pass
+    def family(self, *a, **k): pass
+    def text(self, *a, **k): pass
+    def finish(self, result): pass
+    def close(self): pass
+
+
+def speed_bound(scene) -> float:
+    """Largest vertex speed [m/s] a belt run can reach without an energy blow-up:
+    sqrt(2 g H) (free fall from the nozzle) + sqrt(2 g L_gb) (2 + kappa_n_bar) (all the bending energy
+    EI kappa^2 / 2 of a rod curved at kappa = 2 / L_gb + kappa_n turned into kinetic energy rho A u^2 / 2 of the
+    same length: u = sqrt(EI / rho A) kappa, with EI / rho A = 2 g L_gb^3) + v + |vb| (the feed and the belt)."""
+    p = scene.params
+    g = p.get("run.gravity", 9.81) or 9.81
+    d = scene.derived()
+    lgb = d["Lgb_m"]
+    return (math.sqrt(2 * g * p["deploy.height"]) + math.sqrt(2 * g * lgb) * (2.0 + abs(d["kappa_n_bar"] or 0.0))
+            + p["deploy.speed"] + abs(p["belt.speed"]))
+
+
+def run_mujoco_probed(scene, backend: str, out_dir: Path) -> tuple[dict, MotionProbe]:
+    """run_scene for a MuJoCo belt point, with a :class:`MotionProbe` as the recorder. Returns the summary
+    and the probe."""
+    from .backends import load_backend
+    from .result import RunResult, Status, write_outputs
+    mod = load_backend(backend, scene.kind)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    p = scene.params
+    probe = MotionProbe(p["numerics.dl"], p["rod.density"] * math.pi * p["rod.radius"] ** 2 * p["numerics.dl"])
+    t0 = time.perf_counter()
+    try:
+        result = mod.run(scene, out_dir, recorder=probe, progress=None)
+    except ConfigError:
+        raise
+    except Exception as exc:  # reported as a status, as run_scene does
+        import traceback
+        result = RunResult(status=Status.FAILED, message=f"{type(exc).__name__}: {exc}",
+                           extra={"traceback": traceback.format_exc()})
+    summ = write_outputs(out_dir, scene=scene, backend=backend, result=result, wall_time_s=time.perf_counter() - t0)
+    return summ, probe
+
+
+def mujoco_invariants(scene, summary: dict, probe: MotionProbe) -> list[str]:
+    """The MuJoCo belt invariants measured during the run (every PROBE_EVERY steps), beyond the final state:
+    finite state; largest edge strain of the whole rod below stretch_limit; largest vertex speed below
+    speed_bound (energy bounded); kinetic energy finite; the backend's own max_strain metric below the limit."""
+    bad = []
+    lim = stretch_limit(scene)
+    if probe.frames == 0:
+        return ["the run produced no probed frame (no invariant could be checked)"]
+    if probe.nonfinite_step is not None:
+        bad.append(f"non-finite positions at step {probe.nonfinite_step}")
+    if probe.max_strain > lim:
+        bad.append(f"edge strain {probe.max_strain:.3g} > {100 * lim:.3g}% at step {probe.max_strain_step} "
+                   f"(t = {probe.max_strain_t:.4g} s, whole rod, held part included)")
+    ub = speed_bound(scene)
+    if probe.max_speed > ub:
+        bad.append(f"vertex {probe.max_speed_vertex} moved at {probe.max_speed:.3g} m/s > the energy bound "
+                   f"{ub:.3g} m/s at step {probe.max_speed_step} (t = {probe.max_speed_t:.4g} s)")
+    if probe.kinetic and not np.all(np.isfinite(probe.kinetic)):
+        bad.append("kinetic energy is not finite")
+    ms = summary.get("metrics", {}).get("max_strain")
+    if isinstance(ms, (int, float)) and ms > lim:
+        bad.append(f"max_strain (backend, free rod) {ms:.3g} > {100 * lim:.3g}%")
+    return bad
 
 def evaluate(point: Point, out_root: Path) -> Outcome:
     from .cli import run_scene
@@ -206,16 +378,29 @@ def evaluate(point: Point, out_root: Path) -> Outcome:
     # a readable, reproducible folder name (str hash() is salted per process)
     out = out_root / re.sub(r"[^A-Za-z0-9.]+", "_", f"{point.group}-{point.label}").strip("_")
     t0 = time.perf_counter()
+    probe = None
     try:
-        summ = run_scene(scene, point.backend, out, quiet=True)
+        if point.backend in MUJOCO_BACKENDS and scene.kind == "belt":
+            summ, probe = run_mujoco_probed(scene, point.backend, out)
+        else:
+            summ = run_scene(scene, point.backend, out, quiet=True)
     except ConfigError as exc:
         return Outcome(point, "refused", str(exc), time.perf_counter() - t0)
     wall = time.perf_counter() - t0
     if summ["status"] != "ok":
         return Outcome(point, "unstable", f"{summ['status']}: {summ['message']}", wall, summ["metrics"])
     bad = check_invariants(scene, summ, out)
+    if probe is not None:
+        bad += mujoco_invariants(scene, summ, probe)
     if bad:
         return Outcome(point, "WRONG", "; ".join(bad), wall, summ["metrics"])
+    if probe is not None:
+        return Outcome(point, "stable", f"invariants hold ({probe.frames} probed frames: largest edge strain "
+                       f"{probe.max_strain:.3g}, fastest vertex {probe.max_speed:.3g} m/s, bound "
+                       f"{speed_bound(scene):.3g} m/s)", wall, summ["metrics"])
+    if summ["metrics"].get("self_contact"):  # the perversion of a phantom rod below its self-contact limit
+        msg = summ["message"]
+        return Outcome(point, "stable", "invariants hold; " + msg[msg.find("SELF-CONTACT"):], wall, summ["metrics"])
     return Outcome(point, "stable", "invariants hold", wall, summ["metrics"])
 
 

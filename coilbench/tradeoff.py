@@ -77,12 +77,15 @@ class LevelResult:
 
 # bookkeeping and derived quantities that are not accuracies (matched against metric names)
 _NOT_ACCURACY = re.compile(r"(^n_|_segments$|iterations|load_steps|corrector_steps|^steps$|step_cost|cost_per|"
-                           r"timestep|_rel_error|_error_over|_theory|closed_form|confidence|_initial|_exact|"
+                           r"timestep|_rel_error|_error_over|_theory|closed_form|confidence|_initial|_exact|^half_length|"
                            r"^scaled_|^settled$|^case$|_error$|^time_of_|supersonic|max_strain|max_stretch)")
 
 # metrics that are themselves errors (absolute value counts), per backend and scene kind
 ERROR_METRICS: dict[tuple[str, str], tuple[str, ...]] = {
     ("whip", "whip"): ("energy_drift_rel",),
+    # residuals that are zero for the exact orbit (first integrals; total twist, zero by the R1 symmetry)
+    ("perversion", "perversion"): ("invariant_drift", "invariant_drift_max", "family_max_invariant_drift",
+                                   "total_twist"),
 }
 
 # closed forms: (backend, kind) -> {metric: (theory metric, validity(metrics, scene) -> bool, why)}

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Peers benchmark (issue 10): the hanging cantilever, measured side by side in one run.
 
-    nice python tools/peers_cantilever.py [--accuracy 1e-3] [--quick] [--out runs/peers]
+    nice python tools/peers_cantilever.py [--accuracy 1e-2,1e-3] [--quick] [--levels 20,40,80,160]
+                                          [--peers der,pyelastica,mujoco4] [--out runs/peers]
 
 The rod: L = 1 m, E = 1.3 MPa, r0 = 1.6 mm, rho = 1180 kg/m^3, nu = 0.5, clamped horizontally at the
 origin along +x, gravity 9.81 m/s^2 along -z (L / L_gb ~ 30: it hangs almost vertically).
@@ -19,8 +20,9 @@ Contestants, each at a ladder of resolutions (segments N), cost = process CPU ti
       dynamic relaxation for a fixed simulated time;
     * MuJoCo 4 (coilbench.backends.mujoco4 on the cantilever scene: dynamic relaxation, settings derived by
       coilbench.mujoco).
-The cost to reach the stated accuracy is the cheapest level whose tip error is within it. Ratios are
-printed against the DER. Writes OUT/peers_cantilever.md and .json.
+The cost to reach each stated accuracy is the cheapest level whose tip error is within it. Ratios are
+printed against the DER (CPU time; the wall time is reported beside it). The DER's numba kernels are
+loaded by a warm-up solve that is not charged to any level. Writes OUT/peers_cantilever.md and .json.
 """
 from __future__ import annotations
 
@@ -50,11 +52,12 @@ def run_der(n: int) -> dict:
     from coilbench.scene import load_scene
     sc = load_scene("cantilever", {"rod.length": L, "rod.radius": R0, "rod.young": E, "rod.density": RHO,
                                    "rod.poisson": NU, "numerics.dl": L / (n - 0.5)})
-    c0 = time.process_time()
+    c0, w0 = time.process_time(), time.perf_counter()
     r = run_cantilever(sc)
-    cpu = time.process_time() - c0
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     tip = r.positions[-1]
-    return {"status": r.status.value, "message": r.message, "cpu_s": cpu, "tip": [float(tip[0]), float(tip[2])]}
+    return {"status": r.status.value, "message": r.message, "cpu_s": cpu, "wall_s": wall,
+            "tip": [float(tip[0]), float(tip[2])]}
 
 
 def run_pyelastica(n: int, t_end: float, damping: float) -> dict:
@@ -78,13 +81,13 @@ def run_pyelastica(n: int, t_end: float, damping: float) -> dict:
     sim.dampen(rod).using(ea.AnalyticalLinearDamper, uniform_damping_constant=damping, time_step=dt)
     sim.finalize()
     steps = int(math.ceil(t_end / dt))
-    c0 = time.process_time()
+    c0, w0 = time.process_time(), time.perf_counter()
     ea.integrate(ea.PositionVerlet(), sim, t_end, steps, progress_bar=False)
-    cpu = time.process_time() - c0
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     tip = rod.position_collection[:, -1]
     ok = bool(np.all(np.isfinite(rod.position_collection)))
     return {"status": "ok" if ok else "diverged", "message": f"{steps} steps of {dt:.3g} s", "cpu_s": cpu,
-            "tip": [float(tip[0]), float(tip[2])]}
+            "wall_s": wall, "tip": [float(tip[0]), float(tip[2])]}
 
 
 def run_mujoco(n: int, t_end: float, damping: float) -> dict:
@@ -93,65 +96,81 @@ def run_mujoco(n: int, t_end: float, damping: float) -> dict:
     sc = load_scene("cantilever", {"rod.length": L, "rod.radius": R0, "rod.young": E, "rod.density": RHO,
                                    "rod.poisson": NU, "numerics.dl": L / n, "run.duration": t_end,
                                    "run.damping": damping})
-    c0 = time.process_time()
+    c0, w0 = time.process_time(), time.perf_counter()
     r = run_cantilever(sc)
-    cpu = time.process_time() - c0
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     return {"status": "ok" if r["finite"] else "diverged", "message": f"settled={r['settled']}, {r['steps']} steps",
-            "cpu_s": cpu, "tip": [r["tip_x_m"], -r["tip_deflection_m"]]}
+            "cpu_s": cpu, "wall_s": wall, "tip": [r["tip_x_m"], -r["tip_deflection_m"]]}
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--accuracy", type=float, default=1e-3, help="tip error / L to reach [-] (default 1e-3)")
+    ap.add_argument("--accuracy", default="1e-2,1e-3", help="tip errors / L to reach [-], comma separated")
     ap.add_argument("--quick", action="store_true", help="fewer levels, shorter relaxation")
+    ap.add_argument("--levels", default=None, help="segment counts, comma separated (overrides the ladder)")
+    ap.add_argument("--peers", default="der,pyelastica,mujoco4")
     ap.add_argument("--t-relax", type=float, default=10.0, help="dynamic-relaxation time [s] (default 10)")
     ap.add_argument("--damping", type=float, default=4.0, help="relaxation damping rate [1/s] (default 4)")
     ap.add_argument("--out", default="runs/peers")
     a = ap.parse_args()
-    if not (0 < a.accuracy < 1):
-        raise SystemExit(f"--accuracy: must be in (0, 1) [-], got {a.accuracy}")
+    accs = [float(v) for v in a.accuracy.split(",")]
+    if not all(0 < v < 1 for v in accs):
+        raise SystemExit(f"--accuracy: each must be in (0, 1) [-], got {a.accuracy}")
     ns = (10, 20, 40) if a.quick else (20, 40, 80, 160)
+    if a.levels:
+        ns = tuple(int(v) for v in a.levels.split(","))
+    peers = [p.strip() for p in a.peers.split(",") if p.strip()]
+    for p in peers:
+        if p not in ("der", "pyelastica", "mujoco4"):
+            raise SystemExit(f"--peers: each must be der, pyelastica or mujoco4 [-], got {p!r}")
     t_relax = 0.5 * a.t_relax if a.quick else a.t_relax
     ref = reference_tip()
     print(f"reference tip (extensible elastica BVP): x = {ref[0]:.6f} m, z = {ref[1]:.6f} m")
     rows = []
-    for name, fn in (("der", lambda n: run_der(n)), ("pyelastica", lambda n: run_pyelastica(n, t_relax, a.damping)),
-                     ("mujoco4", lambda n: run_mujoco(n, t_relax, a.damping))):
+    fns = {"der": run_der, "pyelastica": lambda n: run_pyelastica(n, t_relax, a.damping),
+           "mujoco4": lambda n: run_mujoco(n, t_relax, a.damping)}
+    if "der" in peers:
+        run_der(10)   # numba kernels: compile / load the cache, not charged to any level
+    for name in peers:
+        fn = fns[name]
         for n in ns:
             try:
                 r = fn(n)
             except Exception as exc:  # a contestant's failure is a result, not a crash of the benchmark
                 r = {"status": "failed", "message": f"{type(exc).__name__}: {exc}", "cpu_s": float("nan"),
-                     "tip": [float("nan")] * 2, "traceback": traceback.format_exc()}
+                     "wall_s": float("nan"), "tip": [float("nan")] * 2, "traceback": traceback.format_exc()}
             tip = np.array(r["tip"])
             r["tip_error_over_L"] = float(np.linalg.norm(tip - ref) / L) if r["status"] == "ok" else float("nan")
             r.update(peer=name, n_segments=n)
             rows.append(r)
-            print(f"{name:10s} N={n:4d} {r['status']:8s} cpu {r['cpu_s']:.3g} s  tip err/L {r['tip_error_over_L']:.3g}"
+            print(f"{name:10s} N={n:4d} {r['status']:8s} cpu {r['cpu_s']:.3g} s wall {r['wall_s']:.3g} s tip err/L {r['tip_error_over_L']:.3g}"
                   f"  ({r['message'][:120]})", flush=True)
-    best = {}
-    for name in ("der", "pyelastica", "mujoco4"):
-        ok = [r for r in rows if r["peer"] == name and r["tip_error_over_L"] <= a.accuracy]
-        best[name] = min(ok, key=lambda r: r["cpu_s"]) if ok else None
     lines = [f"# Peers: hanging cantilever (1 m, E = 1.3 MPa, r0 = 1.6 mm, rho = 1180 kg/m^3)", "",
-             f"Reference tip (extensible elastica BVP): ({ref[0]:.6f}, {ref[1]:.6f}) m. Target: tip error <= "
-             f"{a.accuracy:g} L. Dynamic relaxation: {t_relax:g} s at damping {a.damping:g} 1/s.", "",
-             "| peer | N | status | CPU [s] | tip error / L | note |", "|---|---|---|---|---|---|"]
+             f"Reference tip (extensible elastica BVP): ({ref[0]:.6f}, {ref[1]:.6f}) m. "
+             f"Dynamic relaxation: {t_relax:g} s at damping {a.damping:g} 1/s.", "",
+             "| peer | N | status | CPU [s] | wall [s] | tip error / L | note |", "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['peer']} | {r['n_segments']} | {r['status']} | {r['cpu_s']:.3g} | "
+        lines.append(f"| {r['peer']} | {r['n_segments']} | {r['status']} | {r['cpu_s']:.3g} | {r['wall_s']:.3g} | "
                      f"{r['tip_error_over_L']:.3g} | {r['message'][:150].replace('|', '/')} |")
-    lines += ["", "Cost to reach the target:"]
-    d = best["der"]
-    for name, b in best.items():
-        if b is None:
-            lines.append(f"- {name}: target not reached at any level")
-        else:
-            ratio = f", {b['cpu_s'] / d['cpu_s']:.3g} x the DER" if d is not None and name != "der" else ""
-            lines.append(f"- {name}: N = {b['n_segments']}, {b['cpu_s']:.3g} s CPU{ratio}")
+    cost = {}
+    for acc in accs:
+        lines += ["", f"Cost to reach tip error <= {acc:g} L (cheapest level, CPU):"]
+        best = {}
+        for name in peers:
+            ok = [r for r in rows if r["peer"] == name and r["tip_error_over_L"] <= acc]
+            best[name] = min(ok, key=lambda r: r["cpu_s"]) if ok else None
+        d = best.get("der")
+        for name, b in best.items():
+            if b is None:
+                lines.append(f"- {name}: not reached at any level")
+            else:
+                ratio = f", {b['cpu_s'] / d['cpu_s']:.3g} x the DER's CPU time" if d is not None and name != "der" else ""
+                lines.append(f"- {name}: N = {b['n_segments']}, {b['cpu_s']:.3g} s CPU ({b['wall_s']:.3g} s wall){ratio}")
+        cost[str(acc)] = {k: (None if v is None else {"n": v["n_segments"], "cpu_s": v["cpu_s"]}) for k, v in best.items()}
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "peers_cantilever.md").write_text("\n".join(lines) + "\n")
-    (out / "peers_cantilever.json").write_text(json.dumps({"reference_tip": ref.tolist(), "rows": rows}, indent=2))
+    (out / "peers_cantilever.json").write_text(json.dumps({"reference_tip": ref.tolist(), "rows": rows, "cost": cost}, indent=2))
     print("\n".join(lines))
     return 0
 

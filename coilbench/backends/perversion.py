@@ -12,7 +12,11 @@ family and the orbit, scaled units), total_twist [rad], end_to_end_fraction d = 
 arclength of the asymptotic helices; the spring law's d), F3_centre_error and lab_force_error [N],
 axial_advance_error, n_orbits, family_status, T_min_contact [N] (asymptotic helices touching),
 T_local_contact [N] (orbit curvature reaching 2/D, if reached), hooke_constant [N], max_curvature [1/m],
-half_length_m, normal_form_error (kappa3 profile against the tanh normal form, relative to tau).
+half_length_m, normal_form_error (kappa3 profile against the tanh normal form, relative to tau), centre_kappa1
+[1/m] (kappa1 at the centre), perversion_extension_m (axial length of the orbit minus that of the asymptotic
+helices of the same arclength [m]), self_contact (True when T <= the self-contact limit T_min of a rod of
+diameter 2 rod.radius or the orbit's curvature reaches 2/D: only possible with perversion.contact_limit = false,
+a phantom rod; the message says so), self_contact_T_min [N], self_contact_by.
 Files: perversion_family.png (orbits in the (kappa, tau) plane), perversion_centrelines.png (3-D projected),
 perversion_spring_contact.png (spring law, self-contact boundaries).
 positions: the reported orbit's centreline, (perversion.n_nodes, 3) [m], helix axis along z, centre at 0.
@@ -39,6 +43,24 @@ def available() -> str | None:
     except Exception as exc:  # pragma: no cover
         return f"solvers.perversion cannot be imported: {exc}"
     return None
+
+
+def fidelity_levels(scene, n: int) -> list[dict]:
+    """Speed/accuracy ladder (coilbench tradeoff), coarse to fine: the solve_bvp tolerance perversion.tol from
+    1e-4 (at 1e-3 the family stalls: measured) down to 1e-10 (log-spaced; solve_bvp refines its mesh to meet it, so
+    this is also the mesh size) and the
+    truncated half line perversion.S_factor (S = S_factor / rho_slow) from 8 up to 32, together. The family and
+    the reported tension are the scene's. kappa_inf, tau_inf and end_to_end_fraction are closed-form functions
+    of T (the quartic) and total_twist is zero by the R1 symmetry: they do not change along the ladder; the orbit
+    itself is measured by centre_kappa1, max_curvature, perversion_extension_m and normal_form_error."""
+    if n < 2:
+        raise ConfigError(f"--n-levels: must be an integer >= 2 [-], got {n}")
+    out = []
+    for i in range(n):
+        u = i / (n - 1)
+        out.append({"perversion.tol": float(f"{10.0 ** (-4.0 - 6.0 * u):.3g}"),
+                    "perversion.S_factor": float(f"{8.0 * 4.0 ** u:.4g}")})
+    return out
 
 
 def run(scene, out_dir, *, recorder=None, progress=None) -> RunResult:
@@ -76,12 +98,15 @@ def run(scene, out_dir, *, recorder=None, progress=None) -> RunResult:
     # the reported orbit, from the family orbit nearest in kappa (or directly if the family is empty)
     k_target = pv.kappa_from_tension(T_target, p)
     guess = min(fam.orbits, key=lambda o: abs(o.helix.kappa - k_target)) if fam.orbits else None
+    n_extra = 0
     if q["perversion.method"] == "shooting":
         orbit = pv.shoot_orbit(p, T=T_target)
     else:
-        orbit = pv.solve_bvp_orbit(p, T=T_target, guess=guess, options=bvp)
-        if not orbit.ok:
+        if guess is not None:   # continuation from the nearest family orbit (S growth limited away from T_c)
+            orbit, n_extra = pv.continue_to(p, guess, T_target, copt)
+        if guess is None or not orbit.ok:
             orbit = pv.solve_bvp_orbit(p, T=T_target, options=bvp)
+            n_extra += 1
     if progress is not None:
         progress(0.9, "centreline")
     metrics = {
@@ -89,7 +114,7 @@ def run(scene, out_dir, *, recorder=None, progress=None) -> RunResult:
         "family_message": fam.message, "family_T_max_over_Tc": float(fam.T[0] / Tc) if len(fam.T) else None,
         "family_T_min_over_Tc": float(fam.T[-1] / Tc) if len(fam.T) else None,
         "family_max_invariant_drift": float(np.max(fam.max_invariant_drift)) if fam.orbits else None,
-        "n_bvp_solves": fam.n_solves, "n_step_halvings": fam.n_halvings,
+        "n_bvp_solves": fam.n_solves + n_extra, "n_step_halvings": fam.n_halvings,
         "T_min_contact": fam.contact.T_min * Fu if fam.contact else None,
         "contact_limit_by": fam.contact.by if fam.contact else None,
         "kappa_max_contact": fam.contact.kappa_max * kh if fam.contact else None,
@@ -136,9 +161,23 @@ def run(scene, out_dir, *, recorder=None, progress=None) -> RunResult:
             f"the orbit at T = {T_target / Tc:.6g} T_c did not converge ({orbit.method}: {orbit.message}); "
             "the family is in the figures and metrics; try perversion.method = 'bvp' or a larger "
             "perversion.max_nodes"), metrics=metrics, files=files)
-    c = pv.reconstruct_centreline(orbit, n=int(q["perversion.n_nodes"]))
+    # long coils (towards the ring): the frame anchored to the lab force, whose axis does not drift
+    recon = pv.frame.reconstruct_centreline_anchored if pv.oscillatory(orbit.helix) else pv.reconstruct_centreline
+    c = recon(orbit, n=int(q["perversion.n_nodes"]))
     h = orbit.helix
     far = np.abs(c.s) > 0.8 * orbit.S
+    # self-contact of a rod of diameter D, flagged whether or not the family was stopped at it
+    lim = fam.contact or pv.contact_limit(p, D)
+    below = h.T <= lim.T_min
+    local = orbit.max_curvature() >= 2.0 / D
+    why = []
+    if below:
+        why.append(f"T <= T_min = {lim.T_min / Tc:.4g} T_c (the asymptotic helices overlap)")
+    if local:
+        why.append(f"max curvature {orbit.max_curvature():.4g} >= 2/D = {2 / D:.4g} (the orbit overlaps itself)")
+    contact_note = ("" if not why else "; SELF-CONTACT for a rod of diameter 2 rod.radius: " + " and ".join(why)
+                    + ("; solved as a phantom rod (perversion.contact_limit = false)" if not q["perversion.contact_limit"]
+                       else "; this orbit is not admissible for this rod (the family stops at the local bound)"))
     metrics.update({
         "T": h.T * Fu, "T_over_Tc": h.T / Tc, "kappa_inf": h.kappa * kh, "tau_inf": h.tau * kh,
         "invariant_drift": float(np.max(orbit.invariant_drift)),
@@ -155,10 +194,13 @@ def run(scene, out_dir, *, recorder=None, progress=None) -> RunResult:
         "half_length_m": orbit.S * Lm,
         "normal_form_error": nf.profile_error(orbit),
         "n_mesh_nodes": orbit.n_nodes,
+        "centre_kappa1": orbit.centre[3] * kh,
+        "perversion_extension_m": float(c.x[-1, 2] - c.x[0, 2] - (c.s[-1] - c.s[0]) * h.tau / h.lam) * Lm,
+        "self_contact": bool(below or local), "self_contact_T_min": lim.T_min * Fu, "self_contact_by": lim.by,
     })
     status = Status.OK
     msg = (f"{len(fam.orbits)} orbits ({fam.status.value}: {fam.message}); orbit at T = {h.T / Tc:.4f} T_c, "
-           f"kappa = {h.kappa * kh:.6g} 1/m, tau = {h.tau * kh:.6g} 1/m")
+           f"kappa = {h.kappa * kh:.6g} 1/m, tau = {h.tau * kh:.6g} 1/m{contact_note}")
     if fam.status is pv.FamilyStatus.STALLED:
         status = Status.DIVERGED
         msg = (f"continuation stalled after {len(fam.orbits)} orbits: {fam.message}; the orbits so far are kept; "

@@ -92,3 +92,28 @@ def cross_check(scene) -> None:
         if fmin >= p["perversion.T_start_fraction"]:
             raise ConfigError(f"perversion.T_start_fraction: must be above the self-contact limit {fmin:.6g} [-] "
                               f"of this rod, got {p['perversion.T_start_fraction']!r}")
+    _check_mesh(scene, frac)
+
+
+def _check_mesh(scene, frac: float) -> None:
+    """Refuse, before any work, a run whose lowest tension needs a BVP mesh above perversion.max_nodes.
+
+    Away from T_c the orbit is a coil of S |Im lambda| / (2 pi) turns on the half line S = S_factor/rho_slow, and
+    rho_slow -> 0 as T -> 0 (about 2900 turns at 1e-3 T_c for Gamma = 0.75, A = 1); solve_bvp needs about
+    solvers.perversion.orbit.NODES_PER_TURN nodes per turn at tol = 1e-8."""
+    from solvers.perversion import BVPOptions, RodParams, helix_from_tension, mesh_estimate
+    p = scene.params
+    rp = RodParams(kappa_hat=1.0, A=p["perversion.A"], Gamma=gamma_of(scene))
+    opt = BVPOptions(S_factor=p["perversion.S_factor"], tol=p["perversion.tol"], max_nodes=int(p["perversion.max_nodes"]))
+    stop = p["perversion.T_stop_fraction"]
+    if p["perversion.contact_limit"]:   # the family stops at the self-contact limit when that is higher
+        from solvers.perversion import contact_limit
+        stop = max(stop, contact_limit(rp, 2.0 * p["rod.radius"] * p["rod.kappa_n"]).T_min / rp.T_c)
+    low = min(frac, stop)
+    need = mesh_estimate(helix_from_tension(low * rp.T_c, rp), opt)
+    if need > opt.max_nodes:
+        key = "perversion.tension_fraction" if frac <= stop else "perversion.T_stop_fraction"
+        raise ConfigError(f"perversion.max_nodes: must be at least the about {need:.0f} BVP mesh nodes that the orbit at "
+                          f"T = {low:.4g} T_c ({key}) needs (its half line holds a coil of many turns, S = "
+                          f"perversion.S_factor/rho_slow); raise perversion.max_nodes, lower perversion.S_factor or raise "
+                          f"{key} [-], got {opt.max_nodes}")

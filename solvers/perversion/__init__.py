@@ -19,10 +19,10 @@ from .system import (R1, R2, PerversionInputError, RodParams, first_integrals, g
 from .helix import (Helix, Linearisation, helix_from_kappa, helix_from_tension, kappa_from_tension,  # noqa: F401
                     linearise, normal_form_rate, slowest_rate, straight_rod_eigenvalues, straight_rod_state,
                     tau_from_kappa, tension_from_kappa)
-from .orbit import (BVPOptions, OrbitStatus, PerversionOrbit, ShootingOptions, shoot_orbit,  # noqa: F401
-                    solve_bvp_orbit)
-from .continuation import ContinuationOptions, Family, FamilyStatus, continue_family  # noqa: F401
+from .orbit import (BVPOptions, OrbitStatus, PerversionOrbit, ShootingOptions, mesh_estimate,  # noqa: F401
+                    oscillatory, shoot_orbit, solve_bvp_orbit)
+from .continuation import ContinuationOptions, Family, FamilyStatus, continue_family, continue_to  # noqa: F401
 from .frame import Centreline, reconstruct_centreline  # noqa: F401
 from .contact import (ContactLimit, OptimalHelix, contact_curve, contact_limit, critical_diameter,  # noqa: F401
                       helix_allowed, optimal_helix, upper_branch_tau)
-from . import normal_form, springs  # noqa: F401
+from . import frame, normal_form, springs  # noqa: F401

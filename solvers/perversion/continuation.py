@@ -4,7 +4,10 @@ The family runs from just below T_c (the straight rod, kappa -> 0) down to a low
 self-contact limit T_min(D) of a rod of diameter D. T is the continuation parameter; the steps are chosen
 uniform in the asymptotic curvature kappa(T) (the quartic is monotone, so this is a reparametrisation of the
 T grid, not a change of parameter). Each orbit starts from the previous one; a failed step is halved up to
-``max_halvings`` times.
+``max_halvings`` times. Away from T_c (below about 0.9 T_c for A = 1, Gamma = 0.75) the orbit is a coil of
+S |Im lambda|/(2 pi) turns whose envelope widens like 1/rho_slow -> infinity as T -> 0 (rho_slow ~ 1.3e-3 at
+1e-3 T_c: 2900 turns on the half line); there a step may lengthen S by at most ``max_S_ratio`` (intermediate
+solves are inserted, not kept), which makes T = 1e-3 T_c reachable (``continue_to``).
 
 Folds: kappa(T) is strictly monotone (the quartic), the helix and hence the BVP data are unique for each T, and
 no step needs halving over the whole range 0.999 T_c .. 0.05 T_c (kappa_hat = 1, A = 1, Gamma = 0.75); so
@@ -19,8 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .contact import ContactLimit, contact_limit
-from .helix import kappa_from_tension
-from .orbit import BVPOptions, OrbitStatus, PerversionOrbit, solve_bvp_orbit
+from .helix import helix_from_kappa, kappa_from_tension
+from .orbit import BVPOptions, OrbitStatus, PerversionOrbit, half_length, oscillatory, solve_bvp_orbit
 from .system import RodParams, check_number
 
 
@@ -40,6 +43,10 @@ class ContinuationOptions:
     n_orbits: number of orbits [-], >= 2.
     diameter: rod diameter D [L] (same length unit as kappa_hat), or None for no self-contact limit.
     max_halvings: step halvings allowed per step [-].
+    max_S_ratio: away from T_c (the oscillatory regime of :func:`solvers.perversion.orbit.oscillatory`), a step may
+        lengthen the half line S by at most this factor [-], in (1, 4]; longer steps are split by intermediate
+        solves that are not part of the family (the guess keeps the turns in phase, and a 25 % longer envelope is
+        a small correction; measured: 0.05 -> 1e-3 T_c in 11 steps of 0.7 x T without a halving).
     bvp: options of each BVP solve.
     """
     T_start_fraction: float = 0.999
@@ -47,6 +54,7 @@ class ContinuationOptions:
     n_orbits: int = 50
     diameter: float | None = None
     max_halvings: int = 6
+    max_S_ratio: float = 1.25
     bvp: BVPOptions = field(default_factory=BVPOptions)
 
     def __post_init__(self):
@@ -56,6 +64,7 @@ class ContinuationOptions:
         if self.diameter is not None:
             check_number("diameter", self.diameter, "L", 0.0, None)
         check_number("max_halvings", self.max_halvings, "-", 0.0, 30.0, lo_open=False)
+        check_number("max_S_ratio", self.max_S_ratio, "-", 1.0, 4.0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -106,10 +115,10 @@ def continue_family(p: RodParams, options: ContinuationOptions | None = None, *,
     while i < len(targets):
         k_target = targets[i]
         k_from = prev.helix.kappa if prev is not None else None
-        k = k_target
+        k = k_target if prev is None else _limited_step(p, prev, k_target, opt)
         halvings = 0
         while True:
-            if n_solves >= 20 * opt.n_orbits:
+            if n_solves >= 20 * opt.n_orbits + 400:
                 break
             o = solve_bvp_orbit(p, kappa=k, guess=prev, options=opt.bvp)
             n_solves += 1
@@ -145,6 +154,57 @@ def continue_family(p: RodParams, options: ContinuationOptions | None = None, *,
     drift = np.max([o.invariant_drift for o in orbits], axis=0) if orbits else np.full(3, np.nan)
     return Family(status=status, message=message, orbits=orbits, T=T, kappa=kap, tau=tau, contact=contact,
                   T_local_contact=T_local, n_solves=n_solves, n_halvings=n_halvings, max_invariant_drift=drift)
+
+
+def _limited_step(p: RodParams, prev: PerversionOrbit, k_target: float, opt: ContinuationOptions) -> float:
+    """The next kappa from prev towards k_target: k_target itself, unless the target is in the oscillatory regime
+    and its half line is more than max_S_ratio times prev's; then the kappa (bisection) where S grows by exactly
+    max_S_ratio."""
+    h_t = helix_from_kappa(k_target, p)
+    if not oscillatory(h_t):
+        return k_target
+    S0 = prev.S
+
+    def ratio(k):
+        return half_length(helix_from_kappa(k, p), opt.bvp) / S0
+
+    if ratio(k_target) <= opt.max_S_ratio:
+        return k_target
+    a, b = prev.helix.kappa, k_target   # ratio(a) = 1 (about), ratio(b) > max_S_ratio
+    for _ in range(60):
+        m = 0.5 * (a + b)
+        if ratio(m) > opt.max_S_ratio:
+            b = m
+        else:
+            a = m
+        if abs(b - a) <= 1e-15 * p.kappa_hat:
+            break
+    return a if a != prev.helix.kappa else b
+
+
+def continue_to(p: RodParams, start: PerversionOrbit, T: float, opt: ContinuationOptions | None = None
+                ) -> tuple[PerversionOrbit, int]:
+    """Continue from the solved orbit ``start`` to tension T [1/L^2] with the steps of :func:`continue_family`
+    (S growth limited away from T_c, halving on failure). Returns (the orbit at T (status not OK if a step failed
+    after max_halvings halvings), number of BVP solves)."""
+    opt = opt or ContinuationOptions()
+    k_target = kappa_from_tension(T, p)
+    prev, n = start, 0
+    while True:
+        k = _limited_step(p, prev, k_target, opt)
+        halvings = 0
+        while True:
+            o = solve_bvp_orbit(p, kappa=k, guess=prev, options=opt.bvp)
+            n += 1
+            if o.ok or halvings >= opt.max_halvings:
+                break
+            halvings += 1
+            k = 0.5 * (prev.helix.kappa + k)
+        if not o.ok:
+            return o, n
+        prev = o
+        if k == k_target:
+            return o, n
 
 
 def _bisect_local_contact(p: RodParams, good: PerversionOrbit, bad: PerversionOrbit, opt: ContinuationOptions,

@@ -145,8 +145,11 @@ def solve_bvp_orbit(p: RodParams, *, T: float | None = None, kappa: float | None
     """The perversion at tension T (or asymptotic curvature kappa) by solve_bvp on the half line.
 
     p: rod parameters. T: axial tension in (0, T_c) [E I1/L^2], or kappa in (0, kappa_hat) [1/L] (give one).
-    guess: a nearby orbit (continuation); its half solution, stretched to the new S and shifted by the change
-    of the end state, is the initial guess. Without it the tanh profile of the normal form is used.
+    guess: a nearby orbit (continuation); see :func:`continuation_guess` for how it is mapped onto the new
+    half line. Without it the tanh profile of the normal form is used (it converges only near T_c).
+
+    Raises PerversionInputError before any work if the mesh the orbit needs (:func:`mesh_estimate`) exceeds
+    ``options.max_nodes``.
     """
     options = options or BVPOptions()
     if (T is None) == (kappa is None):
@@ -161,12 +164,15 @@ def solve_bvp_orbit(p: RodParams, *, T: float | None = None, kappa: float | None
     Xm = h.X_minus
     I1m = h.invariants[0]
     S = half_length(h, options)
+    need = mesh_estimate(h, options)
+    if need > options.max_nodes:
+        raise PerversionInputError(
+            f"T: must be at least about {_lowest_tension_hint(p, options) / p.T_c:.3g} T_c for max_nodes = "
+            f"{options.max_nodes} [E I1/L^2]: at T = {h.T / p.T_c:.4g} T_c the half line S = {options.S_factor:g}"
+            f"/rho_slow = {S:.4g} L holds {S * _carrier(lin) / (2 * math.pi):.0f} turns of the nearly ring-shaped "
+            f"rod and needs about {need:.0f} mesh nodes; raise max_nodes or lower S_factor, got T = {h.T!r}")
     if guess is not None:
-        # a fresh mesh (inheriting the refined mesh makes it grow step after step), the old profile stretched
-        # to the new half length, shifted so that its end is the new X-
-        x = _initial_mesh(S, options.n_initial)
-        sig = x / S
-        Y = guess.interp(sig * guess.S) + sig[None, :] * (Xm - guess.helix.X_minus)[:, None]
+        x, Y = continuation_guess(guess, h, S, options)
     else:
         x = _initial_mesh(S, options.n_initial)
         Y = tanh_guess(x, h)
@@ -200,6 +206,80 @@ def solve_bvp_orbit(p: RodParams, *, T: float | None = None, kappa: float | None
                                invariant_drift=_drift(X_full, h), **common)
     orbit = PerversionOrbit(status=OrbitStatus.OK, message="converged", invariant_drift=_drift(X_full, h), **common)
     return _validate(orbit)
+
+
+#: mesh nodes per turn (per 2 pi / carrier frequency) solve_bvp settles on at tol = 1e-8 (measured at
+#: T = 1e-3 .. 0.05 T_c: 19-21); measured 12.6 at tol = 1e-6, hence the estimate's factor (tol/1e-8)^(-0.11)
+NODES_PER_TURN = 21.0
+
+
+def _carrier(lin) -> float:
+    """Largest |Im lambda| of the unstable eigenvalues at X- [1/L]: the turn rate of the oscillatory tails (0 for
+    real eigenvalues, near T_c)."""
+    w = lin.eigenvalues
+    un = w.real > 1e-9 * max(1.0, float(np.max(np.abs(w))))
+    return float(np.max(np.abs(w.imag[un]))) if np.any(un) else 0.0
+
+
+#: |Im lambda| / Re lambda at X- above which :func:`oscillatory` is true
+OSCILLATORY_RATIO = 3.0
+
+
+def oscillatory(h: Helix) -> bool:
+    """True when the tails of the orbit turn much faster than they decay (complex quartet with |Im| > 3 Re at
+    X-; about T < 0.2 T_c for A = 1, Gamma = 0.75): the regime towards the ring, where the orbit is a slowly
+    modulated, nearly ring-shaped coil of about S |Im|/(2 pi) turns per half line. (With the threshold at
+    |Im| = Re, a 4-orbit family from 0.999 T_c stalled at 0.37 T_c: stretching suits the wide steps there.)"""
+    lin = linearise(h.X_minus, h.p)
+    return _carrier(lin) > OSCILLATORY_RATIO * slowest_rate(h)
+
+
+def mesh_estimate(h: Helix, options: BVPOptions) -> float:
+    """Mesh nodes the converged half-line orbit needs, estimated before any solve [-]: NODES_PER_TURN
+    (tol/1e-8)^(-0.11) per turn of the oscillatory tails over S, at least options.n_initial."""
+    lin = linearise(h.X_minus, h.p)
+    S = half_length(h, options)
+    turns = S * _carrier(lin) / (2.0 * math.pi)
+    return max(float(options.n_initial), NODES_PER_TURN * (options.tol / 1e-8) ** -0.11 * turns)
+
+
+def _lowest_tension_hint(p: RodParams, options: BVPOptions) -> float:
+    """The tension at which mesh_estimate reaches options.max_nodes (bisection in log T) [1/L^2]."""
+    lo, hi = 1e-12 * p.T_c, 0.5 * p.T_c
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        if mesh_estimate(helix_from_tension(mid, p), options) > options.max_nodes:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def continuation_guess(guess: PerversionOrbit, h: Helix, S: float, options: BVPOptions):
+    """Initial mesh and guess (x (n,), Y (6, n)) on [0, S] from a solved neighbour ``guess``.
+
+    Near T_c (real eigenvalues at X-) the orbit is a monotone front of width 1/rho_slow: the old profile is
+    stretched to the new half length. Away from T_c (:func:`oscillatory`) the orbit turns about once per ring
+    circumference, at a rate (|Im lambda| ~ kappa_hat) that hardly changes with T, while its envelope widens like
+    1/rho_slow: stretching would shift the phase of the turns by (S/S_old - 1) times their number, so the old
+    profile is kept at the same arclength and continued by its end state beyond S_old, on a mesh of
+    NODES_PER_TURN/2 nodes per turn. In both cases the profile is shifted so that its end is the new X-.
+    """
+    Xm = h.X_minus
+    if oscillatory(h):
+        lin = linearise(Xm, h.p)
+        n = int(max(options.n_initial, 0.5 * NODES_PER_TURN * S * _carrier(lin) / (2.0 * math.pi)))
+        x = np.linspace(0.0, S, n)
+        Y = np.empty((6, n))
+        inside = x <= guess.S
+        Y[:, inside] = guess.interp(x[inside])
+        Y[:, ~inside] = guess.helix.X_minus[:, None]
+        Y += np.minimum(x / S, 1.0)[None, :] * (Xm - guess.helix.X_minus)[:, None]
+        return x, Y
+    # a fresh mesh (inheriting the refined mesh makes it grow step after step)
+    x = _initial_mesh(S, options.n_initial)
+    sig = x / S
+    return x, guess.interp(sig * guess.S) + sig[None, :] * (Xm - guess.helix.X_minus)[:, None]
 
 
 def _initial_mesh(S: float, n: int) -> np.ndarray:

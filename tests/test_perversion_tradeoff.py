@@ -1,0 +1,47 @@
+"""The perversion backend's speed/accuracy ladder (issue 10): coilbench.backends.perversion.fidelity_levels.
+
+The levels are run in-process on a short family (4 orbits, 0.999 .. 0.5 T_c; reported orbit at 0.6 T_c), and each
+level's orbit metrics are compared with the finest level (coilbench.tradeoff._errors, relative errors). Pass: the
+largest error over the orbit metrics (centre_kappa1, max_curvature, perversion_extension_m) decreases strictly from
+level to level towards the finest; the closed-form metrics (kappa_inf, tau_inf, end_to_end_fraction: functions of
+T only) agree to 1e-12 at every level; the residuals (first-integral drift, total twist) shrink with the tolerance.
+"""
+import pytest
+
+from coilbench.backends import perversion as be
+from coilbench.scene import load_scene
+from coilbench.tradeoff import _errors, accuracy_metrics
+
+FAST = {"perversion.n_orbits": 4, "perversion.n_nodes": 201, "perversion.T_stop_fraction": 0.5}
+ORBIT = ("centre_kappa1", "max_curvature", "perversion_extension_m")
+
+
+def test_ladder_shape():
+    lv = be.fidelity_levels(load_scene("perversion", FAST), 4)
+    assert [x["perversion.tol"] for x in lv] == [1e-4, 1e-6, 1e-8, 1e-10]
+    assert [x["perversion.S_factor"] for x in lv] == pytest.approx([8.0, 12.7, 20.16, 32.0], rel=1e-3)
+    for x in lv:  # every level is a valid scene
+        load_scene("perversion", {**FAST, **x})
+
+
+def test_errors_decrease_towards_the_finest_level(tmp_path):
+    base = load_scene("perversion", FAST)
+    levels = be.fidelity_levels(base, 4)
+    runs = []
+    for i, lv in enumerate(levels):
+        sc = load_scene("perversion", {**FAST, **lv})
+        res = be.run(sc, tmp_path / f"l{i}")
+        assert res.status.value == "ok", (lv, res.message)
+        runs.append((sc, res.metrics))
+    ref = runs[-1][1]
+    assert set(ORBIT) <= set(accuracy_metrics(ref, "perversion", "perversion"))
+    worst = []
+    for sc, m in runs[:-1]:
+        errs, _ = _errors(m, ref, sc, "perversion")
+        worst.append(max(errs[k] for k in ORBIT))
+        for k in ("kappa_inf", "tau_inf", "end_to_end_fraction"):
+            assert errs[k] <= 1e-12, (k, errs[k])
+    assert all(a > b for a, b in zip(worst, worst[1:])), worst
+    assert worst[0] > 0.0
+    drifts = [m["invariant_drift"] for _, m in runs]
+    assert drifts[0] > drifts[-1] and drifts[-1] < 1e-10

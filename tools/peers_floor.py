@@ -1,0 +1,351 @@
+#!/usr/bin/env python3
+"""Peers benchmark (issue 10): a clamped rod resting on a static frictionless floor, side by side in one run.
+
+    nice python tools/peers_floor.py [--quick] [--accuracy 1e-2,1e-3] [--out runs/peers]
+                                     [--peers der,pyelastica,mujoco4] [--t-relax 10] [--damping 4]
+
+The scene. The hanging-cantilever rod of tools/peers_cantilever.py (L = 1 m, E = 1.3 MPa, r0 = 1.6 mm,
+rho = 1180 kg/m^3, nu = 0.5, g = 9.81 m/s^2 along -z) is clamped at its top end, at the clamp point
+(0, 0, h) with h = 0.3 m, tangent pointing straight down (-z), above a rigid frictionless floor z = 0 (the
+centreline of a lying rod is at z = r0). About 0.64 m of it lies on the floor. This is the final state of
+the rod lowered slowly onto the floor with its clamp kept vertical (on a frictionless floor the static
+state does not depend on the lowering path); every solver starts from the same L-shaped curve instead
+(straight down to a quarter circle of radius 2 L_gb that meets the floor, then straight along +x), which
+picks the +x side, and reaches the static state by its own method.
+
+Converged reference: the planar extensible, unshearable Kirchhoff rod (as in peers_cantilever), solved
+as a boundary-value problem with a free touchdown point (scipy solve_bvp, tol 1e-10). In the rest
+arclength s from the clamp, theta the tangent angle from +x: for 0 < s < s*
+    theta' = M / EI,  M' = -(1 + eps) cos(theta) n_z,  n_z = R - q (s* - s),  eps = n_z sin(theta) / EA,
+    x' = (1 + eps) cos(theta),  z' = (1 + eps) sin(theta),
+    theta(0) = -pi/2, x(0) = 0, z(0) = h;  theta(s*) = 0, M(s*) = 0, z(s*) = r0,
+with the unknowns s* (touchdown) and R (the point reaction at touchdown); n_x = 0 on a frictionless
+floor. Beyond s* the rod lies straight and unstressed, so the tip is at (x(s*) + L - s*, r0).
+
+Accuracy: |tip - tip_ref| / L, the tip measured in the bending plane as (horizontal distance from the
+clamp axis, height), which does not depend on the azimuth a solver's rod drifts to.
+
+Contestants, each at a ladder of resolutions (segments N); cost = process CPU time of the solve (also the
+wall time, on a shared machine less steady):
+    * coilbench DER: static Newton (solvers.der.solve_static) with the frictionless floor as an active set
+      of fixed node heights (z = r0, x and y free), updated until no free node is below the floor and no
+      held node pulls on it;
+    * PyElastica 1.0: CosseratRod, OneEndFixedBC, GravityForces, RodPlaneContact (frictionless: normal
+      spring-damper with the plane response), AnalyticalLinearDamper (uniform rate), PositionVerlet, dynamic
+      relaxation for --t-relax simulated seconds;
+    * MuJoCo 4: 1D flexcomp with the generator's edge-constraint rule (coilbench.mujoco.settings), the first
+      edge pinned, a plane with condim 1 (frictionless), slide-joint damping at the same uniform rate,
+      dynamic relaxation for --t-relax seconds at the timestep T_gb / 20 (coilbench's rule for belt scenes).
+The cost to reach an accuracy is that of the cheapest level within it. Ratios are printed against the
+DER. Writes OUT/peers_floor.md and .json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+L, E, R0, RHO, NU, G = 1.0, 1.3e6, 1.6e-3, 1180.0, 0.5, 9.81
+H = 0.3
+A = math.pi * R0 ** 2
+EI = E * math.pi * R0 ** 4 / 4
+EA = E * A
+Q = RHO * A * G
+LGB = (R0 ** 2 * E / (8 * RHO * G)) ** (1 / 3)
+R_ARC = 2 * LGB   # radius of the quarter circle of the initial L shape
+
+
+# ------------------------------------------------------------------ reference
+def reference(tol: float = 1e-10, extensible: bool = True) -> dict:
+    """The extensible elastica with a free touchdown point (inextensible with ``extensible=False``).
+    Returns tip (rho, z) [m], s_star [m], R [N]."""
+    ea_inv = 1.0 / EA if extensible else 0.0
+    from scipy.integrate import solve_bvp
+
+    def f(u, y, p):
+        s_star, R = p
+        th, M, x, z = y
+        s = u * s_star
+        nz = R - Q * (s_star - s)
+        eps = nz * np.sin(th) * ea_inv
+        return s_star * np.vstack([M / EI, -(1 + eps) * np.cos(th) * nz, (1 + eps) * np.cos(th),
+                                   (1 + eps) * np.sin(th)])
+
+    def bc(ya, yb, p):
+        return np.array([ya[0] + math.pi / 2, ya[2], ya[3] - H, yb[0], yb[1], yb[3] - R0])
+
+    # guess: the initial L shape's hanging part (vertical, then the quarter circle)
+    s1 = H - R0 - R_ARC
+    s_star0 = s1 + 0.5 * math.pi * R_ARC
+    u = np.linspace(0, 1, 2001)
+    s = u * s_star0
+    phi = np.clip((s - s1) / R_ARC, 0, None)
+    th = -math.pi / 2 + phi
+    x = np.where(s < s1, 0.0, R_ARC * (1 - np.cos(phi)))
+    z = np.where(s < s1, H - s, R0 + R_ARC * (1 - np.sin(phi)))
+    M = np.where(s < s1, EI / R_ARC * 0.0, EI / R_ARC)
+    y0 = np.vstack([th, M, x, z])
+    sol = solve_bvp(f, bc, u, y0, p=[s_star0, Q * LGB], tol=tol, max_nodes=400000)
+    if not sol.success:
+        raise RuntimeError(f"floor reference BVP failed: {sol.message}")
+    s_star, R = sol.p
+    xe = float(sol.sol(1.0)[2])
+    return {"tip": np.array([xe + L - s_star, R0]), "s_star": float(s_star), "R": float(R),
+            "touchdown_x": xe, "nodes": int(sol.x.size)}
+
+
+def initial_curve(s: np.ndarray) -> np.ndarray:
+    """Points (k, 3) [m] of the initial L shape at arclength s [m] from the clamp point (s < 0: above it)."""
+    s = np.asarray(s, dtype=float)
+    s1 = H - R0 - R_ARC
+    out = np.zeros((s.size, 3))
+    a = s < s1
+    out[a, 2] = H - s[a]
+    b = (s >= s1) & (s < s1 + 0.5 * math.pi * R_ARC)
+    phi = (s[b] - s1) / R_ARC
+    out[b, 0] = R_ARC * (1 - np.cos(phi))
+    out[b, 2] = R0 + R_ARC * (1 - np.sin(phi))
+    c = s >= s1 + 0.5 * math.pi * R_ARC
+    out[c, 0] = R_ARC + (s[c] - s1 - 0.5 * math.pi * R_ARC)
+    out[c, 2] = R0
+    return out
+
+
+def tip_in_plane(tip_xyz) -> np.ndarray:
+    """(horizontal distance from the clamp axis, height) [m]."""
+    t = np.asarray(tip_xyz, dtype=float)
+    return np.array([math.hypot(t[0], t[1]), t[2]])
+
+
+# ------------------------------------------------------------------ coilbench DER
+def run_der(n: int, max_rounds: int = 40) -> dict:
+    from solvers.der import Constraints, Environment, NewtonSettings, Rod, RodMaterial, solve_static
+    from solvers.der.stepper import Loads, elastic_gradient
+    mat = RodMaterial(radius=R0, density=RHO, young=E, poisson=NU)
+    dl = L / (n - 0.5)                               # clamp edge straddles the clamp point (as the cantilever)
+    s = (np.arange(n + 1) - 0.5) * dl
+    c0, w0 = time.process_time(), time.perf_counter()
+    rod = Rod(initial_curve(s), material=mat, d1=np.tile([0.0, 1.0, 0.0], (n, 1)), l_rest=np.full(n, dl))
+    env = Environment(gravity=G)
+    loads = Loads()
+    settings = NewtonSettings(force_tol=1e-9 * Q * L, max_iter=max(25, 4 * n + 50))
+    on_floor = set(int(i) for i in np.flatnonzero(rod.x[:, 2] <= R0 + 1e-12) if i >= 2)
+    iters, rounds, status, msg = 0, 0, "ok", ""
+    for rounds in range(1, max_rounds + 1):
+        c = Constraints.for_rod(rod)
+        c.clamp_start(rod)
+        for i in sorted(on_floor):
+            c.fix_node(rod, i, position=[0.0, 0.0, R0], components=(2,))
+        rep = solve_static(rod, constraints=c, env=env, settings=settings, loads=loads, load_steps=1)
+        iters += rep.iterations
+        if rep.status.value != "converged":
+            status, msg = "diverged", f"static Newton: {rep.status.value} {rep.message}"
+            break
+        # reaction of the floor on each held node: the force the constraint supplies, grad E - f_ext (z)
+        r = elastic_gradient(rod) - loads.vector(rod, env)
+        react = r[2::4]
+        pull = [i for i in on_floor if react[i] < 0.0]      # the floor would have to pull the node down
+        below = [i for i in range(2, rod.n_nodes) if i not in on_floor and rod.x[i, 2] < R0 - 1e-12]
+        if not pull and not below:
+            break
+        # release the pulling node nearest the heel first (one at a time: the heel moves smoothly)
+        if pull:
+            on_floor.discard(min(pull))
+        on_floor.update(below)
+    else:
+        status, msg = "diverged", f"active set not settled in {max_rounds} rounds"
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    return {"status": status, "message": msg or f"{rounds} active-set rounds, {iters} Newton iterations, "
+            f"{len(on_floor)} nodes on the floor", "cpu_s": cpu, "wall_s": wall,
+            "tip": tip_in_plane(rod.x[-1]).tolist()}
+
+
+# ------------------------------------------------------------------ PyElastica
+def _directors(pts: np.ndarray) -> np.ndarray:
+    t = np.diff(pts, axis=0)
+    t /= np.linalg.norm(t, axis=1)[:, None]
+    d1 = np.tile([0.0, 1.0, 0.0], (len(t), 1))
+    d2 = np.cross(t, d1)
+    return np.stack([d1, d2, t], axis=0).transpose(0, 2, 1).copy()   # (3 rows, 3 comps, n_elems)
+
+
+def run_pyelastica(n: int, t_end: float, damping: float) -> dict:
+    import elastica as ea
+
+    class Sim(ea.BaseSystemCollection, ea.Constraints, ea.Forcing, ea.Damping, ea.Contact):
+        pass
+
+    c0, w0 = time.process_time(), time.perf_counter()
+    dl = L / n
+    pts = initial_curve(np.arange(n + 1) * dl)
+    sim = Sim()
+    # straight at rest (rest lengths dl, no rest curvature), then bent into the initial L shape
+    rod = ea.CosseratRod.straight_rod(n, pts[0], np.array([0, 0, -1.0]), np.array([0, 1.0, 0]), L, R0, RHO,
+                                      youngs_modulus=E, shear_modulus=E / (2 * (1 + NU)))
+    rod.position_collection[:] = pts.T
+    rod.director_collection[:] = _directors(pts)
+    plane = ea.Plane(plane_origin=np.zeros(3), plane_normal=np.array([0, 0, 1.0]))
+    sim.append(rod)
+    sim.append(plane)
+    sim.constrain(rod).using(ea.OneEndFixedBC, constrained_position_idx=(0,), constrained_director_idx=(0,))
+    sim.add_forcing_to(rod).using(ea.GravityForces, acc_gravity=np.array([0, 0, -G]))
+    m_el = RHO * A * dl
+    k = 100.0 * Q * dl / R0            # penetration under an element's weight ~ r0 / 100
+    sim.detect_contact_between(rod, plane).using(ea.RodPlaneContact, k=k, nu=2.0 * math.sqrt(k * m_el))
+    dt = min(0.02 * dl, 0.25 * R0 / math.sqrt(E / (2 * (1 + NU)) / RHO), 0.1 * math.sqrt(m_el / k))
+    sim.dampen(rod).using(ea.AnalyticalLinearDamper, uniform_damping_constant=damping, time_step=dt)
+    sim.finalize()
+    steps = int(math.ceil(t_end / dt))
+    ea.integrate(ea.PositionVerlet(), sim, t_end, steps, progress_bar=False)
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    x = rod.position_collection
+    ok = bool(np.all(np.isfinite(x)))
+    speed = float(np.max(np.linalg.norm(rod.velocity_collection, axis=0)))
+    return {"status": "ok" if ok else "diverged", "message": f"{steps} steps of {dt:.3g} s, final max speed "
+            f"{speed:.2g} m/s", "cpu_s": cpu, "wall_s": wall, "tip": tip_in_plane(x[:, -1]).tolist()}
+
+
+# ------------------------------------------------------------------ MuJoCo 4
+def mujoco_xml(n: int, timestep: float) -> tuple[str, float]:
+    """The rod straight at rest (vertical from the clamp point down); the start pose is set through qpos."""
+    dl = L / n
+    pts = np.zeros((n + 1, 3))
+    pts[:, 2] = H - dl * np.arange(n + 1)
+    k = G * H / (1e-3 * dl ** 2)          # coilbench rule: the suspended weight stretches an edge by 1e-3
+    mass = RHO * A * dl * (n + 1)
+    ct = 2.0 * timestep
+    pt = "  ".join(f"{p[0]:.9g} {p[1]:.9g} {p[2]:.9g}" for p in pts)
+    xml = f"""<mujoco model="peers-floor">
+  <compiler autolimits="true"/>
+  <option timestep="{timestep:.9g}" integrator="discrete" solver="Newton" gravity="0 0 {-G}"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="5 5 0.01" condim="1" solref="{ct:.6g} 1" solimp="0.95 0.99 0.001"/>
+    <flexcomp name="rod" type="direct" dim="1" radius="{R0}" mass="{mass:.9g}" point="{pt}">
+      <contact condim="1" solref="{ct:.6g} 1" solimp="0.95 0.99 0.001" selfcollide="none"/>
+      <edge equality="true" solref="{-k:.9g} {-2 * math.sqrt(k):.9g}" solimp="0.99 0.999 0.0001"/>
+      <elasticity young="{E}" poisson="0" shear="{E / (2 * (1 + NU)):.9g}" damping="0"/>
+      <pin id="0 1"/>
+    </flexcomp>
+  </worldbody>
+</mujoco>"""
+    return xml, dl
+
+
+def run_mujoco(n: int, t_end: float, damping: float) -> dict:
+    import mujoco
+    from coilbench.mujoco.rod import RodIndex
+    c0, w0 = time.process_time(), time.perf_counter()
+    dt = math.sqrt(LGB / G) / 20.0
+    xml, dl = mujoco_xml(n, dt)
+    m = mujoco.MjModel.from_xml_string(xml)
+    idx = RodIndex(m)
+    mv = RHO * A * dl
+    for i in range(idx.n_nodes):
+        if idx.vert_dadr[i, 0] >= 0:
+            m.dof_damping[idx.vert_dadr[i]] = damping * mv
+    d = mujoco.MjData(m)
+    start = initial_curve(np.arange(n + 1) * dl)
+    ok = idx.vert_qadr[:, 0] >= 0
+    d.qpos[idx.vert_qadr[ok].ravel()] = (start[ok] - idx.rest_positions[ok]).ravel()
+    mujoco.mj_forward(m, d)
+    steps = int(math.ceil(t_end / dt))
+    mujoco.mj_step(m, d, steps)
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    x = idx.positions(d)
+    ok = bool(np.all(np.isfinite(x)))
+    le = np.linalg.norm(np.diff(x, axis=0), axis=1)
+    # the pinned first edge starts at the clamp point: vertex 0 is the clamp (free length L)
+    return {"status": "ok" if ok else "diverged", "message": f"{steps} steps of {dt:.3g} s, max edge strain "
+            f"{float(np.max(np.abs(le / dl - 1))):.2g}, {d.ncon} contacts", "cpu_s": cpu, "wall_s": wall,
+            "tip": tip_in_plane(x[-1]).tolist()}
+
+
+# ------------------------------------------------------------------ main
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--accuracy", default="1e-2,1e-3", help="tip errors / L to reach, comma separated")
+    ap.add_argument("--quick", action="store_true", help="fewer levels")
+    ap.add_argument("--levels", default=None, help="segment counts, comma separated (overrides the default ladder)")
+    ap.add_argument("--peers", default="der,pyelastica,mujoco4")
+    ap.add_argument("--t-relax", type=float, default=10.0, help="dynamic-relaxation time [s] (default 10)")
+    ap.add_argument("--damping", type=float, default=4.0, help="relaxation damping rate [1/s] (default 4)")
+    ap.add_argument("--out", default="runs/peers")
+    a = ap.parse_args(argv)
+    accs = [float(v) for v in a.accuracy.split(",")]
+    if not all(0 < v < 1 for v in accs):
+        raise SystemExit(f"--accuracy: each must be in (0, 1) [-], got {a.accuracy}")
+    if a.levels:
+        ns = tuple(int(v) for v in a.levels.split(","))
+    else:
+        ns = (25, 50, 100) if a.quick else (25, 50, 100, 200, 400)
+    peers = [p.strip() for p in a.peers.split(",") if p.strip()]
+    for p in peers:
+        if p not in ("der", "pyelastica", "mujoco4"):
+            raise SystemExit(f"--peers: each must be der, pyelastica or mujoco4 [-], got {p!r}")
+    ref = reference()
+    inext = reference(extensible=False)
+    ref["inextensible_tip_shift_over_L"] = float(np.linalg.norm(inext["tip"] - ref["tip"]) / L)
+    print(f"(the inextensible elastica's tip is {ref['inextensible_tip_shift_over_L']:.3g} L away: the size of the "
+          "error of a solver without axial elasticity)", flush=True)
+    print(f"reference (extensible elastica, free touchdown): tip = ({ref['tip'][0]:.6f}, {ref['tip'][1]:.6f}) m, "
+          f"touchdown at s* = {ref['s_star']:.6f} m, x = {ref['touchdown_x']:.6f} m, R = {ref['R']:.4g} N "
+          f"(L_gb = {LGB:.4f} m)", flush=True)
+    fns = {"der": run_der, "pyelastica": lambda n: run_pyelastica(n, a.t_relax, a.damping),
+           "mujoco4": lambda n: run_mujoco(n, a.t_relax, a.damping)}
+    rows = []
+    if "der" in peers:
+        run_der(10)   # numba compile / cache load, not charged to any level
+    for name in peers:
+        for n in ns:
+            try:
+                r = fns[name](n)
+            except Exception as exc:  # a contestant's failure is a result, not a crash of the benchmark
+                r = {"status": "failed", "message": f"{type(exc).__name__}: {exc}", "cpu_s": float("nan"),
+                     "wall_s": float("nan"), "tip": [float("nan")] * 2, "traceback": traceback.format_exc()}
+            r["tip_error_over_L"] = (float(np.linalg.norm(np.array(r["tip"]) - ref["tip"]) / L)
+                                     if r["status"] == "ok" else float("nan"))
+            r.update(peer=name, n_segments=n)
+            rows.append(r)
+            print(f"{name:10s} N={n:4d} {r['status']:8s} cpu {r['cpu_s']:.3g} s wall {r['wall_s']:.3g} s "
+                  f"tip err/L {r['tip_error_over_L']:.3g}  ({r['message'][:120]})", flush=True)
+    lines = [f"# Peers: clamped rod on a frictionless floor (L = 1 m, E = 1.3 MPa, r0 = 1.6 mm, "
+             f"rho = 1180 kg/m^3, clamp at h = {H} m)", "",
+             f"Reference tip (extensible elastica BVP, free touchdown): ({ref['tip'][0]:.6f}, {ref['tip'][1]:.6f}) m, "
+             f"touchdown at s* = {ref['s_star']:.5f} m; the inextensible elastica's tip is "
+             f"{ref['inextensible_tip_shift_over_L']:.3g} L away from it. Dynamic relaxation: {a.t_relax:g} s at damping "
+             f"{a.damping:g} 1/s.", "",
+             "| peer | N | status | CPU [s] | wall [s] | tip error / L | note |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['peer']} | {r['n_segments']} | {r['status']} | {r['cpu_s']:.3g} | {r['wall_s']:.3g} | "
+                     f"{r['tip_error_over_L']:.3g} | {r['message'][:150].replace('|', '/')} |")
+    summary = {}
+    for acc in accs:
+        lines += ["", f"Cost to reach tip error <= {acc:g} L (cheapest level, CPU):"]
+        best = {}
+        for name in peers:
+            ok = [r for r in rows if r["peer"] == name and r["tip_error_over_L"] <= acc]
+            best[name] = min(ok, key=lambda r: r["cpu_s"]) if ok else None
+        d = best.get("der")
+        for name, b in best.items():
+            if b is None:
+                lines.append(f"- {name}: not reached at any level")
+            else:
+                ratio = f", {b['cpu_s'] / d['cpu_s']:.3g} x the DER's CPU time" if d is not None and name != "der" else ""
+                lines.append(f"- {name}: N = {b['n_segments']}, {b['cpu_s']:.3g} s CPU ({b['wall_s']:.3g} s wall){ratio}")
+        summary[str(acc)] = {k: (None if v is None else {"n": v["n_segments"], "cpu_s": v["cpu_s"]}) for k, v in best.items()}
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "peers_floor.md").write_text("\n".join(lines) + "\n")
+    (out / "peers_floor.json").write_text(json.dumps({"reference": {**ref, "tip": ref["tip"].tolist()},
+                                                      "rows": rows, "cost": summary}, indent=2))
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
