@@ -103,6 +103,31 @@ def run_mujoco(n: int, t_end: float, damping: float) -> dict:
             "cpu_s": cpu, "wall_s": wall, "tip": [r["tip_x_m"], -r["tip_deflection_m"]]}
 
 
+
+def cost_summary(rows: list[dict], peers, accs, lines: list[str]) -> dict:
+    """Append the per-level table and, for each accuracy target acc [fraction of L], the cheapest level (CPU)
+    of each peer that reaches it, with its ratio to the DER's, to ``lines``; return {acc: {peer: {n, cpu_s}}}.
+    Shared by peers_cantilever.py and peers_floor.py."""
+    for r in rows:
+        lines.append(f"| {r['peer']} | {r['n_segments']} | {r['status']} | {r['cpu_s']:.3g} | {r['wall_s']:.3g} | "
+                     f"{r['tip_error_over_L']:.3g} | {r['message'][:150].replace('|', '/')} |")
+    cost = {}
+    for acc in accs:
+        lines += ["", f"Cost to reach tip error <= {acc:g} L (cheapest level, CPU):"]
+        best = {}
+        for name in peers:
+            ok = [r for r in rows if r["peer"] == name and r["tip_error_over_L"] <= acc]
+            best[name] = min(ok, key=lambda r: r["cpu_s"]) if ok else None
+        d = best.get("der")
+        for name, b in best.items():
+            if b is None:
+                lines.append(f"- {name}: not reached at any level")
+            else:
+                ratio = f", {b['cpu_s'] / d['cpu_s']:.3g} x the DER's CPU time" if d is not None and name != "der" else ""
+                lines.append(f"- {name}: N = {b['n_segments']}, {b['cpu_s']:.3g} s CPU ({b['wall_s']:.3g} s wall){ratio}")
+        cost[str(acc)] = {k: (None if v is None else {"n": v["n_segments"], "cpu_s": v["cpu_s"]}) for k, v in best.items()}
+    return cost
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--accuracy", default="1e-2,1e-3", help="tip errors / L to reach [-], comma separated")
@@ -149,24 +174,7 @@ def main() -> int:
              f"Reference tip (extensible elastica BVP): ({ref[0]:.6f}, {ref[1]:.6f}) m. "
              f"Dynamic relaxation: {t_relax:g} s at damping {a.damping:g} 1/s.", "",
              "| peer | N | status | CPU [s] | wall [s] | tip error / L | note |", "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['peer']} | {r['n_segments']} | {r['status']} | {r['cpu_s']:.3g} | {r['wall_s']:.3g} | "
-                     f"{r['tip_error_over_L']:.3g} | {r['message'][:150].replace('|', '/')} |")
-    cost = {}
-    for acc in accs:
-        lines += ["", f"Cost to reach tip error <= {acc:g} L (cheapest level, CPU):"]
-        best = {}
-        for name in peers:
-            ok = [r for r in rows if r["peer"] == name and r["tip_error_over_L"] <= acc]
-            best[name] = min(ok, key=lambda r: r["cpu_s"]) if ok else None
-        d = best.get("der")
-        for name, b in best.items():
-            if b is None:
-                lines.append(f"- {name}: not reached at any level")
-            else:
-                ratio = f", {b['cpu_s'] / d['cpu_s']:.3g} x the DER's CPU time" if d is not None and name != "der" else ""
-                lines.append(f"- {name}: N = {b['n_segments']}, {b['cpu_s']:.3g} s CPU ({b['wall_s']:.3g} s wall){ratio}")
-        cost[str(acc)] = {k: (None if v is None else {"n": v["n_segments"], "cpu_s": v["cpu_s"]}) for k, v in best.items()}
+    cost = cost_summary(rows, peers, accs, lines)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "peers_cantilever.md").write_text("\n".join(lines) + "\n")

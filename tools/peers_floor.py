@@ -50,6 +50,8 @@ from pathlib import Path
 
 import numpy as np
 
+from peers_cantilever import cost_summary  # tools/ is on sys.path when run as a script
+
 L, E, R0, RHO, NU, G = 1.0, 1.3e6, 1.6e-3, 1180.0, 0.5, 9.81
 H = 0.3
 A = math.pi * R0 ** 2
@@ -320,24 +322,7 @@ def main(argv=None) -> int:
              f"{ref['inextensible_tip_shift_over_L']:.3g} L away from it. Dynamic relaxation: {a.t_relax:g} s at damping "
              f"{a.damping:g} 1/s.", "",
              "| peer | N | status | CPU [s] | wall [s] | tip error / L | note |", "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['peer']} | {r['n_segments']} | {r['status']} | {r['cpu_s']:.3g} | {r['wall_s']:.3g} | "
-                     f"{r['tip_error_over_L']:.3g} | {r['message'][:150].replace('|', '/')} |")
-    summary = {}
-    for acc in accs:
-        lines += ["", f"Cost to reach tip error <= {acc:g} L (cheapest level, CPU):"]
-        best = {}
-        for name in peers:
-            ok = [r for r in rows if r["peer"] == name and r["tip_error_over_L"] <= acc]
-            best[name] = min(ok, key=lambda r: r["cpu_s"]) if ok else None
-        d = best.get("der")
-        for name, b in best.items():
-            if b is None:
-                lines.append(f"- {name}: not reached at any level")
-            else:
-                ratio = f", {b['cpu_s'] / d['cpu_s']:.3g} x the DER's CPU time" if d is not None and name != "der" else ""
-                lines.append(f"- {name}: N = {b['n_segments']}, {b['cpu_s']:.3g} s CPU ({b['wall_s']:.3g} s wall){ratio}")
-        summary[str(acc)] = {k: (None if v is None else {"n": v["n_segments"], "cpu_s": v["cpu_s"]}) for k, v in best.items()}
+    summary = cost_summary(rows, peers, accs, lines)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "peers_floor.md").write_text("\n".join(lines) + "\n")
