@@ -25,7 +25,7 @@ import numpy as np
 from . import _kernels as K
 from . import stepper as S
 from .errors import DERParameterError
-from .stepper import Constraints, Loads, StepReport, StepStatus
+from .stepper import Constraints, Loads, StepReport
 
 
 def check_planar_belt(belt_speed: float, speed: float, perturbation: float) -> None:
@@ -124,35 +124,11 @@ def static_step(rod, dt: float, *, constraints: Constraints, env, settings, load
         fixed[3::4] = True
         target[3::4] = np.where(constraints.fixed[3::4], target[3::4], rod.theta)
     loads = loads or Loads()
-    saved = S._save(rod)
-    total, deepest = [0], [0]
 
-    def advance(h, tgt, depth):
-        q0 = rod.q()
-        u0 = rod.qdot()
-        fext = loads.vector(rod, env)
-        ok, q, it, res, info = _static_newton(rod, q0, q0 + h * u0, fixed, tgt, h, settings, loads, fext, inertia)
-        total[0] += it
-        if ok:
-            S._commit(rod, q, (q - q0) / h, info)
-            return True, res, ""
-        if depth >= settings.max_cuts:
-            return False, res, info
-        deepest[0] = max(deepest[0], depth + 1)
-        mid = q0.copy()
-        mid[fixed] = q0[fixed] + 0.5 * (tgt[fixed] - q0[fixed])
-        ok, res, msg = advance(0.5 * h, mid, depth + 1)
-        if not ok:
-            return False, res, msg
-        return advance(0.5 * h, tgt, depth + 1)
+    def newton(q0, u0, tgt, h):
+        return _static_newton(rod, q0, q0 + h * u0, fixed, tgt, h, settings, loads, loads.vector(rod, env), inertia)
 
-    ok, res, msg = advance(dt, target, 0)
-    if not ok:
-        S._restore(rod, saved)
-        return StepReport(StepStatus.FAILED, total[0], deepest[0], res,
-                          f"quasi-static Newton failed after {settings.max_cuts} step cuts (dt down to "
-                          f"{dt / 2 ** settings.max_cuts:.3g} s): {msg}; residual {res:.3g} N")
-    return StepReport(StepStatus.CONVERGED, total[0], deepest[0], res, "")
+    return S.step_with_cuts(rod, dt, fixed, target, settings, newton, "quasi-static Newton")
 
 
 def belt_step(sim, c: Constraints) -> StepReport:

@@ -428,6 +428,20 @@ def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, set
     if not settings.twist:
         target[3::4] = np.where(constraints.fixed[3::4], target[3::4], rod.theta)
     loads = loads or Loads()
+
+    def newton(q0, u0, tgt, h):
+        return _newton_dynamic(rod, q0, u0, fixed, tgt, h, env, settings, loads, loads.vector(rod, env))
+
+    return step_with_cuts(rod, dt, fixed, target, settings, newton, "Newton")
+
+
+def step_with_cuts(rod: Rod, dt: float, fixed: np.ndarray, target: np.ndarray, settings: NewtonSettings,
+                   newton, label: str) -> StepReport:
+    """Advance rod by dt [s] with newton(q0, u0, target, h) -> (ok, q, iterations, residual, work or message),
+    the constrained DOFs fixed (n_dofs,) going to target (n_dofs,). On failure the step is halved, the
+    constrained values interpolated linearly, up to settings.max_cuts times; on final failure the rod is left
+    at the start of the step and a FAILED report (naming label) is returned. Shared by :func:`step` and
+    :func:`solvers.der.quasistatic.static_step`."""
     saved = _save(rod)
     total_iters = [0]
     deepest = [0]
@@ -435,8 +449,7 @@ def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, set
     def advance(h, tgt, depth):
         q0 = rod.q()
         u0 = rod.qdot()
-        fext = loads.vector(rod, env)
-        ok, q, it, res, msg = _newton_dynamic(rod, q0, u0, fixed, tgt, h, env, settings, loads, fext)
+        ok, q, it, res, msg = newton(q0, u0, tgt, h)
         total_iters[0] += it
         if ok:
             _commit(rod, q, (q - q0) / h, msg)  # msg is the work space holding the frames at q
@@ -455,7 +468,7 @@ def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, set
     if not ok:
         _restore(rod, saved)
         return StepReport(StepStatus.FAILED, total_iters[0], deepest[0], res,
-                          f"Newton failed after {settings.max_cuts} step cuts (dt down to "
+                          f"{label} failed after {settings.max_cuts} step cuts (dt down to "
                           f"{dt / 2 ** settings.max_cuts:.3g} s): {msg}; residual {res:.3g} N")
     return StepReport(StepStatus.CONVERGED, total_iters[0], deepest[0], res, "")
 
