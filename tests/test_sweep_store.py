@@ -177,3 +177,16 @@ def test_a_file_that_is_not_a_store_is_refused(tmp_path):
         ResultStore(bad)
     with pytest.raises(StoreError, match=r"--store: no results store at"):
         ResultStore(tmp_path / "none.sqlite", create=False)
+
+
+def test_resuming_a_sweep_whose_points_changed_is_refused_clearly(tmp_path):
+    # the same sweep name and point indices, but other parameters (as after an edit of [set], or a new scene
+    # key in coilbench's schema): refused with the sweep named, never a crash or a silent mix of results
+    store = tmp_path / "s.sqlite"
+    run_sweep(_spec(), store, workers=0, quiet=True)
+    changed = parse_spec(SPEC.format(name="s").replace('"run.duration" = 1.0', '"run.duration" = 2.0'))
+    with pytest.raises(StoreError, match=r"sweep 's' in .*: point 0 is stored with other parameters"):
+        run_sweep(changed, store, workers=0, quiet=True)
+    with ResultStore(store) as st:   # nothing of the refused sweep was written
+        rows = st.rows("s")
+        assert len(rows) == 3 and all(r["status"] == "ok" for r in rows)

@@ -202,6 +202,14 @@ class ResultStore:
                     (spec.name, pt.index, pt.key, pt.chain, pt.chain_pos, pt.direction, spec.scene, backend,
                      _dumps(pt.values), _dumps(params), _dumps(derived), derived.get("Lgb_m"),
                      derived.get("H_bar"), derived.get("epsilon"), derived.get("kappa_n_bar"), out_dirs[pt.index]))
+                if cur.rowcount == 0:
+                    old = db.execute("SELECT run_key FROM runs WHERE sweep=? AND idx=?", (spec.name, pt.index)).fetchone()
+                    if old is not None and old[0] != pt.key:
+                        raise StoreError(
+                            f"sweep '{spec.name}' in {self.path}: point {pt.index} is stored with other parameters "
+                            f"(run key {old[0]}, now {pt.key}): the spec's points or coilbench's parameter set (a "
+                            f"new or changed scene key) changed since it was run, so its results cannot be resumed; "
+                            f"give the sweep a new name in [sweep] name, or use another --store")
                 new += cur.rowcount
         return new
 
