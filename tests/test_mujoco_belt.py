@@ -173,7 +173,9 @@ def test_derived_settings_follow_the_physics():
     assert c.edge_stiffness == pytest.approx(2 * a.edge_stiffness)        # k ~ H
     assert a.contact_timeconst == pytest.approx(2 * a.timestep)
     lgb = load_scene("belt-meander").derived()["Lgb_m"]
-    assert a.timestep == pytest.approx(min(1e-2, math.sqrt(lgb / 9.81) / 20))
+    # 20 steps per T_gb, and the string-wave crossing time of one edge under the nozzle tension (issue 10)
+    assert a.timestep == pytest.approx(min(1e-2, math.sqrt(lgb / 9.81) / 20, 2.5e-3 / math.sqrt(9.81 * 0.5)))
+    assert a.timestep < math.sqrt(lgb / 9.81) / 20     # the wave bound is the active one here
     assert a.rolling_friction == pytest.approx(0.5 * 1.6e-3)
 
 
@@ -327,3 +329,52 @@ def test_heel_twist_readout_is_zero_for_a_twist_free_3d_rod():
     ref_part = float(np.sum(idx.reference_twist(d)))
     assert abs(theta_part) > 0.1 and abs(ref_part) > 0.1          # a genuinely 3-D configuration
     assert abs(np.sum(idx.vertex_twist(d))) < 1e-6 * abs(theta_part)
+
+
+def test_startup_substeps_resolve_the_segment_bending_time():
+    """Closed forms of the start-up rule (coilbench.mujoco.settings.startup_substeps), and the step still
+    advances by exactly one timestep while split."""
+    from coilbench.mujoco.belt import BeltSim
+    from coilbench.mujoco.settings import derive_settings, segment_bending_time
+    sc = belt(run__duration=0.1)
+    p = sc.params
+    r, E, rho, dl = p["rod.radius"], p["rod.young"], p["rod.density"], p["numerics.dl"]
+    t_seg = dl ** 2 * math.sqrt(rho * math.pi * r ** 2 / (E * math.pi * r ** 4 / 4))
+    assert segment_bending_time(sc) == pytest.approx(t_seg, rel=1e-12)
+    s = derive_settings(sc)
+    assert s.startup_substeps == math.ceil(2 * s.timestep / t_seg) and s.startup_substeps > 1
+    assert s.startup_time == pytest.approx(math.sqrt(sc.derived()["Lgb_m"] / 9.81), rel=1e-12)
+    sim = BeltSim.from_scene(sc)
+    for k in range(1, 4):
+        sim.step()
+        assert sim.t == pytest.approx(k * s.timestep, rel=1e-9) and sim.m.opt.timestep == s.timestep
+
+
+def _startup_strain(scene, settings, n_steps):
+    """Largest edge strain of the whole rod (held part included) over the first n_steps steps."""
+    from coilbench.mujoco.belt import BeltSim
+    sim = BeltSim.from_scene(scene, settings)
+    worst = 0.0
+    for _ in range(n_steps):
+        sim.step()
+        e = np.linalg.norm(np.diff(sim.positions(), axis=0), axis=1) / sim.dl - 1.0
+        worst = max(worst, float(np.max(np.abs(e))))
+    return worst
+
+
+@pytest.mark.parametrize("case", ["curved rest, straight start", "short rod, perturbed start"])
+def test_start_transient_keeps_the_edges_inextensible(case):
+    """issue 10, points kappa_n_bar = 2 and H_bar = 2 of the stability matrix at the preset's dl = 5 mm: the
+    start pose is out of bending equilibrium at the segment scale. With the derived start-up substeps the
+    edges stay within 1 % over the start-up (and the held rod, read between steps, on its path); the control
+    without them stretches an edge by several % in the first step (11.2 % and 2.8 % measured)."""
+    import dataclasses
+    from coilbench.mujoco.settings import derive_settings
+    base = load_scene("belt-meander")
+    lgb = base.derived()["Lgb_m"]
+    over = ({"rod.kappa_n": 2.0 / lgb} if case.startswith("curved") else {"deploy.height": 2.0 * lgb})
+    sc = load_scene("belt-meander", {**over, "run.duration": 0.1})
+    s = derive_settings(sc)
+    n = int(math.ceil(s.startup_time / s.timestep)) + 2
+    assert _startup_strain(sc, s, n) < 0.01
+    assert _startup_strain(sc, dataclasses.replace(s, startup_substeps=1), 1) > 0.02

@@ -162,6 +162,24 @@ class BeltSim:
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> None:
+        """Advance by settings.timestep. During the start-up (t < settings.startup_time) the step is taken as
+        settings.startup_substeps MuJoCo steps of timestep / startup_substeps (see
+        :func:`coilbench.mujoco.settings.startup_substeps`): the start pose is not in bending equilibrium at
+        the segment scale, and its relaxation is faster than the time step."""
+        s, d = self.settings, self.d
+        n = s.startup_substeps if d.time < s.startup_time - 1e-9 * s.timestep else 1
+        if n > 1:
+            self.m.opt.timestep = s.timestep / n
+            try:
+                for _ in range(n):
+                    self._substep()
+            finally:
+                self.m.opt.timestep = s.timestep
+        else:
+            self._substep()
+        self.steps += 1
+
+    def _substep(self) -> None:
         import mujoco
         d = self.d
         # release every held vertex that will have passed the release height at the end of this step
@@ -182,9 +200,13 @@ class BeltSim:
         t0 = time.perf_counter()
         mujoco.mj_step(self.m, d)
         self.wall_step_s += time.perf_counter() - t0
+        # the kinematically held vertices answered their neighbours within the step (a rest shape curved
+        # at kappa_n pushes the straight held rod: its top end moved by 0.6 dl per step, 11 % edge strain,
+        # at kappa_n_bar = 2); put them back on their prescribed path, so the state read between steps is
+        # the prescribed one (the next step overwrote them anyway: the dynamics is unchanged)
+        self._drive_held(d.time)
         if self.settings.freeze and self.n_frozen:
             self._apply_frozen()        # within the step they answered their neighbours; put them back
-        self.steps += 1
 
     def _freeze(self) -> None:
         """Freeze the vertices more than ``freeze_behind`` vertices behind the contact point that also stick

@@ -3,9 +3,12 @@
 Every numeric key defaults to 0, which means "derive from the physical parameters"; the rules are
 in :func:`coilbench.mujoco.settings.derive_settings` and repeated here in each key's doc:
 
-- ``mujoco.timestep``: min(numerics.dt, T_gb / 20) with the gravito-bending time T_gb = sqrt(L_gb/g)
-  (belt) or the first bending period of the rod (cantilever): 20 steps per fastest physical time of the
-  scene. MuJoCo's discrete integrator is stable well beyond this; the bound is for accuracy.
+- ``mujoco.timestep``: min(numerics.dt, T_gb / 20, dl / sqrt(g H)) with the gravito-bending time
+  T_gb = sqrt(L_gb/g) (belt) or the first bending period of the rod (cantilever): 20 steps per fastest
+  physical time of the scene, for accuracy; and, for belt scenes, the time a string wave under the
+  nozzle tension rho A g H crosses one edge (the tension acts explicitly: unresolved, the shortest lateral
+  waves grow; coilbench.mujoco.settings.tension_wave_time). During the first T_gb each belt step is split
+  into ceil(2 timestep / T_seg) substeps, T_seg = dl^2 sqrt(rho A / EI) (settings.startup_substeps).
 - ``mujoco.edge_stiffness``: the direct-stiffness solref (-k, -2 sqrt(k)) of the inextensibility
   (edge-equality) constraints, with k = g L_susp / (max_stretch dl^2): the stiffness at which the weight of
   the suspended rod (length L_susp = H, or the cantilever length) stretches an edge by max_stretch.
@@ -21,8 +24,8 @@ in :func:`coilbench.mujoco.settings.derive_settings` and repeated here in each k
 from .base import ConfigError, P
 
 SECTIONS = {"mujoco": [
-    P("mujoco.timestep", 0.0, "s", "MuJoCo time step; 0 = derive: min(numerics.dt, T/20), T = sqrt(L_gb/g) "
-      "(belt) or the first bending period (cantilever)", lo=0.0, hi=1.0),
+    P("mujoco.timestep", 0.0, "s", "MuJoCo time step; 0 = derive: min(numerics.dt, T/20, belt: dl/sqrt(g H)), "
+      "T = sqrt(L_gb/g) (belt) or the first bending period (cantilever)", lo=0.0, hi=1.0),
     P("mujoco.max_stretch", 1e-3, "-", "target largest edge strain under the suspended weight, used to derive "
       "the inextensibility constraint stiffness", lo=1e-6, hi=0.1),
     P("mujoco.edge_stiffness", 0.0, "1/s^2", "direct stiffness k of the edge-equality constraints (solref "
