@@ -35,13 +35,9 @@ def default_out_dir(scene_name: str, backend: str) -> Path:
     return Path("runs") / f"{scene_name}-{backend}"
 
 
-def run_scene(scene, backend: str, out_dir: Path, *, record=None, quiet: bool = False, initial_state=None,
-              record_options=None):
-    """Run one scene on one backend, write outputs, return the summary dict.
-
-    initial_state: a previous run's output folder to start from (sweep hysteresis mode); passed to the
-    backend as ``run(..., initial_state=...)`` only when given.
-    """
+def run_scene(scene, backend: str, out_dir: Path, *, record=None, quiet: bool = False, record_options=None):
+    """Run one scene on one backend, write outputs, return the summary dict. (A run continues from a saved
+    state through the scene key run.initial_state, which the sweep's hysteresis mode sets.)"""
     from .backends import load_backend
     from .progress import Progress
     from .result import Status, write_outputs, RunResult
@@ -55,8 +51,7 @@ def run_scene(scene, backend: str, out_dir: Path, *, record=None, quiet: bool = 
     t0 = time.perf_counter()
     result = None
     try:
-        extra = {} if initial_state is None else {"initial_state": initial_state}
-        result = mod.run(scene, out_dir, recorder=recorder, progress=progress, **extra)
+        result = mod.run(scene, out_dir, recorder=recorder, progress=progress)
     except ConfigError:
         raise
     except Exception as exc:  # never lose the summary: report the failure as a status
