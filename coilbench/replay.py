@@ -231,8 +231,8 @@ def _parse(path: Path, chunks, allow_incomplete: bool) -> Recording:
             temporal.setdefault(ch.entity_path, []).append(rb)
     meta_col = static.get("/coilbench/meta", {}).get("TextDocument:text")
     if meta_col is None:
-        raise ConfigError(f"recording '{path}': no /coilbench/meta document; this .rrd was not written by "
-                          "coilbench's recorder")
+        raise ConfigError(f"recording '{path}': no /coilbench/meta document; the file is truncated or damaged "
+                          "or it was not written by coilbench's recorder")
     try:
         meta = json.loads(_first(meta_col))
     except (json.JSONDecodeError, TypeError) as exc:
