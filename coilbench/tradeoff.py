@@ -411,6 +411,16 @@ def _pareto_png(results, path: Path, *, budget: float, title: str, rec=None) -> 
     plt.close(fig)
 
 
+def check_shortcuts(scene_spec: str, shortcuts: list[dict], base_overrides: dict) -> None:
+    """ConfigError naming the shortcut if a scene with it applied is refused (call before any work)."""
+    from .scene import load_scene
+    for sc in shortcuts:
+        try:
+            load_scene(scene_spec, {**base_overrides, **sc})
+        except ConfigError as exc:
+            raise ConfigError(f"--shortcut: {sc}: {exc}") from None
+
+
 def run_shortcuts(scene_spec: str, backend: str, shortcuts: list[dict], base_overrides: dict,
                   out_dir: Path, warmup: bool = True) -> list[dict]:
     """Each shortcut as a pair (time saved, metric change) against the scene without it.
@@ -418,13 +428,8 @@ def run_shortcuts(scene_spec: str, backend: str, shortcuts: list[dict], base_ove
     Returns one dict per shortcut: ``shortcut`` (overrides), ``status``, ``wall_time_s`` and
     ``baseline_wall_time_s`` [s], ``time_saved_frac`` [-] (1 - t/t_baseline), ``metric_change``
     (accuracy metric -> relative change [-] against the baseline run)."""
-    from .scene import load_scene
     scene, backend = _scene_for(scene_spec, backend, base_overrides)
-    for sc in shortcuts:  # validate before running any
-        try:
-            load_scene(scene_spec, {**base_overrides, **sc})
-        except ConfigError as exc:
-            raise ConfigError(f"--shortcut: {sc}: {exc}") from None
+    check_shortcuts(scene_spec, shortcuts, base_overrides)  # validate before running any
     wu = _warmup_overrides(scene, base_overrides) if warmup else None
     base, _ = _run_child(scene_spec, backend, base_overrides, out_dir / "baseline", wu)
     rows = []

@@ -65,6 +65,10 @@ def test_cli_refuses_bad_input_before_any_work(tmp_path, capsys):
     assert "--n-levels: must be an integer >= 2 [-], got 1" in capsys.readouterr().err
     assert cli.main(["tradeoff", "cantilever", "--backend", "whip", "--out", str(out)]) == 2
     assert "--backend whip cannot run a scene of kind 'cantilever'" in capsys.readouterr().err
+    # a shortcut the scene refuses (planar mode on a meandering belt, eps > 0) stops before the ladder runs
+    assert cli.main(["tradeoff", "belt-meander", "--backend", "der", "--shortcut", "run.planar=true",
+                     "--out", str(out)]) == 2
+    assert "--shortcut: {'run.planar': True}: run.planar" in capsys.readouterr().err
     assert not out.exists()
 
 

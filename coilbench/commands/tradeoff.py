@@ -29,6 +29,8 @@ def _cmd(args) -> int:
         raise ConfigError(f"--n-levels: must be an integer >= 2 [-], got {args.n_levels}")
     levels = T.parse_levels(args.levels) if args.levels else None
     base = parse_set(args.set)
+    shortcuts = [parse_set(s.split(",")) for s in args.shortcut]
+    T.check_shortcuts(args.scene, shortcuts, base)  # a refused shortcut stops before the ladder runs
     out = Path(args.out or f"runs/tradeoff-{Path(args.scene).stem}-{args.backend or 'default'}")
     res = T.run_tradeoff(args.scene, args.backend, levels=levels, n_levels=args.n_levels, base_overrides=base,
                          out_dir=out, progress=Progress("tradeoff"))
@@ -36,8 +38,7 @@ def _cmd(args) -> int:
     data = T.write_report(res, out, budget=budget, title=f"{args.scene} / {backend}")
     print((out / "tradeoff.md").read_text())
     if args.shortcut:
-        rows = T.run_shortcuts(args.scene, backend,
-                               [parse_set(s.split(",")) for s in args.shortcut], base, out / "shortcuts")
+        rows = T.run_shortcuts(args.scene, backend, shortcuts, base, out / "shortcuts")
         (out / "shortcuts.json").write_text(json.dumps(rows, indent=2) + "\n")
         for r in rows:
             print(f"shortcut {r['shortcut']}: time saved {100 * (r['time_saved_frac'] or 0):.1f}%, "
