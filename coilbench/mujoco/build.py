@@ -96,24 +96,14 @@ def arc_points(n_nodes: int, dl: float, kappa: float) -> np.ndarray:
 
 
 def smooth_perturbation(n_free_nodes: int, amplitude: float, seed: int) -> np.ndarray:
-    """The DER's symmetry-breaking field (solvers.der.belt.BeltSimulation._smooth_perturbation), (n, 2) [m]:
+    """The DER's symmetry-breaking field (solvers.der.belt.smooth_lateral_field, which the DER uses), (n, 2) [m]:
     in x and in y, a sum of the first three sine modes sin(k pi u), u = i / (n - 1) from the tip (u = 0) to
     the nozzle (u = 1), with standard-normal weights drawn from ``default_rng(seed)`` in the DER's order (x
     then y), each scaled so that its largest absolute value is ``amplitude``. Both mirror symmetries (x-z and
     y-z) are broken, and the same seed gives the same shape in both backends (the DER applies it to its nodes
     from the belt to the nozzle, MuJoCo to its free vertices from the tip to the nozzle)."""
-    out = np.zeros((n_free_nodes, 2))
-    if n_free_nodes < 3 or amplitude == 0.0:
-        return out
-    rng = np.random.default_rng(seed)
-    u = np.arange(n_free_nodes) / (n_free_nodes - 1)
-    modes = np.stack([np.sin(k * np.pi * u) for k in (1, 2, 3)], axis=1)
-    for comp in (0, 1):
-        f = modes @ rng.standard_normal(3)
-        peak = float(np.max(np.abs(f)))
-        if peak > 0:
-            out[:, comp] = amplitude * f / peak
-    return out
+    from solvers.der.belt import smooth_lateral_field
+    return smooth_lateral_field(n_free_nodes, amplitude, np.random.default_rng(seed))
 
 
 def belt_layout(scene, settings: MujocoSettings) -> RodLayout:

@@ -60,6 +60,25 @@ class BeltStateError(DERParameterError):
     """A saved belt state that cannot be restored (wrong kind or version, or an incompatible rod)."""
 
 
+def smooth_lateral_field(n: int, amplitude: float, rng) -> np.ndarray:
+    """The belt scenes' symmetry-breaking field, (n, 2) [m]: in x and in y, a sum of the first three sine
+    modes sin(k pi u), u = i / (n - 1), with standard-normal weights drawn from ``rng`` (x first, then y), each
+    scaled so that its largest absolute value is ``amplitude`` [m]. Zeros (and no draw) if n < 3 or
+    amplitude = 0. The DER applies it from the belt to the injector, the MuJoCo generator
+    (coilbench.mujoco.build.smooth_perturbation) from the tip to the nozzle, so one seed gives one shape."""
+    out = np.zeros((n, 2))
+    if n < 3 or amplitude == 0.0:
+        return out
+    u = np.arange(n) / (n - 1)
+    modes = np.stack([np.sin(k * np.pi * u) for k in (1, 2, 3)], axis=1)
+    for comp in (0, 1):
+        f = modes @ rng.standard_normal(3)
+        peak = float(np.max(np.abs(f)))
+        if peak > 0:
+            out[:, comp] = amplitude * f / peak
+    return out
+
+
 @dataclass(frozen=True, kw_only=True)
 class BeltParams:
     """Deployment, belt and numerics (SI units).
@@ -202,8 +221,8 @@ class BeltSimulation:
         (independent per-node noise would kink and stretch the rod by O(perturbation / dl) at fine dl)."""
         out = np.zeros((n_nodes, 3))
         m = n_nodes - self.n_inj  # free nodes are 1 .. m-1
-        if m < 3 or self.p.perturbation == 0.0:
-            return out
+        out[:m, :2] = smooth_lateral_field(m, self.p.perturbation, rng)
+        return out
         u = np.arange(m) / (m - 1)
         modes = np.stack([np.sin(k * np.pi * u) for k in (1, 2, 3)], axis=1)
         for comp in (0, 1):
