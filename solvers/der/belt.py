@@ -223,14 +223,6 @@ class BeltSimulation:
         m = n_nodes - self.n_inj  # free nodes are 1 .. m-1
         out[:m, :2] = smooth_lateral_field(m, self.p.perturbation, rng)
         return out
-        u = np.arange(m) / (m - 1)
-        modes = np.stack([np.sin(k * np.pi * u) for k in (1, 2, 3)], axis=1)
-        for comp in (0, 1):
-            f = modes @ rng.standard_normal(3)
-            peak = float(np.max(np.abs(f)))
-            if peak > 0:
-                out[:m, comp] = self.p.perturbation * f / peak
-        return out
 
     def _initial_centreline(self, r0):
         """Nodes (n, 3) from the belt (node 0, z = r0) up to the top injector node (clamp point at H).
