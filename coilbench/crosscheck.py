@@ -365,6 +365,10 @@ def write_report(scene, runs: list[BackendRun], comps: list[Comparison], extras:
     d = scene.derived()
     if d.get("Lgb_m"):
         lines += ["Derived: " + ", ".join(f"{k} = {_fmt(v)}" for k, v in d.items()), ""]
+    if "numerics.dl" in scene.params:
+        res = [f"{r.backend}: {_fmt((r.summary or {}).get('metrics', {}).get('dl_m') or scene['numerics.dl'])} m"
+               for r in runs]
+        lines += ["Edge length dl: " + "; ".join(res) + " (the belt presets give MuJoCo its own, mujoco.dl)", ""]
     lines += ["## Backends", "", "| backend | status | message |", "|---|---|---|"]
     for r in runs:
         lines.append(f"| {r.backend} | {r.status} | {r.message.replace('|', '/')} |")

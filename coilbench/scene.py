@@ -55,6 +55,15 @@ class Scene:
     def with_overrides(self, overrides: dict[str, Any]) -> "Scene":
         return build_scene(self._raw_tables(), overrides, source=self.source, name=self.name)
 
+    def for_mujoco(self) -> "Scene":
+        """This scene as the MuJoCo backends run it: numerics.dl replaced by ``mujoco.dl`` when that is set
+        (the belt presets give MuJoCo a finer edge than the DER; see the key's doc). Every MuJoCo module reads
+        numerics.dl, so this is the one place the two resolutions part."""
+        dl = self.params.get("mujoco.dl") or 0.0
+        if dl <= 0.0 or dl == self.params["numerics.dl"]:
+            return self
+        return self.with_overrides({"numerics.dl": dl, "mujoco.dl": dl})
+
     def _raw_tables(self) -> dict:
         tables: dict = {"scene": {"name": self.name, "kind": self.kind, "description": self.description,
                                   "backend": self.backend}}
@@ -135,6 +144,10 @@ def build_scene(tables: dict, overrides: dict[str, Any], *, source: str, name: s
         if key not in schema:
             raise unknown_key_error(key, kind)
         raw[key] = v
+    # A preset's [mujoco] dl is MuJoCo's default resolution beside the DER's numerics.dl; a resolution the
+    # caller asks for explicitly applies to every backend (coilbench.schema.mujoco, 'mujoco.dl').
+    if "numerics.dl" in overrides and "mujoco.dl" in schema and "mujoco.dl" not in overrides:
+        raw.pop("mujoco.dl", None)
     params = {}
     for key, p in schema.items():
         params[key] = p.coerce(raw[key]) if key in raw else p.default

@@ -63,6 +63,8 @@ class Outcome:
 def _material_point(base, backend, group, label, *, young=None, density=None, radius=None, duration):
     from .scene import load_scene
     sc = load_scene(base)
+    if backend.startswith("mujoco"):
+        sc = sc.for_mujoco()  # scale MuJoCo's own preset resolution (mujoco.dl), not the DER's
     r = radius or sc["rod.radius"]
     e = young or sc["rod.young"]
     rho = density or sc["rod.density"]
@@ -223,7 +225,8 @@ def check_invariants(scene, summary: dict, out_dir: Path) -> list[str]:
                     # initial state, the nozzle one is being injected): only interior edges are dl long
                     lengths = lengths[1:-1]
                 if lengths.size:
-                    strain = float(np.max(np.abs(lengths / scene["numerics.dl"] - 1.0)))
+                    dl = m.get("dl_m") or scene["numerics.dl"]   # MuJoCo reports its own edge (mujoco.dl)
+                    strain = float(np.max(np.abs(lengths / dl - 1.0)))
                     if strain > lim:
                         bad.append(f"largest edge strain {strain:.3g} > {100 * lim:.3g}% (final state, interior edges)")
     if isinstance(m.get("max_stretch"), (int, float)) and m["max_stretch"] > lim:
@@ -333,7 +336,7 @@ def run_mujoco_probed(scene, backend: str, out_dir: Path) -> tuple[dict, MotionP
     from .result import RunResult, Status, write_outputs
     mod = load_backend(backend, scene.kind)
     out_dir.mkdir(parents=True, exist_ok=True)
-    p = scene.params
+    p = scene.for_mujoco().params   # MuJoCo's own edge (mujoco.dl)
     probe = MotionProbe(p["numerics.dl"], p["rod.density"] * math.pi * p["rod.radius"] ** 2 * p["numerics.dl"])
     t0 = time.perf_counter()
     try:

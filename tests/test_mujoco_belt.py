@@ -153,6 +153,20 @@ def test_generated_models_compile_with_the_scene_parameters(preset):
         assert m.geom_surfacevel[gid][0] == pytest.approx(sc["belt.speed"])
 
 
+@pytest.mark.parametrize("preset", ["belt-meander", "belt-static-curved"])
+def test_mujoco_runs_the_presets_at_mujoco_dl_not_the_ders_dl(preset):
+    # the belt presets give the DER numerics.dl = 10 mm and MuJoCo mujoco.dl = 5 mm (tests/test_scene_resolution.py)
+    sc = load_scene(preset)
+    assert sc["mujoco.dl"] < sc["numerics.dl"]
+    _, layout = model_xml(sc)
+    assert layout.dl == pytest.approx(sc["mujoco.dl"], rel=1e-12)
+    _, same = model_xml(load_scene(preset, {"numerics.dl": sc["mujoco.dl"]}))
+    assert same.n_nodes == layout.n_nodes
+    from coilbench.backends import mujoco4
+    r = mujoco4.run(load_scene(preset, {"deploy.height": 0.05, "run.duration": 0.05}), None)
+    assert r.metrics["dl_m"] == sc["mujoco.dl"]
+
+
 def test_save_model_round_trips(tmp_path):
     from coilbench.backends import mujoco4
     sc = load_scene("belt-meander", SMALL)

@@ -60,14 +60,15 @@ def test_self_weight_strain_above_limit_is_refused_up_front():
     from coilbench.schema import ConfigError
     from solvers import scales
     sc = load_scene("belt-meander")
-    # E such that rho g H / E = 12 % for the preset's rho and H (default limit 10 %)
+    # E such that rho g H / E = 12 % for the preset's rho and H (default limit 10 %); the softer rod's L_gb is
+    # 1.1 cm, so dl is pinned below L_gb/2 (the check under test comes first, the dl check follows)
     e = sc["rod.density"] * scales.G_STANDARD * sc["deploy.height"] / 0.12
     with pytest.raises(ConfigError) as ei:
         load_scene("belt-meander", {"rod.young": e})
     msg = str(ei.value)
     assert msg.startswith("run.max_self_weight_strain: the rod would stretch rho g H / E = 12 %")
     assert "above the allowed 10 % [-]" in msg and "set run.max_self_weight_strain >= 0.12" in msg
-    ok = load_scene("belt-meander", {"rod.young": e, "run.max_self_weight_strain": 0.15})
+    ok = load_scene("belt-meander", {"rod.young": e, "run.max_self_weight_strain": 0.15, "numerics.dl": 2.5e-3})
     assert ok.derived()["self_weight_strain"] == pytest.approx(0.12, rel=1e-12)
 
 
@@ -75,7 +76,7 @@ def test_belt_strain_limit_is_physical_strain_plus_one_percent(tmp_path):
     from solvers import scales
     sc0 = load_scene("belt-meander")
     e = sc0["rod.density"] * scales.G_STANDARD * sc0["deploy.height"] / 0.03   # 3 % self-weight strain
-    sc = load_scene("belt-meander", {"rod.young": e})
+    sc = load_scene("belt-meander", {"rod.young": e, "numerics.dl": 2.5e-3})  # L_gb = 1.7 cm
     dl = sc["numerics.dl"]
     for stretch, n_bad in ((0.035, 0), (0.045, 1)):   # limit 4 %
         pos = _belt_rod(dl, 20)

@@ -49,8 +49,19 @@ def test_lgb_axis_varies_one_material_parameter_at_fixed_hbar_and_kappa(via, key
         for other in ("rod.young", "rod.density", "rod.radius"):
             if other != key:
                 assert s[other] == base[other]
-        # the physical height and curvature follow L_gb
+        # the physical height and curvature follow L_gb, and so does the resolution (dl / L_gb fixed)
         assert s["deploy.height"] == pytest.approx(15.0 * d["Lgb_m"], rel=1e-12)
+        lgb0 = base.derived()["Lgb_m"]
+        assert s["numerics.dl"] / d["Lgb_m"] == pytest.approx(base["numerics.dl"] / lgb0, rel=1e-12)
+        assert s.for_mujoco()["numerics.dl"] / d["Lgb_m"] == pytest.approx(base["mujoco.dl"] / lgb0, rel=1e-12)
+
+
+def test_lgb_axis_keeps_a_numerics_dl_the_spec_gives():
+    text = '[set]\n"numerics.dl" = 0.002\n[grid]\nLgb = [0.01, 0.033]\nH_bar = [15.0]\n'
+    spec = parse_spec(HEAD + text)
+    for pt in expand(spec):
+        s = load_scene(spec.scene, dict(pt.overrides))
+        assert s["numerics.dl"] == 0.002 and s.for_mujoco()["numerics.dl"] == 0.002
 
 
 def test_lgb_spans_the_papers_range_three_orders_of_magnitude_in_rho():

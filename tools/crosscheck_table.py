@@ -92,7 +92,8 @@ def main(argv=None) -> int:
     rows, comps_all = [], []
     for pname in [p for p in a.points.split(",") if p]:
         preset = POINTS[pname]
-        base = load_scene(preset)
+        # both backends at MuJoCo's preset resolution (mujoco.dl, 5 mm) and refined: the table's dl is shared
+        base = load_scene(preset).for_mujoco()
         for level, dl in enumerate((base["numerics.dl"], base["numerics.dl"] / a.refine)):
             over = {"numerics.dl": dl}
             if a.duration:

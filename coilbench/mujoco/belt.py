@@ -72,6 +72,7 @@ class BeltSim:
     @classmethod
     def from_scene(cls, scene, settings: MujocoSettings | None = None) -> "BeltSim":
         import mujoco
+        scene = scene.for_mujoco()
         s = settings or derive_settings(scene)
         xml, layout = belt_model_xml(scene, s)
         sim = cls(scene=scene, settings=s, xml=xml)

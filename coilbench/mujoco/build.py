@@ -300,6 +300,7 @@ def _tostring(root: ET.Element) -> str:
 
 
 def model_xml(scene, settings: MujocoSettings | None = None) -> tuple[str, RodLayout]:
+    scene = scene.for_mujoco()
     if scene.kind == "belt":
         return belt_model_xml(scene, settings)
     if scene.kind == "cantilever":

@@ -62,6 +62,7 @@ def _load(name: str) -> ET.Element:
 def cable_model_xml(scene, settings=None) -> tuple[str, dict]:
     """MJCF text for MuJoCo 3.x and layout info {n_nodes, dl, i_nozzle (top-first index), damping, timestep}."""
     from ..schema import ConfigError
+    scene = scene.for_mujoco()
     s = settings or derive_settings(scene)
     p = scene.params
     if p["rod.kappa_n"] > 0:
@@ -230,6 +231,7 @@ def set_cable_start_pose(m, d, rod: "CableRod", points: np.ndarray, i_clamp: int
 
 def run_cable(scene, *, recorder=None, progress=None) -> RunResult:
     import mujoco
+    scene = scene.for_mujoco()
     s = derive_settings(scene)
     xml, info = cable_model_xml(scene, s)
     m = mujoco.MjModel.from_xml_string(xml)
@@ -261,7 +263,7 @@ def run_cable(scene, *, recorder=None, progress=None) -> RunResult:
         cf = cantilever_closed_form(scene)
         metrics = {"tip_deflection_m": float(CANTILEVER_HEIGHT - x[-1, 2]), "tip_x_m": float(x[-1, 0]),
                    "closed_form_small_deflection_m": cf, "settled": still >= need, "n_nodes": len(x),
-                   "timestep_s": dt, "joint_damping_Nms": info["damping"],
+                   "timestep_s": dt, "dl_m": info["dl"], "joint_damping_Nms": info["damping"],
                    "step_cost_ms": 1e3 * wall / max(k, 1), "cost_per_sim_second_s": wall / max(d.time, 1e-12)}
         metrics["tip_deflection_rel_error_vs_small_deflection"] = metrics["tip_deflection_m"] / cf - 1.0
         msg = f"static sag reached at t = {d.time:.4g} s" if still >= need else "not settled within run.duration"
@@ -336,7 +338,7 @@ def _run_cable_belt(scene, m, d, rod, info, s, *, recorder, progress, n_steps) -
     fed = np.asarray(ser_fed)
     tt = np.asarray(ser_t)
     lgb = scene.derived()["Lgb_m"]
-    metrics = {"n_nodes": len(x), "timestep_s": dt, "joint_damping_Nms": info["damping"],
+    metrics = {"n_nodes": len(x), "timestep_s": dt, "dl_m": info["dl"], "joint_damping_Nms": info["damping"],
                "heel_damping_ratio": 0.5 * CABLE_DAMPING_STEPS * dt * math.sqrt(p.get("run.gravity", 9.81) / lgb),
                "step_cost_ms": 1e3 * wall / max(k, 1), "cost_per_sim_second_s": wall / max(d.time, 1e-12),
                "heel_twist_final_rad": heel_tw,

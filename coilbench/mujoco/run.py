@@ -44,6 +44,7 @@ def pattern_metrics(trace: np.ndarray, lgb: float) -> dict:
 
 def run_belt(scene, *, recorder=None, progress=None) -> RunResult:
     from .belt import BeltSim
+    scene = scene.for_mujoco()
     s = derive_settings(scene)
     sim = BeltSim.from_scene(scene, s)
     T = scene["run.duration"]
@@ -120,7 +121,7 @@ def run_belt(scene, *, recorder=None, progress=None) -> RunResult:
     clamp = np.asarray(ser["clamp_height"]) - sim.H
     metrics = {
         "n_nodes": sim.idx.n_nodes, "n_free_final": sim.i_low, "n_frozen_final": sim.n_frozen,
-        "timestep_s": s.timestep, "contacts_final": int(sim.d.ncon), "constraint_rows_final": int(sim.d.nefc),
+        "timestep_s": s.timestep, "dl_m": scene["numerics.dl"], "contacts_final": int(sim.d.ncon), "constraint_rows_final": int(sim.d.nefc),
         "step_cost_ms": 1e3 * sim.wall_step_s / max(sim.steps, 1),
         "cost_per_sim_second_s": sim.wall_step_s / max(sim.t, 1e-12),
         "max_strain": worst_strain,
@@ -145,6 +146,7 @@ def run_belt(scene, *, recorder=None, progress=None) -> RunResult:
 
 def run_cantilever_result(scene, *, recorder=None, progress=None) -> RunResult:
     from .cantilever import run_cantilever
+    scene = scene.for_mujoco()
     r = run_cantilever(scene, recorder=recorder, progress=progress)
     if not r["finite"]:
         return RunResult(status=Status.DIVERGED, message=f"non-finite state after {r['steps']} steps; reduce "
@@ -157,6 +159,7 @@ def run_cantilever_result(scene, *, recorder=None, progress=None) -> RunResult:
     metrics["tip_deflection_rel_error_vs_small_deflection"] = (
         r["tip_deflection_m"] / r["closed_form_small_deflection_m"] - 1.0 if r["closed_form_small_deflection_m"] else None)
     metrics["timestep_s"] = r["settings"].timestep
+    metrics["dl_m"] = scene["numerics.dl"]
     metrics["step_cost_ms"] = 1e3 * r["wall_step_s"] / max(r["steps"], 1)
     metrics["cost_per_sim_second_s"] = r["wall_step_s"] / max(r["t"], 1e-12)
     return RunResult(status=status, message=msg, metrics=metrics, sim_time_s=r["t"], steps=r["steps"],

@@ -127,7 +127,9 @@ def startup_substeps(scene, timestep: float) -> tuple[int, float]:
 
 
 def derive_settings(scene) -> MujocoSettings:
-    """The settings for ``scene``; each ``mujoco.*`` key at 0 is derived as documented in the schema."""
+    """The settings for ``scene`` (at MuJoCo's edge, ``scene.for_mujoco()``); each ``mujoco.*`` key at 0 is
+    derived as documented in the schema."""
+    scene = scene.for_mujoco()
     p = scene.params
     g = p.get("run.gravity", 9.81) or 9.81
     dl = p["numerics.dl"]

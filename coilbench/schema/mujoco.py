@@ -24,6 +24,10 @@ in :func:`coilbench.mujoco.settings.derive_settings` and repeated here in each k
 from .base import ConfigError, P
 
 SECTIONS = {"mujoco": [
+    P("mujoco.dl", 0.0, "m", "MuJoCo edge length; 0 = numerics.dl. The belt presets set 5 mm (L_gb/6.6) beside the "
+      "DER's 10 mm: MuJoCo's rod converges at first order (docs/results/belt_matched_accuracy.md), the DER's at "
+      "second. An explicit numerics.dl (--set, a sweep's [set] or grid, Scene.with_overrides) sets mujoco.dl too, "
+      "unless mujoco.dl is given with it", lo=0.0, hi=100.0),
     P("mujoco.timestep", 0.0, "s", "MuJoCo time step; 0 = derive: min(numerics.dt, T/20, belt: dl/sqrt(g H)), "
       "T = sqrt(L_gb/g) (belt) or the first bending period (cantilever)", lo=0.0, hi=1.0),
     P("mujoco.max_stretch", 1e-3, "-", "target largest edge strain under the suspended weight, used to derive "
@@ -65,6 +69,13 @@ def cross_check(scene) -> None:
     p = scene.params
     if "mujoco.timestep" not in p:
         return
+    mdl = p.get("mujoco.dl") or 0.0
+    if mdl > 0 and scene.kind == "belt":
+        lgb = scene.derived()["Lgb_m"]
+        lim = min(0.5 * lgb, 0.5 * p["deploy.height"])
+        if mdl > lim:
+            raise ConfigError(f"mujoco.dl: must be <= min(L_gb, deploy.height)/2 = {lim:.4g} [m] to resolve the heel, "
+                              f"got {mdl!r}")
     dt = p["mujoco.timestep"]
     if scene.kind == "belt" and dt > 0:
         release = p["numerics.dl"] / p["deploy.speed"]

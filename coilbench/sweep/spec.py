@@ -40,7 +40,9 @@ Axes may be any canonical key of the scene kind, or a dimensionless group, compu
   (rod.young, rod.density or rod.radius), the other two held at their scene values (Fig. 4F).
 
 Groups are resolved in the order Lgb, H_bar, kappa_n_bar, eps, so that H_bar and kappa_n_bar are
-held fixed while Lgb varies. Every point is built and validated (``load_scene``) before any work starts.
+held fixed while Lgb varies. An Lgb axis also scales numerics.dl (and a preset's mujoco.dl) with L_gb, so
+that dl/L_gb stays the preset's, unless the spec gives numerics.dl. Every point is built and validated
+(``load_scene``) before any work starts.
 """
 from __future__ import annotations
 
@@ -339,6 +341,27 @@ def resolve_values(base_params: Mapping[str, Any], values: Mapping[str, Any], *,
     return out
 
 
+def _scale_resolution_with_lgb(spec: SweepSpec, base, values: Mapping[str, Any], over: dict) -> dict:
+    """An Lgb axis keeps the preset's resolution in units of L_gb: numerics.dl (and a preset's mujoco.dl)
+    are scaled by Lgb / Lgb_preset unless the spec's [set] or the point gives them. (The belt presets'
+    resolution rule is dl = L_gb/3.3 for the DER and L_gb/6.6 for MuJoCo; a fixed dl would under-resolve a
+    small-L_gb rod's heel, or be refused as > L_gb/2.)"""
+    if "Lgb" not in values and "Lgb" not in spec.fixed:
+        return over
+    explicit = set(spec.fixed) | set(values)
+    if "numerics.dl" in explicit or "numerics.dl" not in base.params:
+        return over
+    q = {**base.params, **over}
+    grav = q.get("run.gravity", scales.G_STANDARD) or scales.G_STANDARD
+    ratio = scales.gravito_bending_length(q["rod.radius"], q["rod.young"], q["rod.density"], grav) / \
+        base.derived()["Lgb_m"]
+    out = dict(over)
+    out["numerics.dl"] = base["numerics.dl"] * ratio
+    if (base.params.get("mujoco.dl") or 0.0) > 0 and "mujoco.dl" not in explicit:
+        out["mujoco.dl"] = base["mujoco.dl"] * ratio
+    return out
+
+
 def expand(spec: SweepSpec) -> list[Point]:
     """All points of the sweep, each validated by ``load_scene`` (raises ConfigError before any work)."""
     from ..scene import load_scene
@@ -380,6 +403,7 @@ def expand(spec: SweepSpec) -> list[Point]:
         over = dict(fixed_canon)
         over.update(resolve_values(base_params, values, lgb_via=spec.lgb_via, where=where))
         try:
+            over = _scale_resolution_with_lgb(spec, base, values, over)
             sc = load_scene(spec.scene, over)
         except ConfigError as exc:
             raise ConfigError(f"{where}{exc}") from None
