@@ -105,6 +105,36 @@ def test_hysteresis_protocol_steps_up_then_down_by_at_most_v_over_20():
         assert len({p.key for p in cp}) == len(cp)
 
 
+def test_hysteresis_lgb_per_run_gives_every_speed_the_same_injected_length():
+    text = ('[sweep]\nname = "h"\nscene = "belt-meander"\nbackend = "sweep-toy"\nmode = "hysteresis"\n'
+            '[hysteresis]\nspeeds = [0.01, 0.045]\nlgb_per_run = 50.0\n')
+    pts = expand(parse_spec(text))
+    for p in pts:
+        sc = load_scene("belt-meander", dict(p.overrides))
+        lgb = sc.derived()["Lgb_m"]
+        assert sc["run.duration"] * sc["deploy.speed"] == pytest.approx(50.0 * lgb, rel=1e-12)
+    durs = {p.chain: load_scene("belt-meander", dict(p.overrides))["run.duration"] for p in pts}
+    assert durs["v=0.01"] / durs["v=0.045"] == pytest.approx(4.5, rel=1e-12)
+
+
+@pytest.mark.parametrize("extra,match", [
+    ('lgb_per_run = 0.0\n', r"hysteresis.lgb_per_run: must be a finite number in \(0, 1e4\] \[L_gb\].*got 0.0"),
+    ('lgb_per_run = "50"\n', r"hysteresis.lgb_per_run: must be a finite number .*got '50'"),
+])
+def test_bad_lgb_per_run_is_refused(extra, match):
+    text = ('[sweep]\nname = "h"\nscene = "belt-meander"\nbackend = "sweep-toy"\nmode = "hysteresis"\n'
+            '[hysteresis]\nspeeds = [0.01]\n' + extra)
+    with pytest.raises(ConfigError, match=match):
+        parse_spec(text)
+
+
+def test_lgb_per_run_and_a_fixed_duration_conflict():
+    text = ('[sweep]\nname = "h"\nscene = "belt-meander"\nbackend = "sweep-toy"\nmode = "hysteresis"\n'
+            '[set]\n"run.duration" = 5.0\n[hysteresis]\nspeeds = [0.01]\nlgb_per_run = 50.0\n')
+    with pytest.raises(ConfigError, match=r"set.run.duration: conflicts with hysteresis.lgb_per_run"):
+        parse_spec(text)
+
+
 def test_keys_are_stable_and_depend_on_parameters():
     t = '[grid]\neps = [0.1, 0.2]\n'
     a = [p.key for p in expand(parse_spec(HEAD + t))]

@@ -26,6 +26,7 @@ A spec file::
     speeds = [0.01, 0.02]         # deploy.speed values v [m/s]; one chain per v
     step_fraction = 0.05          # belt-speed step as a fraction of v; at most 1/20 (the paper's v/20)
     vb_range = [0.0, 1.0]         # optional: only the belt speeds vb/v in this window (default: all of [0, 1])
+    lgb_per_run = 50.0            # optional: each run injects 50 L_gb (run.duration = 50 L_gb / v)
 
     Each run of a chain continues from the previous run's final state (``run.initial_state``, see
     :mod:`coilbench.sweep.engine`); the first run of a chain starts from the scene's initial shape.
@@ -75,10 +76,14 @@ class HysteresisSpec:
     """speeds: deploy.speed values v [m/s], one chain each; step_fraction: belt-speed step / v [-]
     in (0, 1/20]; the chain runs vb = 0, dv, ..., v (up) then v - dv, ..., 0 (down). vb_range [-]: (lo, hi)
     with 0 <= lo < hi <= 1, keep only the belt speeds with lo <= vb/v <= hi (the same grid k dv; up from the
-    lowest to the highest, then back down), e.g. to study one boundary without the whole range."""
+    lowest to the highest, then back down), e.g. to study one boundary without the whole range.
+    lgb_per_run [-] (optional): the rod each run injects, in L_gb: run.duration = lgb_per_run L_gb / v, so that
+    every chain lays the same pattern length per belt speed (a fixed duration lays 4.5x less rod at 1 cm/s than at
+    4.5 cm/s, too little for a static coil's three loops)."""
     speeds: tuple[float, ...]
     step_fraction: float = MAX_HYSTERESIS_STEP
     vb_range: tuple[float, float] = (0.0, 1.0)
+    lgb_per_run: float | None = None
 
     def __post_init__(self):
         if not self.speeds:
@@ -98,6 +103,11 @@ class HysteresisSpec:
         if not ok:
             raise ConfigError(f"hysteresis.vb_range: must be two numbers [lo, hi] with 0 <= lo < hi <= 1 [-] "
                               f"(belt speed / deploy.speed), got {r!r}")
+        lp = self.lgb_per_run
+        if lp is not None and not (isinstance(lp, (int, float)) and not isinstance(lp, bool) and math.isfinite(lp)
+                                   and 0 < lp <= 1e4):
+            raise ConfigError(f"hysteresis.lgb_per_run: must be a finite number in (0, 1e4] [L_gb] (rod injected "
+                              f"per run), got {lp!r}")
         if len(self.steps_in_range()) < 2:
             raise ConfigError(f"hysteresis.vb_range: must contain at least two belt speeds of the grid k * "
                               f"{1.0 / self.n_steps():.4g} v [-], got {list(r)!r}")
@@ -232,14 +242,18 @@ def parse_spec(text: str, *, source: str = "<string>", base_dir: Path | None = N
         if not isinstance(h, dict):
             raise ConfigError(f"{source}: mode = 'hysteresis' needs a [hysteresis] table with speeds")
         for k in h:
-            if k not in ("speeds", "step_fraction", "vb_range"):
-                raise ConfigError(f"{source}: unknown key 'hysteresis.{k}' (allowed: speeds, step_fraction, vb_range)")
+            if k not in ("speeds", "step_fraction", "vb_range", "lgb_per_run"):
+                raise ConfigError(f"{source}: unknown key 'hysteresis.{k}' (allowed: speeds, step_fraction, vb_range, "
+                                  "lgb_per_run)")
         speeds = h.get("speeds")
         if not isinstance(speeds, list):
             raise ConfigError(f"hysteresis.speeds: must be a non-empty list of numbers in (0, 100] [m/s], got {speeds!r}")
         vr = h.get("vb_range", [0.0, 1.0])
         hyst = HysteresisSpec(speeds=tuple(speeds), step_fraction=h.get("step_fraction", MAX_HYSTERESIS_STEP),
-                              vb_range=tuple(vr) if isinstance(vr, list) else vr)
+                              vb_range=tuple(vr) if isinstance(vr, list) else vr, lgb_per_run=h.get("lgb_per_run"))
+        if hyst.lgb_per_run is not None and "run.duration" in fixed:
+            raise ConfigError("set.run.duration: conflicts with hysteresis.lgb_per_run (which sets each run's "
+                              "duration to lgb_per_run L_gb / v); give one of them")
         for k in ("deploy.speed", "belt.speed", "eps", "run.initial_state"):
             if k in fixed:
                 raise ConfigError(f"set.{k}: cannot be fixed in hysteresis mode (the protocol sets deploy.speed, "
@@ -341,6 +355,12 @@ def resolve_values(base_params: Mapping[str, Any], values: Mapping[str, Any], *,
     return out
 
 
+def _lgb_of(params: Mapping[str, Any]) -> float:
+    """L_gb [m] of a parameter dict (solvers.scales)."""
+    grav = params.get("run.gravity", scales.G_STANDARD) or scales.G_STANDARD
+    return scales.gravito_bending_length(params["rod.radius"], params["rod.young"], params["rod.density"], grav)
+
+
 def _scale_resolution_with_lgb(spec: SweepSpec, base, values: Mapping[str, Any], over: dict) -> dict:
     """An Lgb axis keeps the preset's resolution in units of L_gb: numerics.dl (and a preset's mujoco.dl)
     are scaled by Lgb / Lgb_preset unless the spec's [set] or the point gives them. (The belt presets'
@@ -351,10 +371,7 @@ def _scale_resolution_with_lgb(spec: SweepSpec, base, values: Mapping[str, Any],
     explicit = set(spec.fixed) | set(values)
     if "numerics.dl" in explicit or "numerics.dl" not in base.params:
         return over
-    q = {**base.params, **over}
-    grav = q.get("run.gravity", scales.G_STANDARD) or scales.G_STANDARD
-    ratio = scales.gravito_bending_length(q["rod.radius"], q["rod.young"], q["rod.density"], grav) / \
-        base.derived()["Lgb_m"]
+    ratio = _lgb_of({**base.params, **over}) / base.derived()["Lgb_m"]
     out = dict(over)
     out["numerics.dl"] = base["numerics.dl"] * ratio
     if (base.params.get("mujoco.dl") or 0.0) > 0 and "mujoco.dl" not in explicit:
@@ -394,7 +411,10 @@ def expand(spec: SweepSpec) -> list[Point]:
             for pos, k in enumerate(ks):
                 direction = "up" if pos < len(up) else "down"
                 vb = v * k / n
-                raw.append(({"deploy.speed": v, "belt.speed": min(vb, v)}, chain, pos, direction))
+                vals = {"deploy.speed": v, "belt.speed": min(vb, v)}
+                if h.lgb_per_run is not None:
+                    vals["run.duration"] = h.lgb_per_run * _lgb_of(base_params) / v
+                raw.append((vals, chain, pos, direction))
 
     points: list[Point] = []
     seen: dict[str, int] = {}
