@@ -11,6 +11,14 @@ to OUT/CASE.npy, and figures to OUT/*.png.
     nice python tools/der_belt_repro.py notwist            # belt-meander with run.twist = false
     nice python tools/der_belt_repro.py kappa 0.17 0.43 0.69 --dl 0.01 --lgb-deposited 100
                                                            # vb = 0 coiling of curved rods (Fig. 2C-E)
+    nice python tools/der_belt_repro.py kappa 0 0.1 0.17 0.25 0.43 0.69 1.0 --dl 0.01 --dt 0.01 --lgb-deposited 90 \
+        --out runs/fig2c/h15                               # Fig. 2C points (H_bar = 15)
+    nice python tools/der_belt_repro.py kappa 0.69 ... --gj-factor 0.1 | --nozzle free --name X
+                                                           # DIAGNOSTIC variants (not the paper's model)
+    python tools/der_belt_repro.py fig2c --from runs/fig2c/h15 --from runs/fig2c/diag --out runs/der_repro
+                                # Fig. 2C with every R_C
+                                # definition of solvers.der.traces.loop_analysis: fig2c_radius.png, fig2c_twist.png,
+                                # fig2c_table.json (variants tabulated; the free-nozzle one also plotted)
     nice python tools/der_belt_repro.py plot               # figures from the stored results
     nice python tools/der_belt_repro.py plot-static --from DIR1 --from DIR2   # Fig. 2C + inversion panels
     nice python tools/der_belt_repro.py plot-eps --from DIR1 --from DIR2      # Fig. 4C/D + meander traces
@@ -38,7 +46,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from coilbench.backends.der import run_belt  # noqa: E402
 from coilbench.scene import load_scene  # noqa: E402
 from solvers import scales  # noqa: E402
-from solvers.der.traces import coil_analysis, eq3_coil_radius_bar, meander_analysis  # noqa: E402
+from solvers.der.traces import coil_analysis, eq3_coil_radius_bar, loop_analysis, meander_analysis  # noqa: E402
 
 C1, C2, D1, BETA = -2.48, 3.20, 1.22, 7.14
 LGB_PRESET = scales.gravito_bending_length(1.6e-3, 1.3e6, 1180.0)  # [m] L_gb of the presets' rod
@@ -49,14 +57,95 @@ def f_eps(eps):
     return 3 * math.pi * (1 - eps) * math.sqrt(eps) / math.sqrt(-1 + 6 * eps - 3 * eps ** 2 + math.sqrt(1 + 6 * eps - 3 * eps ** 2))
 
 
-def run_case(name, preset, overrides, out: Path, lgb_deposited: float):
+def _diagnostic_belt_run(sc, gj_factor: float = 1.0, nozzle: str = "clamped"):
+    """A DER belt run with one diagnostic change that is NOT the paper's model (Fig. 2C cause hunt):
+    gj_factor scales the twist stiffness GJ of the rod (bending, mass, rotational inertia unchanged);
+    nozzle = 'free' leaves the material angle of the two injector edges free (a nozzle in which the rod can
+    spin about its axis, so no twist is imposed at the top), new edges continuing the last edge's material
+    frame (run.nozzle_jitter is not applied). Also records the series probe_* (the orientation of m1 at the
+    contact point, see on_step). Returns a RunResult-like namespace (status, message, trace, series, metrics).
+    With gj_factor = 1 and nozzle = 'clamped' it is the backend's BeltSimulation run itself."""
+    import dataclasses
+    from types import SimpleNamespace
+    from coilbench.backends.der import belt_params
+    from solvers.der.belt import BeltSimulation, BeltStatus
+    from solvers.der.params import RodMaterial
+
+    @dataclasses.dataclass(frozen=True, kw_only=True)
+    class ScaledTwistMaterial(RodMaterial):
+        gj_factor: float = 1.0
+
+        @property
+        def GJ(self) -> float:
+            return self.gj_factor * RodMaterial.GJ.fget(self)
+
+    class FreeNozzleBelt(BeltSimulation):
+        def _constraints(self, dt):
+            c = super()._constraints(dt)
+            n = self.rod.n_nodes
+            c.release(4 * np.arange(n - self.n_inj, n - 1) + 3)
+            return c
+
+        def _inject(self):
+            rod, p = self.rod, self.p
+            if rod.x[rod.n_nodes - self.n_inj, 2] > p.height - 0.5 * p.dl:
+                return
+            new = np.array([0.0, 0.0, rod.x[-1, 2] + p.dl])
+            k_rest = 2.0 * math.tan(0.5 * self.mat.kappa_n * p.dl)
+            rod.append_edge(new, theta_new=float(rod.theta[-1]), d1_new=None, l_rest_new=p.dl,
+                            v_new=np.array([0.0, 0.0, -p.speed]), kappa1_rest_new=k_rest)
+            self.state = np.append(self.state, np.int8(0))
+
+    mat, bp = belt_params(sc)
+    if gj_factor != 1.0:
+        mat = ScaledTwistMaterial(**{f.name: getattr(mat, f.name) for f in dataclasses.fields(RodMaterial)},
+                                  gj_factor=gj_factor)
+    sim = (FreeNozzleBelt if nozzle == "free" else BeltSimulation)(mat, bp)
+    probe = {"t": [], "m1_in": [], "m1_z": [], "m1_in_heel": []}
+
+    def on_step(s):
+        """Orientation of the natural curvature (m1) at the contact point: m1 . N_in on the 3 deposited edges
+        behind it (N_in the horizontal normal towards the centre of the coil being laid), m1 . z, and m1 . N_in
+        on the 2 suspended edges above it."""
+        if s.steps % bp.record_every:
+            return
+        ic = s.contact_index()
+        rod = s.rod
+        if ic < 5 or ic + 3 >= rod.n_nodes:
+            return
+        m1, _ = rod.material_frames()
+        tg = rod.tangent
+        z = np.array([0.0, 0.0, 1.0])
+        sgn = np.sign(np.cross(tg[ic - 5], tg[ic - 1]) @ z) or 1.0
+        def m1_in(j):
+            nin = sgn * np.cross(z, tg[j])
+            nin /= max(np.linalg.norm(nin), 1e-300)
+            return float(m1[j] @ nin)
+        probe["t"].append(s.t)
+        probe["m1_in"].append(np.mean([m1_in(j) for j in (ic - 3, ic - 2, ic - 1)]))
+        probe["m1_z"].append(float(np.mean(m1[ic - 3:ic, 2])))
+        probe["m1_in_heel"].append(np.mean([m1_in(j) for j in (ic, ic + 1)]))
+
+    r = sim.run(sc["run.duration"], on_step=on_step)
+    r.series.update({f"probe_{k}": np.asarray(v) for k, v in probe.items()})
+    return SimpleNamespace(status=SimpleNamespace(value="ok" if r.status is BeltStatus.OK else "diverged"),
+                           message=r.message, trace=r.trace, series=r.series, sim_time_s=r.t, steps=r.steps,
+                           metrics={"n_active_nodes_max": r.n_active_max, "gj_factor": gj_factor, "nozzle": nozzle,
+                                    "heel_twist_final_rad": sim.heel_twist_total()})
+
+
+def run_case(name, preset, overrides, out: Path, lgb_deposited: float, gj_factor: float = 1.0,
+             nozzle: str = "clamped", probe: bool = False):
     sc = load_scene(preset, overrides)
     lgb = sc.derived()["Lgb_m"]
     v = sc["deploy.speed"]
     dur = lgb_deposited * lgb / v + sc["deploy.height"] / v  # deposit + the initial heel
     sc = sc.with_overrides({**overrides, "run.duration": dur})
     t0 = time.perf_counter()
-    res = run_belt(sc)
+    if gj_factor != 1.0 or nozzle != "clamped" or probe:
+        res = _diagnostic_belt_run(sc, gj_factor, nozzle)
+    else:
+        res = run_belt(sc)
     wall = time.perf_counter() - t0
     np.save(out / f"{name}.npy", res.trace)
     np.savez(out / f"{name}_series.npz", **res.series)
@@ -65,7 +154,12 @@ def run_case(name, preset, overrides, out: Path, lgb_deposited: float):
         coil["meander"] = meander_analysis(res.trace, lgb)
     if sc["belt.speed"] == 0.0:
         coil["eq3_coil_radius_bar"] = eq3_coil_radius_bar(sc.derived()["kappa_n_bar"])
+    if sc["belt.speed"] == 0.0 and res.trace.shape[0] > 20:
+        ser = res.series if sc["run.twist"] else {k: v for k, v in res.series.items() if k != "heel_twist_bar"}
+        la = loop_analysis(res.trace, lgb, ser, sc["numerics.dl"])  # twist off: no material heel twist
+        coil["R_definitions"] = la["R"]
     rec = {"name": name, "preset": preset, "overrides": overrides, "derived": sc.derived(), "wall_s": wall,
+           "diagnostic": {"gj_factor": gj_factor, "nozzle": nozzle},
            "coil": coil,
            "sim_time_s": res.sim_time_s, "steps": res.steps, "status": res.status.value, "message": res.message,
            "metrics": {k: v for k, v in res.metrics.items() if not isinstance(v, (list, dict))}}
@@ -264,6 +358,168 @@ def plot_static(dirs, out: Path):
     fig.tight_layout()
     fig.savefig(out / "static_inversions.png", dpi=80)
     print(f"figures in {out}")
+
+
+FIG2C_DEFS = (("mean_abs_curvature", "1 / mean|k| (1 L_gb window)", "o"),
+              ("loop_fit", "circle fit per loop (geometric radius)", "s"),
+              ("loop_half_extent", "half the loop's largest extent", "^"),
+              ("zero_twist", "zero coiling-sense heel twist (linear fit of |k|)", "D"))
+
+
+def fig2c_table(dirs, h_bar=15.15, tol=0.5):
+    """Every stored vb = 0 case at H_bar = h_bar (+- tol) of the folders: solvers.der.traces.loop_analysis
+    (all R_C definitions) against Eq. 3. Diagnostic variants (gj_factor, nozzle, twist off, other seeds) are
+    returned too, flagged by ``variant`` (None for the paper's model at the preset's seed)."""
+    rows = []
+    for d in dirs:
+        d = Path(d)
+        if not (d / "results.json").exists():
+            continue
+        for n, rec in json.loads((d / "results.json").read_text()).items():
+            if rec["derived"]["epsilon"] != 1.0 or not (d / f"{n}.npy").exists():
+                continue
+            if abs(rec["derived"]["H_bar"] - h_bar) > tol:
+                continue
+            ov = rec["overrides"]
+            diag = rec.get("diagnostic", {"gj_factor": 1.0, "nozzle": "clamped"})
+            var = []
+            if diag["gj_factor"] != 1.0:
+                var.append(f"GJ x {diag['gj_factor']:g}")
+            if diag["nozzle"] != "clamped":
+                var.append(f"nozzle {diag['nozzle']}")
+            for k, val in ov.items():
+                if k not in ("numerics.dl", "numerics.dt", "rod.kappa_n"):
+                    var.append(f"{k}={val}")
+            lgb = rec["derived"]["Lgb_m"]
+            ser = dict(np.load(d / f"{n}_series.npz"))
+            twist_ok = ov.get("run.twist", True) is not False  # twist off: the heel "twist" is no material twist
+            la = loop_analysis(np.load(d / f"{n}.npy"), lgb,
+                               ser if twist_ok else {k: v for k, v in ser.items() if k != "heel_twist_bar"},
+                               ov.get("numerics.dl"))
+            kb = rec["derived"]["kappa_n_bar"]
+            eq3 = eq3_coil_radius_bar(kb)
+            row = {"case": f"{d.name}/{n}", "variant": ", ".join(var) or None, "kappa_n_bar": kb,
+                   "R_n_bar": (1 / kb) if kb > 0 else None, "H_bar": rec["derived"]["H_bar"],
+                   "dl_bar": ov.get("numerics.dl", float("nan")) / lgb, "dt_s": ov.get("numerics.dt"),
+                   "deposited_bar": la["coil"]["deposited_bar"], "inversions": la["coil"]["inversions"],
+                   "inversion_s_bar": la["coil"]["inversion_s_bar"], "eq3_R_C_bar": eq3, "R": la["R"],
+                   "err_pct": {k: (100 * (v["value"] / eq3 - 1) if v.get("value") else None) for k, v in la["R"].items()},
+                   "heel_twist_abs_max_bar": float(np.max(np.abs(ser["heel_twist_bar"]))) if twist_ok else None,
+                   "loops": la["loops"], "samples": la.get("samples")}
+            rows.append(row)
+    rows.sort(key=lambda r: (r["variant"] or "", r["kappa_n_bar"]))
+    return rows
+
+
+def plot_fig2c(dirs, out: Path, h_bar=15.15):
+    """Fig. 2C: R_C against R_n at H_bar = 15 for the paper's model (no diagnostic variant), each definition of
+    FIG2C_DEFS with its 5-95 % range as error bars (zero_twist only where zero twist was inside the measured
+    range), over Eq. 3, and the free-nozzle diagnostic variant (open circles) if present; the table of every
+    case (all variants) to
+    out/fig2c_table.json, and the per-sample curvature against the coiling-sense heel twist to
+    out/fig2c_twist.png."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = fig2c_table(dirs, h_bar)
+    if not rows:
+        print("no static cases")
+        return rows
+    keys = ("mean_abs_curvature", "median_abs_curvature", "loop_turn", "loop_fit", "loop_half_extent",
+            "first_loop_after_inversion", "zero_twist", "contact_distance")
+    print(f"{'case':34s} {'variant':28s} kn    Eq3   " + " ".join(f"{k[:12]:>14s}" for k in keys))
+    for r in rows:
+        cells = []
+        for k in keys:
+            v = r["R"].get(k, {}).get("value")
+            cells.append(f"{v:6.3f} ({r['err_pct'][k]:+4.0f}%)" if v else f"{'-':>14s}")
+        print(f"{r['case'][-34:]:34s} {str(r['variant'])[:28]:28s} {r['kappa_n_bar']:.2f} {r['eq3_R_C_bar']:.3f} "
+              + " ".join(cells))
+    (out / "fig2c_table.json").write_text(json.dumps([{k: v for k, v in r.items() if k != "samples"} for r in rows],
+                                                      indent=1))
+    def longest(variant):  # of several runs of one variant at one kappa_n_bar, the longest
+        best = {}
+        for r in rows:
+            if r["variant"] == variant and (r["kappa_n_bar"] not in best
+                                            or r["deposited_bar"] > best[r["kappa_n_bar"]]["deposited_bar"]):
+                best[r["kappa_n_bar"]] = r
+        return [best[k] for k in sorted(best)]
+    base = longest(None)  # the paper's model
+    x_inf = 14.0
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    rn = np.linspace(0.8, 12.5, 300)
+    ax.plot(rn, [eq3_coil_radius_bar(1 / x) for x in rn], "k-", lw=1.2, label="Eq. 3 (c = 0.5)")
+    ax.plot([x_inf], [2.0], "k*", ms=9, label="Eq. 3, straight rod (R_C = 2)")
+    ax.fill_between(rn, [0.9 * eq3_coil_radius_bar(1 / x) for x in rn], [1.1 * eq3_coil_radius_bar(1 / x) for x in rn],
+                    color="0.85", lw=0, label="Eq. 3 +- 10 % (issue's tolerance)")
+    for j, (k, lab, mk) in enumerate(FIG2C_DEFS):
+        xs, ys, lo, hi = [], [], [], []
+        for r in base:
+            v = r["R"].get(k)
+            if not v or v.get("value") is None or v.get("extrapolated"):  # zero twist outside the measured range
+                continue
+            x = (r["R_n_bar"] if r["R_n_bar"] else x_inf) * (1 + 0.025 * (j - 1.5))
+            xs.append(x)
+            ys.append(v["value"])
+            rg = v.get("range") or [None, None]
+            lo.append(v["value"] - rg[0] if rg[0] is not None else 0.0)
+            hi.append(rg[1] - v["value"] if rg[1] is not None else 0.0)
+        if xs:
+            ax.errorbar(xs, ys, yerr=[lo, hi], fmt=mk, ms=5, capsize=2.5, lw=0.8, label=f"DER: {lab}")
+    free = longest("nozzle free")
+    if free:
+        xs = [(r["R_n_bar"] if r["R_n_bar"] else x_inf) for r in free]
+        v = [r["R"]["loop_fit"] for r in free]
+        ax.errorbar(xs, [q["value"] for q in v], yerr=[[q["value"] - q["range"][0] for q in v],
+                                                       [q["range"][1] - q["value"] for q in v]],
+                    fmt="o", mfc="none", mec="m", ecolor="m", ms=7, capsize=2.5, lw=0.8,
+                    label="DIAGNOSTIC (not the paper's nozzle): rod free to spin\nin the nozzle, circle fit per loop")
+    ax.set_xscale("log")
+    ticks = [1, 2, 3, 5, 10, x_inf]
+    ax.set_xticks(ticks)
+    ax.set_xticklabels(["1", "2", "3", "5", "10", "inf"])
+    ax.minorticks_off()
+    ax.set_xlim(0.85, 16)
+    ax.set_ylim(0, 3.2)
+    ax.set_xlabel("R_n / L_gb = 1 / kappa_n_bar  (straight rod at 'inf')")
+    ax.set_ylabel("R_C / L_gb")
+    dl = base[0]["dl_bar"] if base else float("nan")
+    ax.set_title(f"Fig. 2C: DER static coiling, H_bar = {h_bar:.1f}, dl = L_gb/{1 / dl:.1f}, dt = 10 ms\n"
+                 "bars: 5-95 % of the samples (curvature) or of the loops; zero twist: no bars, only where\n"
+                 "zero was inside the measured twist range (kappa_n_bar >= 0.43: inversion cycles)",
+                 fontsize=8)
+    ax.legend(fontsize=6.5, loc="lower right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "fig2c_radius.png", dpi=110)
+    plt.close(fig)
+    # curvature against the coiling-sense heel twist
+    tw_rows = [r for r in base if r["samples"]]
+    if tw_rows:
+        fig, ax = plt.subplots(figsize=(6.4, 4.6))
+        for r in tw_rows:
+            sm = r["samples"]
+            far = np.asarray(sm["far_from_inversion"], dtype=bool)
+            tw = np.asarray(sm["twist_coil_bar"])[far]
+            ak = np.asarray(sm["abs_k_bar"])[far]
+            l, = ax.plot(tw, ak, ".", ms=2.5, alpha=0.6, label=f"kappa_n_bar = {r['kappa_n_bar']:.2f}")
+            z = r["R"].get("zero_twist")
+            if z and z.get("value"):
+                xx = np.array(z["tw_range"])
+                ax.plot(xx, 1 / z["value"] + z["slope"] * xx, "-", color=l.get_color(), lw=1)
+            ax.plot([0], [1 / r["eq3_R_C_bar"]], "*", color=l.get_color(), ms=10, mec="k", mew=0.5)
+        ax.axvline(0, color="k", lw=0.5)
+        ax.set_xlabel("coiling-sense heel twist  -theta'_heel L_gb sign(k)  at deposition")
+        ax.set_ylabel("|trace curvature| L_gb (1 L_gb window)")
+        ax.set_title("DER, H_bar = 15: curvature vs heel twist (>= 1 L_gb from inversions);\n"
+                     "lines: least-squares fits; stars: Eq. 3 kappa_C (at zero twist)", fontsize=8)
+        ax.legend(fontsize=6.5)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / "fig2c_twist.png", dpi=110)
+        plt.close(fig)
+    print(f"figures: {out / 'fig2c_radius.png'}, {out / 'fig2c_twist.png'}")
+    return rows
 
 
 def _amplitude_envelope(tr_bar, x_switch, floor_bar):
@@ -511,7 +767,7 @@ def tau_plot(out: Path, floor_bar: float = 2e-3):
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("what", choices=["meander", "static", "curved", "notwist", "eps", "kappa", "plot", "plot-static",
-                                     "plot-eps", "tau", "tau-plot"])
+                                     "plot-eps", "tau", "tau-plot", "fig2c"])
     ap.add_argument("eps", nargs="*", type=float, help="eps values (eps) or kappa_n_bar values (kappa)")
     ap.add_argument("--dl", type=float)
     ap.add_argument("--dt", type=float)
@@ -521,6 +777,13 @@ def main(argv=None):
                     help="extra scene override (float or true/false), e.g. --set belt.stick_speed=1e-5")
     ap.add_argument("--from", dest="src", action="append", default=[], help="plot-static: result folders")
     ap.add_argument("--name", help="case name suffix for the stored results (diagnostic runs)")
+    ap.add_argument("--h-bar", type=float, default=15.15, help="fig2c: the deployment height H/L_gb of the cases")
+    ap.add_argument("--gj-factor", type=float, default=1.0,
+                    help="kappa: DIAGNOSTIC, not the paper's rod: twist stiffness GJ times this factor")
+    ap.add_argument("--nozzle", choices=["clamped", "free"], default="clamped",
+                    help="kappa: DIAGNOSTIC 'free': the rod may spin about its axis in the nozzle (paper: clamped)")
+    ap.add_argument("--probe", action="store_true",
+                    help="kappa: also record the orientation of m1 at the contact point (series probe_*)")
     ap.add_argument("--first-lgb", type=float, default=60.0, help="tau: L_gb deposited by the first (largest eps) meander")
     ap.add_argument("--step-lgb", type=float, default=30.0, help="tau: L_gb deposited after each eps step down the chain")
     ap.add_argument("--decay-lgb", type=float, default=25.0, help="tau: L_gb deposited after the switch to eps = 0")
@@ -553,7 +816,7 @@ def main(argv=None):
     elif a.what == "kappa":
         for kb in a.eps:  # static coiling (vb = 0) of a rod of natural curvature kappa_n_bar = kb
             run_case(f"kappa_{kb:.3f}{sfx}", "belt-static-curved", {**num, "rod.kappa_n": kb / LGB_PRESET}, out,
-                     a.lgb_deposited)
+                     a.lgb_deposited, gj_factor=a.gj_factor, nozzle=a.nozzle, probe=a.probe)
     elif a.what == "tau":
         tau(a.eps or [0.1, 0.2, 0.3, 0.4], num, out, a.first_lgb, a.step_lgb, a.decay_lgb, a.sanity_lgb)
     elif a.what == "tau-plot":
@@ -562,6 +825,8 @@ def main(argv=None):
         plot_eps(a.src or [out], out)
     elif a.what == "plot-static":
         plot_static(a.src or [out], out)
+    elif a.what == "fig2c":
+        plot_fig2c(a.src or [out], out, a.h_bar)
     else:
         plot(out)
 
