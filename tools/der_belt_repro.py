@@ -336,7 +336,7 @@ def plot_static(dirs, out: Path):
     ax.set_title("Fig. 2C, H_bar = 15: DER vs Eq. 3", fontsize=9)
     ax.legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(out / "fig2c_radius.png", dpi=90)
+    fig.savefig(out / "fig2c_radius_mean_curvature.png", dpi=90)
     fig, axes = plt.subplots(len(cases), 3, figsize=(12, 2.6 * len(cases)), squeeze=False)
     for ax, (n, rec, c, tr, ser) in zip(axes, cases):
         ax[0].plot(tr[:, 0], tr[:, 1], lw=0.5)
