@@ -305,24 +305,115 @@ def fig_inversion_length(rows, path) -> FigureResult:
     return res
 
 
-def meander_groups(rows):
-    """(Lgb cm, H_bar, kappa_n_bar) -> list of (eps, A, lambda) for meandering runs."""
+# A meander is "regular" over the analysed window (the classifier's steady part, arclength fraction 0.3 to 1)
+# if each half of the window is a sinusoid (no self-crossing, fit R^2 >= REGULAR_R2) and the two halves
+# agree in wavelength and semi-amplitude within these fractions of their mean: a meander still growing out
+# of the start-up (near onset) or changing state inside the window fails.
+REGULAR_R2 = 0.8
+REGULAR_DLAMBDA = 0.10
+REGULAR_DA = 0.20
+
+
+def meander_regularity(trace_xy, lgb: float, *, steady_from: float = 0.3) -> dict:
+    """Split the steady part of a trace (arclength fraction steady_from..1) into two halves and fit each.
+
+    trace_xy: (n, 2) [m]; lgb [m]. Returns {"regular": bool, "reason": str, "halves": [metrics of each half:
+    amplitude_bar, wavelength_bar, meander_r2, self_crossings]}.
+    """
+    from .patterns.metrics import trace_metrics
+    tr = np.asarray(trace_xy, dtype=float)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(tr, axis=0).T))])
+    bounds = [steady_from * s[-1], 0.5 * (1.0 + steady_from) * s[-1], s[-1]]
+    halves = []
+    for lo, hi in zip(bounds, bounds[1:]):
+        part = tr[(s >= lo) & (s <= hi)]
+        if len(part) < 10:
+            return {"regular": False, "reason": "too few trace points in a half of the window", "halves": halves}
+        m = trace_metrics(part, lgb, steady_from=0.0)
+        halves.append({k: m.get(k) for k in ("amplitude_bar", "wavelength_bar", "meander_r2", "self_crossings")})
+    for i, h in enumerate(halves):
+        if h["self_crossings"]:
+            return {"regular": False, "reason": f"half {i + 1} of the window crosses itself", "halves": halves}
+        if h["meander_r2"] is None or h["meander_r2"] < REGULAR_R2:
+            r2 = "none" if h["meander_r2"] is None else f"{h['meander_r2']:.2f}"
+            return {"regular": False, "reason": f"half {i + 1}: sinusoid R^2 {r2} < {REGULAR_R2}", "halves": halves}
+    (a1, l1), (a2, l2) = [(h["amplitude_bar"], h["wavelength_bar"]) for h in halves]
+    dl, da = abs(l1 - l2) / (0.5 * (l1 + l2)), abs(a1 - a2) / (0.5 * (a1 + a2))
+    if dl > REGULAR_DLAMBDA:
+        return {"regular": False, "reason": f"halves' wavelengths {l1:.2f}, {l2:.2f} differ by {100 * dl:.0f} % "
+                f"> {100 * REGULAR_DLAMBDA:.0f} %", "halves": halves}
+    if da > REGULAR_DA:
+        return {"regular": False, "reason": f"halves' amplitudes {a1:.2f}, {a2:.2f} differ by {100 * da:.0f} % "
+                f"> {100 * REGULAR_DA:.0f} %", "halves": halves}
+    return {"regular": True, "reason": "", "halves": halves}
+
+
+def _regularity(row):
+    """meander_regularity of a run's trace.csv (cached in the row), or None if the run has no trace."""
+    if "_regularity" in row:
+        return row["_regularity"]
+    res = None
+    f = row.get("files", {}).get("trace")
+    lgb = row["derived"].get("Lgb_m")
+    if f and Path(f).is_file() and lgb:
+        tr = np.loadtxt(f, delimiter=",", skiprows=1, ndmin=2)
+        res = meander_regularity(tr, lgb) if len(tr) > 10 else {"regular": False, "reason": "trace too short",
+                                                                 "halves": []}
+    row["_regularity"] = res
+    return res
+
+
+def _continued(rows) -> set[str]:
+    """out_dirs of the runs that another run of ``rows`` continues (run.initial_state = their final state)."""
+    starts = {str(Path(p).resolve().parent) for r in rows
+              if (p := r.get("params", {}).get("run.initial_state"))}
+    return {r["out_dir"] for r in rows if r.get("out_dir") and str(Path(r["out_dir"]).resolve()) in starts}
+
+
+def meander_groups(rows, excluded: list | None = None):
+    """(Lgb cm, H_bar, kappa_n_bar) -> list of (eps, A, lambda) for meandering runs.
+
+    A run counts if its pattern is 'meandering' (or unknown) and, when it has a trace, the meander is
+    regular over the analysed window (:func:`meander_regularity`). Every run of the group counts (several
+    seeds at one eps are separate points), except a run that another run continues (run.initial_state):
+    one trajectory gives one point, from its latest part (the continuation's own trace, further from the
+    start-up). excluded: if a list, gets (key, eps, seed, reason) for each run with amplitude and
+    wavelength metrics, or continued, that was left out.
+    """
     groups = defaultdict(list)
+    continued = _continued(rows)
     for r in rows:
         a, lam, eps = _num(r, "amplitude_bar"), _num(r, "wavelength_bar"), r["derived"].get("epsilon")
         pat = _metric(r, "pattern")
-        if a is None or lam is None or eps is None or eps <= 0:
+        seed = r.get("params", {}).get("run.seed")
+        if r.get("out_dir") in continued:
+            if excluded is not None and eps is not None:
+                excluded.append((_key(r), eps, seed, "continued by another run (that run's part is used)"))
+            continue
+        if eps is None or eps <= 0:
             continue
         if pat is not None and pat != "meandering":
+            if excluded is not None:
+                excluded.append((_key(r), eps, seed, f"pattern '{pat}'"))
+            continue
+        if a is None or lam is None:
+            continue
+        reg = _regularity(r)
+        if reg is not None and not reg["regular"]:
+            if excluded is not None:
+                excluded.append((_key(r), eps, seed, f"irregular meander: {reg['reason']}"))
             continue
         groups[_key(r)].append((eps, a, lam))
     return groups
 
 
-def onset_table(rows):
-    """Per group with >= 3 meandering eps values: A0 (Eq. 4) and lambda_0 (intercept of Eq. 5), with errors."""
+def onset_table(rows, excluded: list | None = None):
+    """Per group with >= 3 meandering eps values: A0 (Eq. 4) and lambda_0 (intercept of Eq. 5), with errors.
+
+    Every counted run is a point of the fits (several seeds at one eps: several points). excluded: as in
+    :func:`meander_groups`."""
     out = {}
-    for key, g in meander_groups(rows).items():
+    for key, g in meander_groups(rows, excluded).items():
         if len({e for e, _, _ in g}) < 3:
             continue
         e, a, lam = np.array(sorted(g)).T
@@ -426,7 +517,11 @@ def fig_tau_eps(rows, path) -> FigureResult:
 
 def fig_onset_lgb_h(rows, path) -> FigureResult:
     res = FigureResult("onset-lgb-h", path, 0)
-    table = {k: v for k, v in onset_table(rows).items() if k[2] == 0.0}
+    excluded: list = []
+    table = {k: v for k, v in onset_table(rows, excluded).items() if k[2] == 0.0}
+    for (lgb, h, kn), eps, seed, why in sorted(excluded, key=lambda t: (t[0], t[1], t[2] or 0)):
+        if kn == 0.0:
+            res.notes.append(f"left out: Lgb={lgb:g} cm, H_bar={h:g}, eps={eps:.3g}, seed {seed}: {why}")
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4.2))
     hh = np.geomspace(5, 200, 100)
     a2.semilogx(hh, 1.22 * np.log(hh) + 7.14, ":", color="k", label="paper: 1.22 ln H̄ + 7.14")
@@ -457,6 +552,8 @@ def fig_onset_lgb_h(rows, path) -> FigureResult:
             res.notes.append(fr.message)
         for (lgb, h, _), v in sorted(table.items()):
             res.numbers[f"lambda_0 at Lgb={lgb:g} cm, H_bar={h:g}"] = v["lambda"].text("lambda0")
+            res.numbers[f"A0 at Lgb={lgb:g} cm, H_bar={h:g}"] = v["A0"].text("A0")
+            res.numbers[f"runs fitted at Lgb={lgb:g} cm, H_bar={h:g}"] = str(v["n"])
     else:
         _empty_note(a1, "no (L_gb, H̄) group with >= 3 meandering ε values")
     a1.set_xscale("log")

@@ -149,3 +149,80 @@ def test_a_run_without_a_pattern_metric_is_classified_from_its_trace(tmp_path):
     row = {"metrics": {}, "files": {"trace": str(f)}, "derived": {"Lgb_m": lgb}}
     assert figures._metric(row, "pattern") == "meandering"
     assert figures._metric({"metrics": {}, "files": {}, "derived": {"Lgb_m": lgb}}, "pattern") is None
+
+
+# ------------------------------------------------------------------ which runs the meander fits use
+
+LGB = 0.033
+
+
+def _meander_trace(n_l=100.0, lam=(10.0, 10.0), amp=(1.0, 1.0)):
+    """A sinusoid y = A(x) sin(phase) over n_l L_gb along x [m]: wavelength and semi-amplitude [L_gb] vary
+    linearly from the first to the second value of each pair."""
+    import numpy as np
+    x = np.linspace(0.0, n_l, 20000)
+    lam_x = np.interp(x, [0, n_l], lam)
+    phase = 2 * np.pi * np.concatenate([[0.0], np.cumsum(np.diff(x) / lam_x[1:])])
+    y = np.interp(x, [0, n_l], amp) * np.sin(phase)
+    return np.column_stack([x, y]) * LGB
+
+
+def test_meander_regularity_passes_a_steady_meander_and_fails_growing_changing_or_looping_ones():
+    import numpy as np
+    ok = figures.meander_regularity(_meander_trace(), LGB)
+    assert ok["regular"], ok["reason"]
+    assert [h["wavelength_bar"] for h in ok["halves"]] == pytest.approx([10.0, 10.0], rel=1e-3)
+    assert [h["amplitude_bar"] for h in ok["halves"]] == pytest.approx([1.0, 1.0], rel=2e-3)
+    # a 14 % amplitude change over the trace is a 10 % change between the halves' means: still regular
+    assert figures.meander_regularity(_meander_trace(amp=(1.0, 1.14)), LGB)["regular"]
+    # amplitude growing 0.5 -> 1.5 across the trace: the halves' amplitudes differ by ~ 33 %
+    grow = figures.meander_regularity(_meander_trace(amp=(0.5, 1.5)), LGB)
+    assert not grow["regular"] and "amplitudes" in grow["reason"]
+    # wavelength 8 -> 12 L_gb: the halves' wavelengths differ by ~ 17 %
+    chg = figures.meander_regularity(_meander_trace(lam=(8.0, 12.0)), LGB)
+    assert not chg["regular"] and "wavelengths" in chg["reason"]
+    # straight, with one loop in the first half of the window (x = 40 L_gb)
+    x = np.linspace(0.0, 100.0, 5000)
+    t = np.linspace(0.0, 2 * np.pi, 400)
+    loop = np.column_stack([40.0 + 1.2 * np.sin(t), 1.2 - 1.2 * np.cos(t)])
+    tr = np.vstack([np.column_stack([x[x < 40], 0 * x[x < 40]]), loop, np.column_stack([x[x > 40], 0 * x[x > 40]])])
+    lp = figures.meander_regularity(tr * LGB, LGB)
+    assert not lp["regular"] and "crosses itself" in lp["reason"]
+    # a sinusoid that is not one (noise only) fails the R^2 test
+    rng = np.random.default_rng(0)
+    xs = np.linspace(0.0, 100.0, 4000)
+    noise = figures.meander_regularity(np.column_stack([xs, 0.3 * rng.standard_normal(xs.size)]) * LGB, LGB)
+    assert not noise["regular"]
+
+
+def _row(tmp_path, name, trace, *, eps, pattern="meandering", seed=0, initial_state=None, amp=1.0, lam=10.0):
+    import numpy as np
+    d = tmp_path / name
+    d.mkdir()
+    f = d / "trace.csv"
+    np.savetxt(f, trace, delimiter=",", header="x_m,y_m", comments="")
+    return {"out_dir": str(d), "files": {"trace": str(f)},
+            "params": {"run.seed": seed, "run.initial_state": initial_state},
+            "derived": {"Lgb_m": LGB, "H_bar": 21.0, "kappa_n_bar": 0.0, "epsilon": eps},
+            "metrics": {"pattern": pattern, "amplitude_bar": amp, "wavelength_bar": lam}}
+
+
+def test_meander_groups_keep_regular_meanders_of_every_seed_and_drop_the_rest(tmp_path):
+    steady = _meander_trace()
+    rows = [
+        _row(tmp_path, "a", steady, eps=0.1, seed=0, lam=9.0),
+        _row(tmp_path, "b", steady, eps=0.1, seed=1, lam=9.2),          # a second seed: a second point
+        _row(tmp_path, "c", _meander_trace(amp=(0.3, 1.5)), eps=0.2),  # still growing: irregular
+        _row(tmp_path, "d", steady, eps=0.3, pattern="other"),          # not meandering
+        _row(tmp_path, "e", steady, eps=0.15, lam=8.0),                 # continued by f: superseded
+    ]
+    rows.append(_row(tmp_path, "f", steady, eps=0.15, lam=8.5, initial_state=str(tmp_path / "e" / "final_state.npz")))
+    excluded = []
+    groups = figures.meander_groups(rows, excluded)
+    assert list(groups) == [(3.3, 21.0, 0.0)]
+    assert sorted(groups[(3.3, 21.0, 0.0)]) == [(0.1, 1.0, 9.0), (0.1, 1.0, 9.2), (0.15, 1.0, 8.5)]
+    why = {eps: reason for _, eps, _, reason in excluded}
+    assert set(why) == {0.2, 0.3, 0.15}
+    assert why[0.2].startswith("irregular meander: halves' amplitudes")
+    assert why[0.3] == "pattern 'other'"
+    assert why[0.15].startswith("continued by another run")
