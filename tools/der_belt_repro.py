@@ -159,6 +159,7 @@ def run_case(name, preset, overrides, out: Path, lgb_deposited: float, gj_factor
         la = loop_analysis(res.trace, lgb, ser, sc["numerics.dl"])  # twist off: no material heel twist
         coil["R_definitions"] = la["R"]
     rec = {"name": name, "preset": preset, "overrides": overrides, "derived": sc.derived(), "wall_s": wall,
+           "numerics": {"dl": sc["numerics.dl"], "dt": sc["numerics.dt"]},
            "diagnostic": {"gj_factor": gj_factor, "nozzle": nozzle},
            "coil": coil,
            "sim_time_s": res.sim_time_s, "steps": res.steps, "status": res.status.value, "message": res.message,
@@ -222,6 +223,22 @@ def plot(out: Path):
     print(f"figures in {out}")
 
 
+def _stored_cases(dirs):
+    """(folder, case name, record) of every case in the folders' results.json that has its trace (NAME.npy)."""
+    for d in map(Path, dirs):
+        if not (d / "results.json").exists():
+            continue
+        for n, rec in json.loads((d / "results.json").read_text()).items():
+            if (d / f"{n}.npy").exists():
+                yield d, n, rec
+
+
+def _case_dl(rec) -> float:
+    """numerics.dl [m] a stored case ran at: recorded since the presets moved to 10 mm; for older records the
+    override, else the preset default of that time (5 mm)."""
+    return rec.get("numerics", {}).get("dl") or rec["overrides"].get("numerics.dl", 5e-3)
+
+
 def plot_eps(dirs, out: Path):
     """Fig. 4C/D from the stored belt cases of the given folders: semi-amplitude and wavelength of the last
     40 L_gb (solvers.der.traces.meander_analysis) against Eq. 4/6 and Eq. S12, fitted exponent, traces."""
@@ -229,24 +246,20 @@ def plot_eps(dirs, out: Path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     rows = []
-    for d in dirs:
-        d = Path(d)
-        if not (d / "results.json").exists():
+    for d, n, rec in _stored_cases(dirs):
+        eps = rec["derived"]["epsilon"]
+        if not 0 < eps < 1:
             continue
-        for n, rec in json.loads((d / "results.json").read_text()).items():
-            eps = rec["derived"]["epsilon"]
-            if not (0 < eps < 1) or not (d / f"{n}.npy").exists():
-                continue
-            tr = np.load(d / f"{n}.npy")
-            lgb = rec["derived"]["Lgb_m"]
-            m = meander_analysis(tr, lgb)
-            lam0 = D1 * math.log(rec["derived"]["H_bar"]) + BETA
-            A0 = lam0 / C2
-            rows.append({"case": f"{d.name}/{n}", "eps": eps, "dl_bar": rec["overrides"].get("numerics.dl", 5e-3) / lgb,
-                         "deposited_bar": float(np.sum(np.linalg.norm(np.diff(tr, axis=0), axis=1)) / lgb),
-                         "A_bar": m["amplitude_bar"], "A_halves": m["amplitude_halves_bar"],
-                         "A_paper": A0 * math.sqrt(eps), "lambda_bar": m["wavelength_bar"],
-                         "lambda_S12": A0 * f_eps(eps), "lambda_eq5": A0 * (C1 * eps + C2), "tr": tr / lgb})
+        tr = np.load(d / f"{n}.npy")
+        lgb = rec["derived"]["Lgb_m"]
+        m = meander_analysis(tr, lgb)
+        lam0 = D1 * math.log(rec["derived"]["H_bar"]) + BETA
+        A0 = lam0 / C2
+        rows.append({"case": f"{d.name}/{n}", "eps": eps, "dl_bar": _case_dl(rec) / lgb,
+                     "deposited_bar": float(np.sum(np.linalg.norm(np.diff(tr, axis=0), axis=1)) / lgb),
+                     "A_bar": m["amplitude_bar"], "A_halves": m["amplitude_halves_bar"],
+                     "A_paper": A0 * math.sqrt(eps), "lambda_bar": m["wavelength_bar"],
+                     "lambda_S12": A0 * f_eps(eps), "lambda_eq5": A0 * (C1 * eps + C2), "tr": tr / lgb})
     rows.sort(key=lambda r: r["eps"])
     for r in rows:
         print({k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items() if k != "tr"})
@@ -313,7 +326,7 @@ def plot_static(dirs, out: Path):
     rows = []
     for n, rec, c, _, _ in cases:
         kb = rec["derived"]["kappa_n_bar"]
-        rows.append({"case": n, "dl_bar": rec["overrides"].get("numerics.dl", 5e-3) / rec["derived"]["Lgb_m"],
+        rows.append({"case": n, "dl_bar": _case_dl(rec) / rec["derived"]["Lgb_m"],
                      "H_bar": rec["derived"]["H_bar"], "kappa_n_bar": kb, "R_C_bar": c["coil_radius_bar"],
                      "R_C_range": [c["coil_radius_min_bar"], c["coil_radius_max_bar"]],
                      "eq3_R_C_bar": eq3_coil_radius_bar(kb), "inversions": c["inversions"],
@@ -371,42 +384,38 @@ def fig2c_table(dirs, h_bar=15.15, tol=0.5):
     (all R_C definitions) against Eq. 3. Diagnostic variants (gj_factor, nozzle, twist off, other seeds) are
     returned too, flagged by ``variant`` (None for the paper's model at the preset's seed)."""
     rows = []
-    for d in dirs:
-        d = Path(d)
-        if not (d / "results.json").exists():
+    for d, n, rec in _stored_cases(dirs):
+        if rec["derived"]["epsilon"] != 1.0:
             continue
-        for n, rec in json.loads((d / "results.json").read_text()).items():
-            if rec["derived"]["epsilon"] != 1.0 or not (d / f"{n}.npy").exists():
-                continue
-            if abs(rec["derived"]["H_bar"] - h_bar) > tol:
-                continue
-            ov = rec["overrides"]
-            diag = rec.get("diagnostic", {"gj_factor": 1.0, "nozzle": "clamped"})
-            var = []
-            if diag["gj_factor"] != 1.0:
-                var.append(f"GJ x {diag['gj_factor']:g}")
-            if diag["nozzle"] != "clamped":
-                var.append(f"nozzle {diag['nozzle']}")
-            for k, val in ov.items():
-                if k not in ("numerics.dl", "numerics.dt", "rod.kappa_n"):
-                    var.append(f"{k}={val}")
-            lgb = rec["derived"]["Lgb_m"]
-            ser = dict(np.load(d / f"{n}_series.npz"))
-            twist_ok = ov.get("run.twist", True) is not False  # twist off: the heel "twist" is no material twist
-            la = loop_analysis(np.load(d / f"{n}.npy"), lgb,
-                               ser if twist_ok else {k: v for k, v in ser.items() if k != "heel_twist_bar"},
-                               ov.get("numerics.dl"))
-            kb = rec["derived"]["kappa_n_bar"]
-            eq3 = eq3_coil_radius_bar(kb)
-            row = {"case": f"{d.name}/{n}", "variant": ", ".join(var) or None, "kappa_n_bar": kb,
-                   "R_n_bar": (1 / kb) if kb > 0 else None, "H_bar": rec["derived"]["H_bar"],
-                   "dl_bar": ov.get("numerics.dl", float("nan")) / lgb, "dt_s": ov.get("numerics.dt"),
-                   "deposited_bar": la["coil"]["deposited_bar"], "inversions": la["coil"]["inversions"],
-                   "inversion_s_bar": la["coil"]["inversion_s_bar"], "eq3_R_C_bar": eq3, "R": la["R"],
-                   "err_pct": {k: (100 * (v["value"] / eq3 - 1) if v.get("value") else None) for k, v in la["R"].items()},
-                   "heel_twist_abs_max_bar": float(np.max(np.abs(ser["heel_twist_bar"]))) if twist_ok else None,
-                   "loops": la["loops"], "samples": la.get("samples")}
-            rows.append(row)
+        if abs(rec["derived"]["H_bar"] - h_bar) > tol:
+            continue
+        ov = rec["overrides"]
+        diag = rec.get("diagnostic", {"gj_factor": 1.0, "nozzle": "clamped"})
+        var = []
+        if diag["gj_factor"] != 1.0:
+            var.append(f"GJ x {diag['gj_factor']:g}")
+        if diag["nozzle"] != "clamped":
+            var.append(f"nozzle {diag['nozzle']}")
+        for k, val in ov.items():
+            if k not in ("numerics.dl", "numerics.dt", "rod.kappa_n"):
+                var.append(f"{k}={val}")
+        lgb = rec["derived"]["Lgb_m"]
+        ser = dict(np.load(d / f"{n}_series.npz"))
+        twist_ok = ov.get("run.twist", True) is not False  # twist off: the heel "twist" is no material twist
+        la = loop_analysis(np.load(d / f"{n}.npy"), lgb,
+                           ser if twist_ok else {k: v for k, v in ser.items() if k != "heel_twist_bar"},
+                           ov.get("numerics.dl"))
+        kb = rec["derived"]["kappa_n_bar"]
+        eq3 = eq3_coil_radius_bar(kb)
+        row = {"case": f"{d.name}/{n}", "variant": ", ".join(var) or None, "kappa_n_bar": kb,
+               "R_n_bar": (1 / kb) if kb > 0 else None, "H_bar": rec["derived"]["H_bar"],
+               "dl_bar": ov.get("numerics.dl", float("nan")) / lgb, "dt_s": ov.get("numerics.dt"),
+               "deposited_bar": la["coil"]["deposited_bar"], "inversions": la["coil"]["inversions"],
+               "inversion_s_bar": la["coil"]["inversion_s_bar"], "eq3_R_C_bar": eq3, "R": la["R"],
+               "err_pct": {k: (100 * (v["value"] / eq3 - 1) if v.get("value") else None) for k, v in la["R"].items()},
+               "heel_twist_abs_max_bar": float(np.max(np.abs(ser["heel_twist_bar"]))) if twist_ok else None,
+               "loops": la["loops"], "samples": la.get("samples")}
+        rows.append(row)
     rows.sort(key=lambda r: (r["variant"] or "", r["kappa_n_bar"]))
     return rows
 
