@@ -135,6 +135,14 @@ def _legend_patterns(ax, extra=()):
 
 # ------------------------------------------------------------------------------------ figures
 
+def _boundary_line(ax, b, vmax: float, ls: str, tag: str = "") -> None:
+    """The boundary vb = (1 - eps_b) v of a :class:`fits.Boundary`, labelled at the right edge."""
+    vv = np.array([0, vmax])
+    ax.plot(vv, (1 - b.eps) * vv, ls, lw=0.8, color="0.3")
+    ax.text(vmax * 0.99, (1 - b.eps) * vmax, f"{tag}ε={b.eps:.3f}±{b.half_width:.3f}", fontsize=6,
+            ha="right", va="bottom", color="0.2", backgroundcolor=(1, 1, 1, 0.7))
+
+
 def fig_phase_v_vb(rows, path) -> FigureResult:
     res = FigureResult("phase-v-vb", path, 0)
     pts = [r for r in rows if r["params"].get("deploy.speed") is not None and _metric(r, "pattern")
@@ -154,13 +162,26 @@ def fig_phase_v_vb(rows, path) -> FigureResult:
         res.n_runs = len(pts)
         eps = [r["derived"]["epsilon"] for r in pts]
         labs = [_metric(r, "pattern") for r in pts]
+        branches = [(d, g) for d, g in (("up", up), ("down", down)) if g]
+        both = len(branches) == 2
         for b in fits.phase_boundaries(eps, labs):
-            vv = np.array([0, vmax])
-            ax.plot(vv, (1 - b.eps) * vv, "--", lw=0.8, color="0.3")
-            ax.text(vmax * 0.99, (1 - b.eps) * vmax, f"ε={b.eps:.3f}±{b.half_width:.3f}", fontsize=6,
-                    ha="right", va="bottom", color="0.2", backgroundcolor=(1, 1, 1, 0.7))
             res.numbers[f"eps boundary {b.lower} | {b.upper}"] = (f"{b.eps:.4f} ± {b.half_width:.4f}"
                                                                   + (" (multistable overlap)" if b.overlap else ""))
+            if not both:
+                _boundary_line(ax, b, vmax, "--")
+        # hysteresis: each branch's own boundaries, pooled over v and per v (a line through the origin has the
+        # same eps at every v); drawn dashed (vb stepped up) and dotted (stepped down)
+        for d, grp in branches if both else []:
+            for b in fits.phase_boundaries([r["derived"]["epsilon"] for r in grp], [_metric(r, "pattern") for r in grp]):
+                res.numbers[f"{d} branch: eps boundary {b.lower} | {b.upper}"] = (
+                    f"{b.eps:.4f} ± {b.half_width:.4f}" + (" (multistable overlap)" if b.overlap else ""))
+                _boundary_line(ax, b, vmax, "--" if d == "up" else ":", tag="↑" if d == "up" else "↓")
+            for v in sorted({r["params"]["deploy.speed"] for r in grp}):
+                gv = [r for r in grp if r["params"]["deploy.speed"] == v]
+                for b in fits.phase_boundaries([r["derived"]["epsilon"] for r in gv],
+                                               [_metric(r, "pattern") for r in gv]):
+                    res.numbers[f"{d} branch, v = {100 * v:g} cm/s: eps boundary {b.lower} | {b.upper}"] = (
+                        f"{b.eps:.4f} ± {b.half_width:.4f}" + (" (multistable overlap)" if b.overlap else ""))
         lines = fits.boundary_lines([r["params"]["deploy.speed"] for r in pts],
                                     [r["params"]["belt.speed"] for r in pts], labs)
         for (lo, hi), fr in lines.items():
@@ -179,7 +200,9 @@ def fig_phase_v_vb(rows, path) -> FigureResult:
     ax.set_ylim(0, vmax)
     ax.set_xlabel("v, injection speed [cm/s]")
     ax.set_ylabel("vb, belt speed [cm/s]")
-    ax.set_title("Fig. 3A: patterns in (v, vb); dashed: boundaries vb = (1 - ε) v", fontsize=9)
+    ax.set_title("Fig. 3A: patterns in (v, vb); boundaries vb = (1 - ε) v (dashed: vb up, dotted: vb down)"
+                 if any(r["direction"] == "down" for r in pts) else
+                 "Fig. 3A: patterns in (v, vb); dashed: boundaries vb = (1 - ε) v", fontsize=9)
     from matplotlib.lines import Line2D
     extra = []
     if any(r["direction"] in ("up", "down") for r in pts):

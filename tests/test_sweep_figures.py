@@ -226,3 +226,40 @@ def test_meander_groups_keep_regular_meanders_of_every_seed_and_drop_the_rest(tm
     assert why[0.2].startswith("irregular meander: halves' amplitudes")
     assert why[0.3] == "pattern 'other'"
     assert why[0.15].startswith("continued by another run")
+
+
+def _hyst_rows(thresholds_up, thresholds_down, speeds=(0.03, 0.045), n=20):
+    """Synthetic hysteresis chains: on each branch the pattern is the first of (label, eps_lo) with eps >= eps_lo."""
+    rows = []
+    for v in speeds:
+        for d, th in (("up", thresholds_up), ("down", thresholds_down)):
+            for k in range(n + 1):
+                e = k / n
+                lab = next(lab for lab, lo in th if e >= lo - 1e-12)
+                rows.append({"params": {"deploy.speed": v, "belt.speed": (1 - e) * v},
+                             "derived": {"epsilon": e, "kappa_n_bar": 0.0}, "direction": d,
+                             "metrics": {"pattern": lab}})
+    return rows
+
+
+def test_phase_diagram_reports_each_hysteresis_branch_and_speed(tmp_path):
+    up = [("static coiling", 0.875), ("translated coiling", 0.675), ("alternating loops", 0.425),
+          ("other", 0.0)]
+    down = [("static coiling", 0.875), ("alternating loops", 0.575), ("meandering", 0.025), ("straight", 0.0)]
+    res = figures.fig_phase_v_vb(_hyst_rows(up, down), tmp_path / "h.png")
+    assert _is_png(res.path) and res.n_runs == 2 * 2 * 21
+    def mid_half(key):
+        return tuple(float(x) for x in re.findall(r"[\d.]+", res.numbers[key])[:2])
+    for key, true in [("up branch: eps boundary alternating loops | translated coiling", 0.675),
+                      ("up branch: eps boundary translated coiling | static coiling", 0.875),
+                      ("down branch: eps boundary meandering | alternating loops", 0.575),
+                      ("down branch: eps boundary straight | meandering", 0.025),
+                      ("up branch, v = 3 cm/s: eps boundary alternating loops | translated coiling", 0.675),
+                      ("down branch, v = 4.5 cm/s: eps boundary meandering | alternating loops", 0.575)]:
+        mid, half = mid_half(key)
+        assert abs(mid - true) <= half + 1e-9 and half <= 0.025 + 1e-9, key
+    # the up branch never meanders, so it has no meandering boundary; 'other' is not a phase
+    assert not any(k.startswith("up branch") and "meandering" in k for k in res.numbers)
+    # pooled over both branches the two states coexist (alternating loops down to eps 0.45 going up,
+    # meandering up to 0.55 going down), which the pooled boundary flags
+    assert res.numbers["eps boundary meandering | alternating loops"] == "0.5000 ± 0.0500 (multistable overlap)"
