@@ -62,19 +62,26 @@ def _probe(mat, bp, state, n_steps):
     return 1e3 * (time.process_time() - c0) / n_steps
 
 
-def _worker(root, preset, lgb_dep, overrides, record_every_lgb, trace_out=None, probe_steps=0):
-    sys.path.insert(0, str(root))
+def warmed_belt_simulation(preset, overrides):
+    """(scene, material, belt params, BeltSimulation) of a DER belt preset with overrides, after 20 steps of a
+    throwaway copy (numba compile / cache load), so that timing the returned simulation times the steps only.
+    Imports from whatever checkout is first on sys.path (the compare command's old one, in its worker)."""
     from coilbench.backends.der import belt_params
     from coilbench.scene import load_scene
     from solvers.der.belt import BeltSimulation
 
     sc = load_scene(preset, overrides)
     mat, bp = belt_params(sc)
-    warm = BeltSimulation(mat, bp)  # numba compile / cache load, not timed
+    warm = BeltSimulation(mat, bp)
     for _ in range(20):
         warm.advance()
     del warm
-    sim = BeltSimulation(mat, bp)
+    return sc, mat, bp, BeltSimulation(mat, bp)
+
+
+def _worker(root, preset, lgb_dep, overrides, record_every_lgb, trace_out=None, probe_steps=0):
+    sys.path.insert(0, str(root))
+    _, mat, bp, sim = warmed_belt_simulation(preset, overrides)
     lgb = sim.lgb
     target = lgb_dep * lgb
     rows = []

@@ -55,9 +55,7 @@ def run_one(preset: str, overrides: dict, d: Path, *, lgb_dep: float | None = No
             strain_every: int = 10) -> dict:
     """Run preset with overrides to lgb_dep L_gb deposited (the der_bench_belt criterion: deposited nodes x dl)
     or for duration [s]; store trace/series/run.json in d. Reused if d/run.json has the same parameters."""
-    from coilbench.backends.der import belt_params
-    from coilbench.scene import load_scene
-    from solvers.der.belt import BeltSimulation
+    from der_bench_belt import warmed_belt_simulation   # tools/ is on sys.path when a tool runs
 
     f = d / "run.json"
     key = {"preset": preset, "overrides": overrides, "lgb_dep": lgb_dep, "duration": duration}
@@ -65,13 +63,7 @@ def run_one(preset: str, overrides: dict, d: Path, *, lgb_dep: float | None = No
         r = json.loads(f.read_text())
         if r.get("key") == key:
             return r
-    sc = load_scene(preset, overrides)
-    mat, bp = belt_params(sc)
-    warm = BeltSimulation(mat, bp)  # numba compile / cache load, not timed
-    for _ in range(20):
-        warm.advance()
-    del warm
-    sim = BeltSimulation(mat, bp)
+    sc, _, bp, sim = warmed_belt_simulation(preset, overrides)
     lgb = sim.lgb
     ser = {k: [] for k in ("t", "heel_twist_bar", "n_active", "contact_x", "contact_y", "deposited_m", "max_strain", "n_sliding")}
     status, msg, max_strain = "ok", "", 0.0
