@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -86,6 +87,7 @@ class Recording:
     images: dict = field(default_factory=dict)      # name -> list of (step, t, uint8 array)
     docs: dict = field(default_factory=dict)        # name -> text
     result: dict | None = None                      # the run's status, message, metrics (from finish())
+    note: str | None = None                         # where the file was cut, if it was (read with allow_incomplete)
 
     @property
     def final_trace(self) -> np.ndarray | None:
@@ -155,23 +157,144 @@ def _first(col):
 
 # ------------------------------------------------------------------------------------ reading
 
-def check_recording(path) -> None:
-    """Raise ConfigError unless ``path`` is a readable .rrd holding a coilbench recording (cheap: no data read)."""
-    _open_reader(Path(path))
+class IncompleteRecordingError(ConfigError):
+    """A recording that holds less than its run wrote: no end marker (the run was stopped before the
+    recorder was closed) or bytes cut off the end of the file. ``str()`` names the Python option
+    (``allow_incomplete=True``); :meth:`message` names another spelling (the CLI's ``--partial``)."""
+
+    def __init__(self, path: Path, reason: str):
+        self.path, self.reason = Path(path), reason
+        super().__init__(self.message("allow_incomplete=True"))
+
+    def message(self, option: str) -> str:
+        return f"recording '{self.path}': {self.reason}; use {option} to read what is there"
 
 
-def _open_reader(path: Path):
-    """(reader, store) for the coilbench recording in ``path``; ConfigError naming the file otherwise."""
+@dataclass(frozen=True)
+class _RrdLayout:
+    """How far an .rrd file holds whole messages. size: file size [bytes]; whole: end of the last whole data
+    message [bytes]; n_messages: whole data messages; cut: None, or (start, length) of the message the file
+    ends inside [bytes]; footer_only: the cut lies in rerun's footer, after every data message."""
+    size: int
+    whole: int
+    n_messages: int
+    cut: tuple | None
+    footer_only: bool
+
+
+_RRD_MAGIC = b"RRF2"
+_RRD_HEADER = 12          # magic, format version (4 bytes), encoding options (4 bytes)
+_RRD_MSG_HEADER = 16      # message kind (u64 little-endian: 0 end, 1 store info, 2 data, 3 blueprint), length (u64)
+_RRD_END = 0
+
+
+def _rrd_layout(path: Path) -> _RrdLayout | None:
+    """Walk the message headers of an .rrd stream (no payload is read); None if it does not start like one
+    (rerun's reader then names the problem). What follows a whole end message is rerun's footer."""
+    import struct
+    size = path.stat().st_size
+    with path.open("rb") as fh:
+        if fh.read(4) != _RRD_MAGIC:
+            return None
+        pos, whole, n = _RRD_HEADER, _RRD_HEADER, 0
+        while True:
+            fh.seek(pos)
+            head = fh.read(_RRD_MSG_HEADER)
+            if not head:
+                return _RrdLayout(size, whole, n, None, False)
+            if len(head) < _RRD_MSG_HEADER:
+                return _RrdLayout(size, whole, n, (pos, None), False)
+            kind, length = struct.unpack("<QQ", head)
+            if kind > 3 or length > size:
+                return _RrdLayout(size, whole, n, None, False)  # not a message header: rerun's reader decides
+            end = pos + _RRD_MSG_HEADER + length
+            if end > size:
+                return _RrdLayout(size, whole, n, (pos, length), kind == _RRD_END)
+            if kind == _RRD_END:
+                return _RrdLayout(size, whole, n, None, False)
+            whole, n, pos = end, n + 1, end
+
+
+def resolve_recording(path) -> Path:
+    """The .rrd file that ``path`` names: ``path`` itself, or ``path/recording.rrd`` when ``path`` is a run's
+    output folder holding one (what ``coilbench run --record`` writes). ConfigError otherwise."""
+    p = Path(path)
+    if p.is_dir():
+        inner = p / "recording.rrd"
+        if inner.is_file():
+            return inner
+        found = sorted(q.name for q in p.glob("*.rrd") if q.is_file())
+        hint = (f"; it holds {', '.join(found[:3])}{' ...' if len(found) > 3 else ''}: name one of them"
+                if found else "; it holds no .rrd file (a run writes OUT/recording.rrd with --record)")
+        raise ConfigError(f"recording '{p}' is a folder, not a .rrd file{hint}")
+    if not p.exists():
+        raise ConfigError(f"recording '{p}' does not exist")
+    if not p.is_file():
+        raise ConfigError(f"recording '{p}' is not a regular file")
+    return p
+
+
+def check_recording(path, *, allow_incomplete: bool = False) -> Path:
+    """The .rrd file ``path`` names (see :func:`resolve_recording`), if it is readable and holds a coilbench
+    recording; cheap: no data read. A file cut short raises :class:`IncompleteRecordingError` unless
+    ``allow_incomplete``. ConfigError otherwise."""
+    path = resolve_recording(path)
+    with readable_recording(path, allow_incomplete) as (readable, _):
+        _open_reader(path, readable)
+    return path
+
+
+def _truncation(lay: _RrdLayout) -> str:
+    start, length = lay.cut
+    if lay.footer_only:
+        return f"truncated at byte {lay.size}, inside rerun's footer after all {lay.n_messages} data messages"
+    where = "a message header" if length is None else f"a message of {length} bytes starting at byte {start}"
+    return (f"truncated at byte {lay.size}, inside {where}; the {lay.n_messages} whole messages before it "
+            f"({lay.whole} bytes) can be read")
+
+
+@contextmanager
+def readable_recording(path, allow_incomplete: bool = False):
+    """Context manager giving (a path rerun's reader and viewer can open, a note or None): ``path`` itself, or,
+    for a file cut inside a message (rerun refuses such a file), a temporary copy of its whole data messages
+    (removed on exit) with a note saying where the file was cut. IncompleteRecordingError for a cut file unless
+    ``allow_incomplete``."""
+    path = Path(path)
+    try:
+        lay = _rrd_layout(path)
+    except OSError as exc:
+        raise ConfigError(f"recording '{path}': cannot be read ({exc.strerror or exc})") from None
+    if lay is None or lay.cut is None:
+        yield path, None
+        return
+    what = _truncation(lay)
+    if not allow_incomplete:
+        raise IncompleteRecordingError(path, what)
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix="coilbench-replay-") as tmp:
+        copy = Path(tmp) / path.name
+        with path.open("rb") as src, copy.open("wb") as dst:
+            remaining = lay.whole
+            while remaining > 0:
+                block = src.read(min(remaining, 1 << 20))
+                if not block:
+                    break
+                dst.write(block)
+                remaining -= len(block)
+        yield copy, what
+
+
+def _open_reader(path: Path, readable: Path | None = None):
+    """(reader, store) for the coilbench recording in ``path`` (read from ``readable``, a repaired copy, if
+    given); ConfigError naming the file otherwise."""
     try:
         import rerun.chunk as rrc
     except ImportError as exc:  # pragma: no cover - rerun is an extra
         raise ConfigError(f"reading a recording needs rerun-sdk (pip install 'coilbench[record]'): {exc}") from None
-    if not path.is_file():
-        raise ConfigError(f"recording '{path}' does not exist")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            reader = rrc.RrdReader(str(path))
+            reader = rrc.RrdReader(str(readable or path))
             recs = reader.recordings()
         except Exception as exc:  # rerun raises RuntimeError on truncated, corrupt or foreign files
             raise _unreadable(path, exc) from None
@@ -190,8 +313,8 @@ def _unreadable(path: Path, exc: Exception) -> ConfigError:
                        f"not an .rrd): {msg}")
 
 
-def _open_chunks(path: Path):
-    reader, store = _open_reader(path)
+def _open_chunks(path: Path, readable: Path):
+    reader, store = _open_reader(path, readable)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
@@ -203,18 +326,23 @@ def _open_chunks(path: Path):
 def read_recording(path, *, allow_incomplete: bool = False) -> Recording:
     """Read a coilbench ``.rrd`` back into arrays.
 
-    path: the .rrd file. allow_incomplete: read a file whose run never called ``close()`` (no end
-    marker, e.g. a killed run) instead of raising.
+    path: the .rrd file, or a run's output folder holding ``recording.rrd``. allow_incomplete: read what a
+    recording holds when it is incomplete, instead of raising :class:`IncompleteRecordingError`: a file whose
+    run never called ``close()`` (no end marker, e.g. a killed run) or a file cut short (its whole messages are
+    read; ``Recording.note`` says where it was cut).
     Raises ConfigError for a missing, truncated, corrupt or foreign file, naming the file and the reason.
     """
-    path = Path(path)
-    chunks = _open_chunks(path)
+    path = resolve_recording(path)
+    with readable_recording(path, allow_incomplete) as (readable, note):
+        chunks = _open_chunks(path, readable)
     try:
-        return _parse(path, chunks, allow_incomplete)
+        rec = _parse(path, chunks, allow_incomplete)
     except ConfigError:
         raise
     except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
         raise ConfigError(f"recording '{path}': damaged or unexpected content ({type(exc).__name__}: {exc})") from None
+    rec.note = note
+    return rec
 
 
 def _parse(path: Path, chunks, allow_incomplete: bool) -> Recording:
@@ -243,8 +371,8 @@ def _parse(path: Path, chunks, allow_incomplete: bool) -> Recording:
     end_col = static.get("/coilbench/end", {}).get("TextDocument:text")
     complete = end_col is not None
     if not complete and not allow_incomplete:
-        raise ConfigError(f"recording '{path}': incomplete (no end marker: the run was stopped before the "
-                          "recorder was closed, or the file was cut); use --partial to read what is there")
+        raise IncompleteRecordingError(path, "incomplete (no end marker: the run was stopped before the "
+                                             "recorder was closed, or the file was cut)")
     expected_rows = json.loads(_first(end_col)).get("rows", {}) if complete else {}
     scene_col = static.get("/scene", {}).get("TextDocument:text")
     out = Recording(path=path, meta=meta, complete=complete,
@@ -390,7 +518,9 @@ def _fname(name: str) -> str:
 
 
 def run_trace_analysis(trace_xy: np.ndarray | None, lgb: float | None) -> dict:
-    """Re-run ``coilbench.patterns`` metrics and classifier on a trace; notes instead if not possible."""
+    """The run's trace analysis (:func:`coilbench.analysis.trace_analysis`) of a recovered trace (n, 2) [m]:
+    ``metrics`` and ``classification`` (label, confidence); a ``note`` instead when it cannot be run."""
+    from .analysis import trace_analysis
     out: dict = {}
     if trace_xy is None:
         out["note"] = "no belt trace in the recording: metrics and classifier not run"
@@ -401,19 +531,9 @@ def run_trace_analysis(trace_xy: np.ndarray | None, lgb: float | None) -> dict:
     if not lgb:
         out["note"] = "L_gb unknown (no rod/deploy parameters in the scene): metrics and classifier not run"
         return out
-    try:
-        from .patterns.metrics import trace_metrics
-    except ImportError as exc:
-        out["metrics_note"] = f"skipped: coilbench.patterns.metrics is not available here ({exc})"
-    else:
-        out["metrics"] = trace_metrics(np.asarray(trace_xy, dtype=float), lgb)
-    try:
-        from .patterns.classify import classify_trace
-    except ImportError as exc:
-        out["classifier_note"] = f"skipped: coilbench.patterns.classify is not available here ({exc})"
-    else:
-        c = classify_trace(np.asarray(trace_xy, dtype=float), lgb)
-        out["classification"] = c.as_dict() if hasattr(c, "as_dict") else c
+    m = trace_analysis(np.asarray(trace_xy, dtype=float), lgb)
+    out["metrics"] = m
+    out["classification"] = {"label": m["pattern"], "confidence": m["pattern_confidence"]}
     return out
 
 

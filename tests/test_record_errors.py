@@ -104,7 +104,7 @@ def test_unclosed_recording_needs_partial(tmp_path):
         rec.rod(i, 0.1 * i, np.c_[np.arange(5.0), np.zeros(5), np.zeros(5)])
     rec._rec.flush()          # what reached the disk before the process died
     rec._rec.disconnect()
-    with pytest.raises(ConfigError, match="incomplete .*use --partial"):
+    with pytest.raises(ConfigError, match=r"incomplete .*use allow_incomplete=True to read what is there"):
         read_recording(path)
     r = read_recording(path, allow_incomplete=True)
     assert not r.complete
@@ -124,8 +124,8 @@ def test_cli_reports_bad_file_with_exit_code_2(tmp_path, capsys):
 def test_cli_option_errors(good, tmp_path, capsys):
     assert main(["replay", str(good), "--web", "--web-port", "70000"]) == 2
     assert "--web-port: must be an integer in [1, 65535] [-], got 70000" in capsys.readouterr().err
-    assert main(["replay", str(good), "--partial"]) == 2
-    assert "--partial: only used with --export DIR" in capsys.readouterr().err
+    assert main(["replay", str(good), "--web", "--web-port", "9100", "--grpc-port", "9100"]) == 2
+    assert "--grpc-port: must differ from --web-port, got 9100 for both" in capsys.readouterr().err
     assert main(["replay", str(good), "--timeout", "-1"]) == 2
     assert "--timeout: must be a number in (0, inf) [s], got -1.0" in capsys.readouterr().err
 

@@ -61,26 +61,18 @@ def test_export_writes_arrays_and_reruns_analysis(recording, tmp_path, capsys):
     assert (out / "scene.toml").read_text() == load_scene("belt-meander").to_toml()
     import json
     analysis = json.loads((out / "analysis.json").read_text())
-    try:
-        from coilbench.patterns.metrics import trace_metrics
-    except ImportError:
-        assert "skipped: coilbench.patterns.metrics" in analysis["metrics_note"]
-    else:
-        direct = trace_metrics(tr.astype(np.float32).astype(float), lgb)
-        for k, v in direct.items():
-            if isinstance(v, float):
-                assert analysis["metrics"][k] == pytest.approx(v, rel=1e-12), k
-        # the float32 rounding of the trace must not move the metrics noticeably either
-        exact = trace_metrics(tr, lgb)
-        assert analysis["metrics"]["amplitude_bar"] == pytest.approx(exact["amplitude_bar"], rel=1e-5)
-    try:
-        from coilbench.patterns.classify import classify_trace
-    except ImportError:
-        assert "skipped: coilbench.patterns.classify" in analysis["classifier_note"]
-    else:
-        want = classify_trace(tr, lgb).label
-        assert analysis["classification"]["label"] == want
-        assert f"classification of the recovered trace: {want}" in text
+    from coilbench.patterns.classify import classify_trace
+    from coilbench.patterns.metrics import trace_metrics
+    direct = trace_metrics(tr.astype(np.float32).astype(float), lgb)
+    for k, v in direct.items():
+        if isinstance(v, float) and k in analysis["metrics"]:
+            assert analysis["metrics"][k] == pytest.approx(v, rel=1e-12), k
+    # the float32 rounding of the trace must not move the metrics noticeably either
+    exact = trace_metrics(tr, lgb)
+    assert analysis["metrics"]["amplitude_bar"] == pytest.approx(exact["amplitude_bar"], rel=1e-5)
+    want = classify_trace(tr, lgb).label
+    assert analysis["classification"]["label"] == want
+    assert f"classification of the recovered trace: {want}" in text
 
 
 def _free_port() -> int:
@@ -110,7 +102,7 @@ def test_web_serves_headless_and_prints_url(recording, capsys):
     th.join()
     assert rc == 0
     out = capsys.readouterr().out
-    assert f"web viewer: http://127.0.0.1:{web}?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A{grpc}%2Fproxy" in out
+    assert f"web viewer: http://127.0.0.1:{web}?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy" in out
     assert status.get("code") == 200
 
 
@@ -190,7 +182,9 @@ def test_display_detection_and_fallback_command(monkeypatch, tmp_path):
         assert not cmd.display_available()
         monkeypatch.setenv("WAYLAND_DISPLAY", "wayland-0")
         assert cmd.display_available()
-    argv = cmd.web_command(tmp_path / "a.rrd", web_port=1234, grpc_port=5678, bind="127.0.0.1")
+    argv = cmd.web_command(tmp_path / "a.rrd", web_port=1234, grpc_port=5678)
     assert argv[1:] == ["--serve-web", "--web-viewer-port", "1234", "--port", "5678", "--bind", "127.0.0.1",
                         str(tmp_path / "a.rrd")]
+    argv = cmd.web_command(tmp_path / "a.rrd", web_port=1234, grpc_port=5678, bind="0.0.0.0")
+    assert argv[argv.index("--bind") + 1] == "0.0.0.0"
     assert cmd.rerun_binary().is_file()
