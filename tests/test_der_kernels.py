@@ -141,51 +141,27 @@ def test_hessian_finite_difference_general_state_error_scales_with_twisting_mome
     assert 5.0 < ratio < 20.0, (errs, moments)
 
 
-# ---------------------------------------------------------------------------------------------------------
-# Speed-ups (see solvers/der/NOTES.md, Performance): the allocation-free kernels against the pre-change ones,
-# which are kept as references. Same arithmetic in the same order, so the tolerance is 0 (equal values; the
-# sparse joint map may give a zero of the other sign, which assert_array_equal treats as equal).
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
-def test_allocation_free_joint_kernel_bitwise_equal_to_allocating_kernel(seed):
+def test_joint_kernel_matches_numpy_reference(seed):
+    """The allocation-free joint kernel against reference._joint (curvatures, gradients, Hessians), and the
+    Hessians are left untouched when not wanted."""
     rng = np.random.default_rng(seed)
     for _ in range(20):
         e, f = rng.normal(size=3), rng.normal(size=3)
         frames = [rng.normal(size=3) for _ in range(4)]
-        out_ref = [np.zeros(8), np.zeros(8), np.zeros((8, 8)), np.zeros((8, 8)), np.zeros(8), np.zeros((8, 8))]
-        k_ref = K._bend_twist_local(e, f, *frames, *out_ref)
+        ref = R._joint(e, f, *frames)  # k1, k2, g1, g2, H1, H2, gm, Hm
         for want_hessian in (True, False):
             out = [np.full(8, np.nan), np.full(8, np.nan), np.full((8, 8), np.nan), np.full((8, 8), np.nan),
                    np.full(8, np.nan), np.full((8, 8), np.nan)]
             k = K._bend_twist_local_into(e, f, *frames, *out, np.empty((18, 3)), want_hessian)
-            assert k == k_ref
-            for idx in (0, 1, 4):  # g1, g2, gm
-                np.testing.assert_array_equal(out[idx], out_ref[idx])
-            for idx in (2, 3, 5):  # H1, H2, Hm: written only when wanted
+            np.testing.assert_allclose(k, ref[:2], rtol=1e-12, atol=1e-12 * np.abs(ref[:2]).max())
+            for idx, r in ((0, ref[2]), (1, ref[3]), (4, ref[6])):  # g1, g2, gm
+                np.testing.assert_allclose(out[idx], r, rtol=0, atol=1e-12 * np.abs(r).max())
+            for idx, r in ((2, ref[4]), (3, ref[5]), (5, ref[7])):  # H1, H2, Hm: written only when wanted
                 if want_hessian:
-                    np.testing.assert_array_equal(out[idx], out_ref[idx])
+                    np.testing.assert_allclose(out[idx], r, rtol=0, atol=1e-12 * np.abs(r).max())
                 else:
                     assert np.all(np.isnan(out[idx]))
-
-
-@pytest.mark.parametrize("seed", [0, 1])
-def test_assemble_bitwise_equal_to_pre_change_assemble(seed):
-    rod = _random_rod(seed, n=40)
-    m = rod.material
-    fixed = np.zeros(rod.n_dofs, dtype=bool)
-    fixed[[0, 1, 2, 3, 7, 50, 51, 52, rod.n_dofs - 1]] = True
-    pos = np.full(rod.n_dofs, -1, dtype=np.int64)
-    free = np.flatnonzero(~fixed)
-    pos[free] = np.arange(free.size)
-    for want_hessian in (True, False):
-        outs = []
-        for kern in (K.assemble, K.assemble_v0):
-            g, ab, en = np.full(rod.n_dofs, np.nan), np.full((2 * K.BAND + 1, free.size), np.nan), np.empty(3)
-            kern(rod.x, rod.theta, rod.d1, rod.d2, rod.ref_twist, rod.l_rest, rod.l_vor, rod.kappa1_rest,
-                 rod.kappa2_rest, rod.twist_rest, m.EA, m.EI, m.GJ, pos, g, ab, en, want_hessian)
-            outs.append((g, ab, en))
-        np.testing.assert_array_equal(outs[0][0], outs[1][0])
-        np.testing.assert_array_equal(outs[0][2], outs[1][2])
-        np.testing.assert_array_equal(outs[0][1], outs[1][1])  # both NaN (untouched) without the Hessian
 
 
 def test_banded_solve_bitwise_equal_to_scipy_solve_banded():
@@ -214,7 +190,7 @@ def test_banded_solve_bitwise_equal_to_scipy_solve_banded():
 
 
 def test_newton_helpers_bitwise_equal_to_numpy_expressions():
-    """K.dynamic_residual and K.capped_update against the NumPy expressions of the pre-change Newton loop."""
+    """K.dynamic_residual and K.capped_update against the NumPy expressions of the reference Newton loop."""
     from solvers.der import stepper as S
     rng = np.random.default_rng(7)
     n = 83

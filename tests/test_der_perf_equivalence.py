@@ -1,11 +1,10 @@
-"""The DER speed-ups leave results unchanged: bitwise equality with the pre-change algorithm.
+"""The DER's fast paths leave results unchanged: equality with the straightforward algorithm.
 
-The pre-change code is kept as slow references: ``stepper._newton_dynamic_v0`` (allocating kernel
-``_kernels.assemble_v0``, a Hessian at every iterate, ``scipy.linalg.solve_banded``) and, below, the
-pre-change belt constraint builder (one ``fix_node`` / ``fix_edge`` call per node and edge). Each test
-runs the same problem through the new and the reference path and requires equal states, value for value
-(tolerance 0; ``assert_array_equal``, so a zero may differ in sign). A failure here means a "performance"
-change changed the numbers.
+References: ``tests/der_reference_newton.newton_dynamic`` (a Hessian at every iterate,
+``scipy.linalg.solve_banded``) and, below, the straightforward belt constraint builder (one ``fix_node`` /
+``fix_edge`` call per node and edge). Each test runs the same problem through the solver and the reference
+path and requires equal states, value for value (tolerance 0; ``assert_array_equal``, so a zero may differ
+in sign).
 """
 import numpy as np
 import pytest
@@ -17,11 +16,13 @@ from solvers.der import _kernels as K
 from solvers.der import stepper as S
 from solvers.der.belt import BeltParams, BeltSimulation
 
+import der_reference_newton as REF
+
 MAT = RodMaterial(radius=1.6e-3, density=1180.0, young=1.3e6, poisson=0.5)
 
 
-def _constraints_v0(self, dt):
-    """The pre-change BeltSimulation._constraints, verbatim."""
+def _constraints_reference(self, dt):
+    """BeltSimulation._constraints with one fix_node / fix_edge call per node and edge."""
     rod, p = self.rod, self.p
     c = Constraints.for_rod(rod)
     n = rod.n_nodes
@@ -49,13 +50,13 @@ def _solve_band_scipy(w, rhs):
 
 @pytest.fixture
 def reference_path():
-    """Switch the solver to the pre-change algorithm for the duration of a `with` block."""
+    """Switch the solver to the reference algorithm for the duration of a `with` block."""
     class _Switch:
         def __enter__(self):
             self.mp = pytest.MonkeyPatch()
-            self.mp.setattr(S, "_newton_dynamic", S._newton_dynamic_v0)
+            self.mp.setattr(S, "_newton_dynamic", REF.newton_dynamic)
             self.mp.setattr(S, "_solve_band", _solve_band_scipy)
-            self.mp.setattr(BeltSimulation, "_constraints", _constraints_v0)
+            self.mp.setattr(BeltSimulation, "_constraints", _constraints_reference)
             return self
 
         def __exit__(self, *exc):
@@ -75,7 +76,7 @@ def _belt_run(n_steps):
     return sim
 
 
-def test_belt_run_bitwise_equal_to_pre_change_path(reference_path):
+def test_belt_run_bitwise_equal_to_reference_path(reference_path):
     new = _belt_run(450)
     with reference_path:
         ref = _belt_run(450)
@@ -90,11 +91,11 @@ def test_belt_run_bitwise_equal_to_pre_change_path(reference_path):
         (ref.newton_iterations, ref.corrector_steps, ref.n_dropped)
 
 
-def test_belt_constraints_equal_to_pre_change_builder():
+def test_belt_constraints_equal_to_reference_builder():
     sim = _belt_run(300)
     assert np.any(sim.state == 2)
     sim.state[sim.rod.n_nodes // 2] = 1  # also a vertically constrained node
-    a, b = sim._constraints(0.01), _constraints_v0(sim, 0.01)
+    a, b = sim._constraints(0.01), _constraints_reference(sim, 0.01)
     np.testing.assert_array_equal(a.fixed, b.fixed)
     np.testing.assert_array_equal(a.value, b.value)
 
@@ -120,7 +121,7 @@ def _cantilever_dynamic(n_steps, twist):
 
 
 @pytest.mark.parametrize("twist", [True, False])
-def test_cantilever_dynamics_bitwise_equal_to_pre_change_path(reference_path, twist):
+def test_cantilever_dynamics_bitwise_equal_to_reference_path(reference_path, twist):
     new, it_new = _cantilever_dynamic(60, twist)
     with reference_path:
         ref, it_ref = _cantilever_dynamic(60, twist)

@@ -34,28 +34,6 @@ def _dot(a, b):
 
 
 @njit(cache=True)
-def _outer(a, b):
-    out = np.empty((a.shape[0], b.shape[0]))
-    for i in range(a.shape[0]):
-        for j in range(b.shape[0]):
-            out[i, j] = a[i] * b[j]
-    return out
-
-
-@njit(cache=True)
-def _skew(a):
-    """[a]_x with [a]_x b = a x b."""
-    out = np.zeros((3, 3))
-    out[0, 1] = -a[2]
-    out[0, 2] = a[1]
-    out[1, 0] = a[2]
-    out[1, 2] = -a[0]
-    out[2, 0] = -a[1]
-    out[2, 1] = a[0]
-    return out
-
-
-@njit(cache=True)
 def _transport(u, t1, t2):
     """Parallel transport of u from unit tangent t1 to unit tangent t2."""
     b = _cross(t1, t2)
@@ -69,22 +47,6 @@ def _transport(u, t1, t2):
     c = _dot(u, n1)
     d = _dot(u, b)
     return a * t2 + c * n2 + d * b
-
-
-@njit(cache=True)
-def _rotate(u, axis, angle):
-    """Rotate u about the unit vector axis by angle (right hand)."""
-    c = np.cos(angle)
-    s = np.sin(angle)
-    axu = _cross(axis, u)
-    return u * c + axu * s + axis * (_dot(axis, u) * (1.0 - c))
-
-
-@njit(cache=True)
-def _signed_angle(u, v, n):
-    """Angle from u to v about the axis n."""
-    w = _cross(u, v)
-    return np.arctan2(_dot(n, w), _dot(u, v))
 
 
 @njit(cache=True)
@@ -181,140 +143,6 @@ def material_frames(d1, d2, theta, m1, m2):
 
 
 @njit(cache=True)
-def _bend_twist_local(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm):
-    """Curvatures k1, k2 at one joint; writes their gradients g1, g2 (8,) and Hessians H1, H2 (8, 8), and
-    gm (8,), Hm (8, 8), the gradient/Hessian of (reference twist + theta_f - theta_e).
-
-    Local variables are y = (e[0:3], f[0:3], theta_e, theta_f). Returns (k1, k2).
-    """
-    ne = np.sqrt(_dot(e, e))
-    nf = np.sqrt(_dot(f, f))
-    te = e / ne
-    tf = f / nf
-    chi = 1.0 + _dot(te, tf)
-    tt = (te + tf) / chi
-    kb = 2.0 * _cross(te, tf) / chi
-    td1 = (m1e + m1f) / chi
-    td2 = (m2e + m2f) / chi
-    k1 = 0.5 * (_dot(kb, m2e) + _dot(kb, m2f))
-    k2 = -0.5 * (_dot(kb, m1e) + _dot(kb, m1f))
-    tfc_d2 = _cross(tf, td2)
-    tec_d2 = _cross(te, td2)
-    tfc_d1 = _cross(tf, td1)
-    tec_d1 = _cross(te, td1)
-    for k in range(3):
-        g1[k] = (-k1 * tt[k] + tfc_d2[k]) / ne
-        g1[3 + k] = (-k1 * tt[k] - tec_d2[k]) / nf
-        g2[k] = (-k2 * tt[k] - tfc_d1[k]) / ne
-        g2[3 + k] = (-k2 * tt[k] + tec_d1[k]) / nf
-        gm[k] = kb[k] / (2.0 * ne)
-        gm[3 + k] = kb[k] / (2.0 * nf)
-    kbm1e = _dot(kb, m1e)
-    kbm1f = _dot(kb, m1f)
-    kbm2e = _dot(kb, m2e)
-    kbm2f = _dot(kb, m2f)
-    g1[6] = -0.5 * kbm1e
-    g1[7] = -0.5 * kbm1f
-    g2[6] = -0.5 * kbm2e
-    g2[7] = -0.5 * kbm2f
-    gm[6] = -1.0
-    gm[7] = 1.0
-    ne2 = ne * ne
-    nf2 = nf * nf
-    nef = ne * nf
-    # skew([v])[a, b] = -eps_abc v_c ; write explicitly
-    for a in range(3):
-        for b in range(3):
-            d = 1.0 if a == b else 0.0
-            ttab = tt[a] * tt[b]
-            if a == b:
-                s2 = 0.0
-                s1 = 0.0
-                ste = 0.0
-            else:
-                c = 3 - a - b
-                sg = 1.0 if (b - a) % 3 == 1 else -1.0
-                s2 = -sg * td2[c]
-                s1 = -sg * td1[c]
-                ste = -sg * te[c]
-            # kappa1
-            H1[a, b] = (2.0 * k1 * ttab - tfc_d2[a] * tt[b] - tt[a] * tfc_d2[b]) / ne2 \
-                - k1 / (chi * ne2) * (d - te[a] * te[b]) + (kb[a] * m2e[b] + m2e[a] * kb[b]) / (4.0 * ne2)
-            H1[3 + a, 3 + b] = (2.0 * k1 * ttab + tec_d2[a] * tt[b] + tt[a] * tec_d2[b]) / nf2 \
-                - k1 / (chi * nf2) * (d - tf[a] * tf[b]) + (kb[a] * m2f[b] + m2f[a] * kb[b]) / (4.0 * nf2)
-            c1 = -k1 / (chi * nef) * (d + te[a] * tf[b]) \
-                + (2.0 * k1 * ttab - tfc_d2[a] * tt[b] + tt[a] * tec_d2[b] - s2) / nef
-            H1[a, 3 + b] = c1
-            H1[3 + b, a] = c1
-            # kappa2
-            H2[a, b] = (2.0 * k2 * ttab + tfc_d1[a] * tt[b] + tt[a] * tfc_d1[b]) / ne2 \
-                - k2 / (chi * ne2) * (d - te[a] * te[b]) - (kb[a] * m1e[b] + m1e[a] * kb[b]) / (4.0 * ne2)
-            H2[3 + a, 3 + b] = (2.0 * k2 * ttab - tec_d1[a] * tt[b] - tt[a] * tec_d1[b]) / nf2 \
-                - k2 / (chi * nf2) * (d - tf[a] * tf[b]) - (kb[a] * m1f[b] + m1f[a] * kb[b]) / (4.0 * nf2)
-            c2 = -k2 / (chi * nef) * (d + te[a] * tf[b]) \
-                + (2.0 * k2 * ttab + tfc_d1[a] * tt[b] - tt[a] * tec_d1[b] + s1) / nef
-            H2[a, 3 + b] = c2
-            H2[3 + b, a] = c2
-            # reference twist
-            Hm[a, b] = -(kb[a] * (te[b] + tt[b]) + (te[a] + tt[a]) * kb[b]) / (4.0 * ne2)
-            Hm[3 + a, 3 + b] = -(kb[a] * (tf[b] + tt[b]) + (tf[a] + tt[a]) * kb[b]) / (4.0 * nf2)
-            cm = (2.0 / chi * ste - kb[a] * tt[b]) / (2.0 * nef)
-            Hm[a, 3 + b] = cm
-            Hm[3 + b, a] = cm
-    for r in range(6, 8):
-        for cidx in range(8):
-            H1[r, cidx] = 0.0
-            H1[cidx, r] = 0.0
-            H2[r, cidx] = 0.0
-            H2[cidx, r] = 0.0
-            Hm[r, cidx] = 0.0
-            Hm[cidx, r] = 0.0
-    H1[6, 6] = -0.5 * kbm2e
-    H1[7, 7] = -0.5 * kbm2f
-    H2[6, 6] = 0.5 * kbm1e
-    H2[7, 7] = 0.5 * kbm1f
-    c1e = _cross(tf, m1e)
-    c1f = _cross(tf, m1f)
-    d1e = _cross(te, m1e)
-    d1f = _cross(te, m1f)
-    c2e = _cross(tf, m2e)
-    c2f = _cross(tf, m2f)
-    d2e = _cross(te, m2e)
-    d2f = _cross(te, m2f)
-    for k in range(3):
-        v = (0.5 * kbm1e * tt[k] - c1e[k] / chi) / ne
-        H1[k, 6] = v
-        H1[6, k] = v
-        v = (0.5 * kbm1f * tt[k] - c1f[k] / chi) / ne
-        H1[k, 7] = v
-        H1[7, k] = v
-        v = (0.5 * kbm1e * tt[k] + d1e[k] / chi) / nf
-        H1[3 + k, 6] = v
-        H1[6, 3 + k] = v
-        v = (0.5 * kbm1f * tt[k] + d1f[k] / chi) / nf
-        H1[3 + k, 7] = v
-        H1[7, 3 + k] = v
-        v = (0.5 * kbm2e * tt[k] - c2e[k] / chi) / ne
-        H2[k, 6] = v
-        H2[6, k] = v
-        v = (0.5 * kbm2f * tt[k] - c2f[k] / chi) / ne
-        H2[k, 7] = v
-        H2[7, k] = v
-        v = (0.5 * kbm2e * tt[k] + d2e[k] / chi) / nf
-        H2[3 + k, 6] = v
-        H2[6, 3 + k] = v
-        v = (0.5 * kbm2f * tt[k] + d2f[k] / chi) / nf
-        H2[3 + k, 7] = v
-        H2[7, 3 + k] = v
-    return k1, k2
-
-
-# ---------------------------------------------------------------------------------------------------------
-# Allocation-free joint kernel (the hot loop). Same arithmetic, in the same order, as _bend_twist_local
-# (kept above as the pre-change reference; tests/test_der_kernels.py checks they agree bitwise), but it writes
-# every intermediate vector into the scratch array s (18, 3) instead of allocating, and skips the Hessians
-# when they are not wanted.
-@njit(cache=True)
 def _cross_into(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
@@ -323,7 +151,10 @@ def _cross_into(a, b, out):
 
 @njit(cache=True)
 def _bend_twist_local_into(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm, s, want_hessian):
-    """As _bend_twist_local; s (18, 3) scratch; H1, H2, Hm written only if want_hessian. Returns (k1, k2)."""
+    """Curvatures k1, k2 at one joint; writes their gradients g1, g2 (8,) and Hessians H1, H2 (8, 8), and
+    gm (8,), Hm (8, 8), the gradient/Hessian of (reference twist + theta_f - theta_e), with respect to the local
+    variables y = (e[0:3], f[0:3], theta_e, theta_f). s (18, 3) is scratch; H1, H2, Hm are written only if
+    want_hessian. The NumPy reference is solvers.der.reference._joint. Returns (k1, k2)."""
     ne = np.sqrt(_dot(e, e))
     nf = np.sqrt(_dot(f, f))
     te = s[0]
@@ -469,47 +300,10 @@ def _bend_twist_local_into(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm, s, 
 
 
 @njit(cache=True)
-def _joint_map():
-    """Sparse form of the 11 x 8 matrix T mapping local (e, f, theta_e, theta_f) derivatives to
-    q[4i-4 : 4i+7]: row a of T has entries coef[a, 0..1] in columns col[a, 0..1]."""
-    col = np.zeros((11, 2), dtype=np.int64)
-    coef = np.zeros((11, 2))
-    for k in range(3):
-        col[k, 0] = k
-        coef[k, 0] = -1.0
-        col[4 + k, 0] = k
-        coef[4 + k, 0] = 1.0
-        col[4 + k, 1] = 3 + k
-        coef[4 + k, 1] = -1.0
-        col[8 + k, 0] = 3 + k
-        coef[8 + k, 0] = 1.0
-    col[3, 0] = 6
-    coef[3, 0] = 1.0
-    col[7, 0] = 7
-    coef[7, 0] = 1.0
-    return col, coef
-
-
-@njit(cache=True)
-def _map_joint(col, coef, g8, H8, g11, H11, tmp, want_hessian):
-    """g11 = T g8 and (if want_hessian) H11 = T H8 T^T with the sparse T of _joint_map; tmp (11, 8)."""
-    for a in range(11):
-        g11[a] = coef[a, 0] * g8[col[a, 0]] + coef[a, 1] * g8[col[a, 1]]
-    if not want_hessian:
-        return
-    for a in range(11):
-        for d in range(8):
-            tmp[a, d] = coef[a, 0] * H8[col[a, 0], d] + coef[a, 1] * H8[col[a, 1], d]
-    for a in range(11):
-        for b in range(11):
-            H11[a, b] = coef[b, 0] * tmp[a, col[b, 0]] + coef[b, 1] * tmp[a, col[b, 1]]
-
-
-@njit(cache=True)
 def _map_joint_sparse(g8, H8, g11, H11, tmp, want_hessian):
-    """_map_joint with T's pattern written out (rows x_{i-1}: -e; theta_{i-1}; x_i: e - f; theta_i;
-    x_{i+1}: f), so it skips the products with T's zero and unit entries. Same values as _map_joint
-    (a zero may differ in sign: -a + 0 b there vs -a here)."""
+    """g11 = T g8 and (if want_hessian) H11 = T H8 T^T, T (11, 8) the map from the local variables
+    (e, f, theta_e, theta_f) to q[4i-4 : 4i+7] (rows x_{i-1}: -e; theta_{i-1}; x_i: e - f; theta_i; x_{i+1}: f),
+    written out; tmp (11, 8) scratch."""
     for k in range(3):
         g11[k] = -g8[k]
         g11[4 + k] = g8[k] - g8[3 + k]
@@ -644,102 +438,6 @@ def assemble(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_res
 
 
 @njit(cache=True)
-def assemble_v0(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_rest, twist_rest,
-             EA, EI, GJ, pos, grad, ab, energies, want_hessian):
-    """The pre-change (allocating) assembly, kept verbatim as the reference of :func:`assemble`
-    (tests/test_der_kernels.py and tests/test_der_perf_equivalence.py check they agree bitwise).
-
-    Elastic energies, gradient (4 n_nodes - 1,) and banded Hessian (2*BAND+1, n_free).
-
-    l_rest (n_edges,) [m] rest edge lengths; l_vor (n_nodes,) [m] Voronoi rest lengths (interior nodes);
-    kappa1_rest, kappa2_rest (n_nodes,) [-] integrated rest curvatures; twist_rest (n_nodes,) [rad].
-    EA [N], EI, GJ [N m^2]. pos (4 n_nodes - 1,) int64: compressed index of each free DOF, -1 if fixed.
-    grad and ab are overwritten (ab only if want_hessian). energies (3,) <- (stretch, bend, twist) [J].
-    """
-    n = x.shape[0]
-    ne = n - 1
-    grad[:] = 0.0
-    if want_hessian:
-        ab[:, :] = 0.0
-    es = 0.0
-    eb = 0.0
-    et = 0.0
-    m1 = np.empty((ne, 3))
-    m2 = np.empty((ne, 3))
-    material_frames(d1, d2, theta, m1, m2)
-    # stretching
-    Hs = np.zeros((7, 7))
-    t = np.empty(3)
-    for j in range(ne):
-        le = 0.0
-        for k in range(3):
-            t[k] = x[j + 1, k] - x[j, k]
-            le += t[k] * t[k]
-        le = np.sqrt(le)
-        for k in range(3):
-            t[k] /= le
-        strain = le / l_rest[j] - 1.0
-        es += 0.5 * EA * l_rest[j] * strain * strain
-        for k in range(3):
-            gk = EA * strain * t[k]
-            grad[4 * j + k] -= gk
-            grad[4 * j + 4 + k] += gk
-        if want_hessian:
-            c1 = EA / l_rest[j]
-            c2 = EA * strain / le
-            for a in range(3):
-                for b in range(3):
-                    kab = (c1 - c2) * t[a] * t[b] + (c2 if a == b else 0.0)
-                    Hs[a, b] = kab
-                    Hs[4 + a, 4 + b] = kab
-                    Hs[a, 4 + b] = -kab
-                    Hs[4 + a, b] = -kab
-            _add_banded(ab, pos, 4 * j, Hs, 7)
-    # bending and twisting
-    col, coef = _joint_map()
-    g11 = np.empty(11)
-    H11 = np.empty((11, 11))
-    g1 = np.empty(8)
-    g2 = np.empty(8)
-    gm = np.empty(8)
-    g8 = np.empty(8)
-    H1 = np.empty((8, 8))
-    H2 = np.empty((8, 8))
-    Hm = np.empty((8, 8))
-    H8 = np.empty((8, 8))
-    tmp = np.empty((11, 8))
-    e = np.empty(3)
-    f = np.empty(3)
-    for i in range(1, ne):
-        for k in range(3):
-            e[k] = x[i, k] - x[i - 1, k]
-            f[k] = x[i + 1, k] - x[i, k]
-        k1, k2 = _bend_twist_local(e, f, m1[i - 1], m2[i - 1], m1[i], m2[i], g1, g2, H1, H2, gm, Hm)
-        cb = EI / l_vor[i]
-        dk1 = k1 - kappa1_rest[i]
-        dk2 = k2 - kappa2_rest[i]
-        eb += 0.5 * cb * (dk1 * dk1 + dk2 * dk2)
-        ct = GJ / l_vor[i]
-        mt = theta[i] - theta[i - 1] + ref_twist[i] - twist_rest[i]
-        et += 0.5 * ct * mt * mt
-        for a in range(8):
-            g8[a] = cb * (dk1 * g1[a] + dk2 * g2[a]) + ct * mt * gm[a]
-        if want_hessian:
-            for a in range(8):
-                for b in range(8):
-                    H8[a, b] = cb * (g1[a] * g1[b] + dk1 * H1[a, b] + g2[a] * g2[b] + dk2 * H2[a, b]) \
-                        + ct * (gm[a] * gm[b] + mt * Hm[a, b])
-        _map_joint(col, coef, g8, H8, g11, H11, tmp, want_hessian)
-        for a in range(11):
-            grad[4 * i - 4 + a] += g11[a]
-        if want_hessian:
-            _add_banded(ab, pos, 4 * i - 4, H11, 11)
-    energies[0] = es
-    energies[1] = eb
-    energies[2] = et
-
-
-@njit(cache=True)
 def curvatures(x, theta, d1, d2, ref_twist, kappa1, kappa2, twist):
     """Integrated material curvatures kappa1, kappa2 [-] and twist [rad] at interior nodes (n_nodes,)."""
     n = x.shape[0]
@@ -762,8 +460,7 @@ def curvatures(x, theta, d1, d2, ref_twist, kappa1, kappa2, twist):
 
 
 # ---------------------------------------------------------------------------------------------------------
-# Newton-loop helpers over the free DOFs (one pass instead of several NumPy temporaries). Same arithmetic, in
-# the same order, as the NumPy expressions they replace in solvers.der.stepper (tested bitwise).
+# Newton-loop helpers over the free DOFs (one pass instead of several NumPy temporaries).
 @njit(cache=True)
 def dynamic_residual(q, free, q0f, u0f, M, c, dt, dt2, grad, fextf, sf, rf):
     """rf[k] = M (q - q0 - dt u0) / dt2 + c M (q - q0) / dt + grad - f_ext at DOF free[k] (dt2 = dt ** 2

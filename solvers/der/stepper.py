@@ -13,7 +13,7 @@ import threading
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import LinAlgError, get_lapack_funcs, solve_banded
+from scipy.linalg import LinAlgError, get_lapack_funcs
 
 from . import _kernels as K
 from .errors import DERParameterError
@@ -150,25 +150,6 @@ def roundoff_force_floor(rod: Rod) -> float:
     return 1e3 * np.finfo(float).eps * m.EA / float(np.min(rod.l_rest)) * ext
 
 
-class _WorkV0:
-    """Scratch arrays for one rod size (the pre-change version, used by the reference path
-    :func:`_newton_dynamic_v0`)."""
-
-    def __init__(self, rod: Rod, fixed: np.ndarray):
-        ne = rod.n_edges
-        self.d1 = np.empty((ne, 3))
-        self.d2 = np.empty((ne, 3))
-        self.t = np.empty((ne, 3))
-        self.rt = np.empty(rod.n_nodes)
-        self.grad = np.empty(rod.n_dofs)
-        self.en = np.empty(3)
-        self.pos = _positions_map(fixed)
-        self.free = np.flatnonzero(~fixed)
-        self.ab = np.empty((2 * K.BAND + 1, self.free.size))
-        self.scale = np.ones(rod.n_dofs)
-        self.scale[3::4] = 1.0 / float(np.mean(rod.l_rest))  # torques -> forces for the convergence test
-
-
 # Per-thread caches (a sweep may step rods in several threads): the index maps of a fixed-DOF pattern, and
 # scratch arrays per rod size. The belt's pattern changes only when a node touches, sticks or is dropped, so
 # most steps reuse both.
@@ -269,22 +250,6 @@ def _evaluate(rod: Rod, q, w: _Work, GJ: float, want_hessian: bool, loads, scale
     return x, theta
 
 
-def _evaluate_v0(rod: Rod, q, w: _WorkV0, GJ: float, want_hessian: bool, loads, scale):
-    x, theta = Rod.split(q)
-    K.update_frames(x, rod.d1, rod.tangent, rod.ref_twist, w.d1, w.d2, w.t, w.rt)
-    m = rod.material
-    K.assemble_v0(x, theta, w.d1, w.d2, w.rt, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
-                  rod.twist_rest, m.EA, m.EI, GJ, w.pos, w.grad, w.ab, w.en, want_hessian)
-    if loads is not None and loads.moments:
-        blocks = []
-        for mo in loads.moments:
-            mo.add(x, w.grad, blocks, scale)
-        if want_hessian:
-            for i0, Hl in blocks:
-                K._add_banded(w.ab, w.pos, i0, Hl, Hl.shape[0])
-    return x, theta
-
-
 def _commit(rod: Rod, q, v, w: _Work):
     rod.x, rod.theta = Rod.split(q)
     rod.v = np.ascontiguousarray(np.column_stack([v[0::4], v[1::4], v[2::4]]))
@@ -299,11 +264,10 @@ def _newton_dynamic(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
     """One implicit-Euler step from (q0, u0) without cutting. Returns (ok, q, iters, residual, info):
     info is the work space evaluated at q when ok (its frames are committed), else a message.
 
-    Same iterates as the pre-change loop (:func:`_newton_dynamic_v0`, bitwise), cheaper: the allocation-free
-    kernel; an iterate whose residual is likely to pass (the previous one was below 1e3 tol) gets its gradient
-    alone first and its Hessian only if it fails; the residual (over the free DOFs only) and the capped update
-    are one-pass numba kernels; the index maps and scratch arrays are cached; the banded system goes straight
-    to LAPACK gbsv."""
+    An iterate whose residual is likely to pass (the previous one was below 1e3 tol) gets its gradient alone
+    first and its Hessian only if it fails; the residual (over the free DOFs only) and the capped update are
+    one-pass numba kernels; the index maps and scratch arrays are cached; the banded system goes straight to
+    LAPACK gbsv."""
     w = _Work(rod, fixed)
     free = w.free
     GJ = rod.material.GJ if settings.twist else 0.0
@@ -356,53 +320,6 @@ def _newton_dynamic(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
     # final check after the last update
     _evaluate(rod, q, w, GJ, False, loads, 1.0)
     rf, res = residual()
-    if res < tol:
-        return True, q, settings.max_iter, res, w
-    return False, q, settings.max_iter, res, f"no convergence in {settings.max_iter} Newton iterations"
-
-
-def _newton_dynamic_v0(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
-    """The pre-change Newton loop, kept verbatim as the reference of :func:`_newton_dynamic` (allocating
-    kernel, a Hessian at every iterate, scipy solve_banded); tests/test_der_perf_equivalence.py checks
-    the two give bitwise equal steps. One implicit-Euler step from (q0, u0) without cutting. Returns (ok, q, iters, residual, info):
-    info is the work space evaluated at q when ok (its frames are committed), else a message."""
-    w = _WorkV0(rod, fixed)
-    GJ = rod.material.GJ if settings.twist else 0.0
-    M = rod.mass
-    c = env.damping
-    diag = (M / dt ** 2 + c * M / dt)[w.free]
-    tol = max(settings.force_tol, roundoff_force_floor(rod))
-    q = q0 + dt * u0
-    q[fixed] = target[fixed]
-    res = np.inf
-    for it in range(1, settings.max_iter + 1):
-        _evaluate_v0(rod, q, w, GJ, True, loads, 1.0)
-        r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + w.grad - fext
-        rf = r[w.free]
-        res = float(np.max(np.abs(rf * w.scale[w.free]))) if rf.size else 0.0
-        if not np.isfinite(res):
-            return False, q, it, res, "non-finite residual"
-        if res < tol and it > 1:
-            return True, q, it, res, w
-        w.ab[K.BAND] += diag
-        try:
-            dq = solve_banded((K.BAND, K.BAND), w.ab, -rf, overwrite_ab=True, check_finite=False)
-        except (np.linalg.LinAlgError, ValueError) as exc:
-            return False, q, it, res, f"singular Newton matrix ({exc})"
-        # the same trust region as the static solver: inactive for ordinary steps (|dq| << dl/2)
-        dq *= _step_cap(dq, w.free, cap_x=0.5 * float(np.min(rod.l_rest)), cap_theta=0.5)
-        q[w.free] += dq
-        if not np.all(np.isfinite(q)):
-            return False, q, it, res, "non-finite update"
-        if np.max(np.abs(dq)) < 1e-14 * (1.0 + np.max(np.abs(q))):
-            _evaluate_v0(rod, q, w, GJ, False, loads, 1.0)
-            r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + w.grad - fext
-            res = float(np.max(np.abs(r[w.free] * w.scale[w.free]))) if w.free.size else 0.0
-            return res < tol, q, it, res, w if res < tol else "stagnated"
-    # final check after the last update
-    _evaluate_v0(rod, q, w, GJ, False, loads, 1.0)
-    r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + w.grad - fext
-    res = float(np.max(np.abs(r[w.free] * w.scale[w.free]))) if w.free.size else 0.0
     if res < tol:
         return True, q, settings.max_iter, res, w
     return False, q, settings.max_iter, res, f"no convergence in {settings.max_iter} Newton iterations"
@@ -501,18 +418,6 @@ def _step_cap(dq, free, *, cap_x: float, cap_theta: float) -> float:
     is_theta = (free % 4) == 3
     dx = np.abs(dq[~is_theta]).max(initial=0.0)
     dth = np.abs(dq[is_theta]).max(initial=0.0)
-    f = 1.0
-    if dx > cap_x:
-        f = min(f, cap_x / dx)
-    if dth > cap_theta:
-        f = min(f, cap_theta / dth)
-    return f
-
-
-def _step_cap_split(dq, free_x, free_theta, *, cap_x: float, cap_theta: float) -> float:
-    """:func:`_step_cap` with the position / angle entries of dq given as index arrays."""
-    dx = np.abs(dq[free_x]).max(initial=0.0)
-    dth = np.abs(dq[free_theta]).max(initial=0.0)
     f = 1.0
     if dx > cap_x:
         f = min(f, cap_x / dx)

@@ -16,10 +16,12 @@ shape (6,) or (6, n) (column per point, the layout of ``scipy.integrate.solve_bv
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
+
+from .._checks import check_number as _check_number
 
 
 class PerversionInputError(ValueError):
@@ -29,26 +31,8 @@ class PerversionInputError(ValueError):
     """
 
 
-def check_number(name: str, value, unit: str, lo: float | None = None, hi: float | None = None, *,
-                 lo_open: bool = True, hi_open: bool = False) -> float:
-    """Return ``float(value)`` or raise PerversionInputError naming the parameter, unit, range and value."""
-    lb = "(" if (lo is None or lo_open) else "["
-    rb = ")" if (hi is None or hi_open) else "]"
-    rng = f"a finite number in {lb}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}{rb}"
-    if isinstance(value, np.generic):
-        value = value.item()  # show 3.0, not np.float64(3.0)
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise PerversionInputError(f"{name}: must be {rng} [{unit}], got {value!r}") from None
-    bad = not math.isfinite(v)
-    if lo is not None:
-        bad |= v < lo or (lo_open and v == lo)
-    if hi is not None:
-        bad |= v > hi or (hi_open and v == hi)
-    if bad:
-        raise PerversionInputError(f"{name}: must be {rng} [{unit}], got {value!r}")
-    return v
+check_number = partial(_check_number, error=PerversionInputError, lo_open=True)
+"""The solvers' input check, raising PerversionInputError; the lower bound is open unless lo_open=False."""
 
 
 @dataclass(frozen=True, kw_only=True)
