@@ -537,20 +537,29 @@ def run_trace_analysis(trace_xy: np.ndarray | None, lgb: float | None) -> dict:
     return out
 
 
+# the files an export writes (for removing those of an earlier export into the same folder)
+_EXPORT_PATTERNS = ("rod_*.npz", "strip_*.npz", "points_*.npz", "trail_*.npz", "family_*.npz", "image_*.npz",
+                    "trace.npz", "series.npz", "scene.toml", "meta.json", "run_result.json", "analysis.json")
+
+
 def export_recording(rec: Recording, out_dir) -> dict:
     """Write ``rec`` as .npz files (and scene.toml, meta.json, analysis.json) into ``out_dir``.
 
     Ragged frames are stored as ``NAME_flat`` (all frames concatenated) with ``NAME_offsets``
     (n_frames + 1; frame i is ``flat[offsets[i]:offsets[i+1]]``), plus ``NAME`` stacked to
-    (n_frames, k, d) when every frame has the same length. Returns {file label: path}.
+    (n_frames, k, d) when every frame has the same length. Each file is written atomically, and the files of
+    an earlier export into the same folder that this one does not rewrite are removed. Returns {"files":
+    {file label: path}, "analysis": the re-run trace analysis}.
     """
-    out_dir = Path(out_dir)
+    from .paths import check_out_dir, remove_stale, save_npz, write_json, write_text
+    out_dir = check_out_dir(out_dir, "--export")
+    old = [q for pat in _EXPORT_PATTERNS for q in out_dir.glob(pat)] if out_dir.is_dir() else []
     out_dir.mkdir(parents=True, exist_ok=True)
     files: dict[str, str] = {}
 
     def save(label: str, fname: str, arrays: dict):
         p = out_dir / fname
-        np.savez(p, **arrays)
+        save_npz(p, **arrays)
         files[label] = str(p)
 
     for name, rod in rec.rods.items():
@@ -604,18 +613,18 @@ def export_recording(rec: Recording, out_dir) -> dict:
             a[f"image_{i}"] = img
         save(f"image:{name}", f"image_{_fname(name)}.npz", a)
     if rec.scene_toml:
-        (out_dir / "scene.toml").write_text(rec.scene_toml)
-        files["scene"] = str(out_dir / "scene.toml")
-    (out_dir / "meta.json").write_text(json.dumps({**rec.meta, "complete": rec.complete}, indent=2) + "\n")
-    files["meta"] = str(out_dir / "meta.json")
+        files["scene"] = str(write_text(out_dir / "scene.toml", rec.scene_toml))
+    meta = {**rec.meta, "complete": rec.complete}
+    if rec.note:
+        meta["truncated"] = rec.note
+    files["meta"] = str(write_json(out_dir / "meta.json", meta))
     if rec.result is not None:
-        (out_dir / "run_result.json").write_text(json.dumps(rec.result, indent=2) + "\n")
-        files["run_result"] = str(out_dir / "run_result.json")
+        files["run_result"] = str(write_json(out_dir / "run_result.json", rec.result))
     analysis = run_trace_analysis(rec.final_trace, rec.lgb)
     if rec.result is not None:
         analysis["run"] = {"status": rec.result.get("status"), "message": rec.result.get("message"),
                            "pattern": (rec.result.get("metrics") or {}).get("pattern")}
     from .result import _jsonable
-    (out_dir / "analysis.json").write_text(json.dumps(_jsonable(analysis), indent=2) + "\n")
-    files["analysis"] = str(out_dir / "analysis.json")
+    files["analysis"] = str(write_json(out_dir / "analysis.json", _jsonable(analysis)))
+    remove_stale(out_dir, old, files.values())
     return {"files": files, "analysis": analysis}

@@ -170,7 +170,8 @@ class _Buffer:
 class RerunRecorder:
     """Sink writing a ``.rrd`` file; see :mod:`coilbench.record` for the interface.
 
-    path: the ``.rrd`` file to write (its folder is created). scene: the :class:`coilbench.scene.Scene`
+    path: the ``.rrd`` file to write (its folder is created); checked with
+    :func:`coilbench.record.check_record_path`. scene: the :class:`coilbench.scene.Scene`
     (its TOML is stored as a static document). backend: backend name. options: :class:`RecordOptions`.
     """
 
@@ -185,9 +186,8 @@ class RerunRecorder:
         except ImportError as exc:
             raise ConfigError(f"--record needs rerun-sdk (pip install 'coilbench[record]'): {exc}") from None
         self._rr = rr
-        self.path = Path(path)
-        if self.path.suffix != ".rrd":
-            raise ConfigError(f"--record: the recording file must end in .rrd, got '{self.path}'")
+        from .record import check_record_path
+        self.path = check_record_path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.options = options
         self.stride = options.stride
@@ -225,6 +225,9 @@ class RerunRecorder:
         self._log_static("/coilbench/meta", rr.TextDocument(json.dumps(meta, indent=1), media_type="application/json"))
         if scene is not None:
             self._log_static("/scene", rr.TextDocument(scene.to_toml(), media_type="text/plain"))
+        # logged documents wait in rerun's batcher while send_columns writes at once: write them first, so that
+        # a file cut short or a killed run still holds what the reader needs to make sense of its data
+        self._rec.flush()
 
     # ------------------------------------------------------------------ plumbing
     def _log_static(self, entity: str, archetype) -> None:
@@ -247,6 +250,7 @@ class RerunRecorder:
             buf = self._buffers[(kind, entity)] = _Buffer()
             # a static tag so that the reader knows what the entity is, even in an unfinished file
             self._log_static(entity, self._rr.AnyValues(**{"coilbench:kind": kind}))
+            self._rec.flush()  # the tag goes into the file before the entity's first block of data
         self._last_step[entity] = max(int(step), self._last_step.get(entity, -1))
         if t is not None:
             self._last_ns[entity] = max(_ns(t), self._last_ns.get(entity, -1))

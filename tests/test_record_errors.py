@@ -171,6 +171,6 @@ def test_sink_input_errors(tmp_path):
     rec.points(0, 0.0, "tip", [0, 0, 0])
     with pytest.raises(ConfigError, match=r"recorder: /world/tip is already recorded as points data"):
         rec.strip(0, 0.0, "tip", np.zeros((3, 2)))
-    with pytest.raises(ConfigError, match=r"--record: the recording file must end in \.rrd"):
+    with pytest.raises(ConfigError, match=r"--record: must be a writable \.rrd file \[path\], got '.*x\.txt'"):
         RerunRecorder(tmp_path / "x.txt")
     rec.close()
