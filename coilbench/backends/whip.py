@@ -3,7 +3,9 @@
 Metrics (scaled speeds are in units of the bar sound speed c0 = sqrt(E/rho)):
     max_tip_speed [c0], sigma = max_tip_speed / (2 c_i) (4.78), energy_drift_rel (case II: of energy +
     handle work), angmom_drift_rel, max_tip_speed_m_s, time_of_max_tip_speed_s, loop_speed_initial [c0],
-    loop_energy_exact (4.28) and energy_initial [J], and for case I the measured loop speed [c0].
+    loop_energy_exact (4.28) and energy_initial [J], and for case I the measured loop speed [c0] and, on
+    a uniform rod, max_tip_speed_exact [c0]: the closed form of max_tip_speed, the largest speed of the
+    seam s = 0 = L (the 'tip' of a quasi-periodic rod) in the exact periodic loop over the run.
 Files: whip.png (rod, tip path and shock fronts, as thesis Fig. 4.17). The tip path is in the series
 (``tip_m``), not in ``trace`` (which means a deposited centreline in a belt frame).
 Recorder: planar states as ``strip("whip")`` [m], the tip path and the current shock fronts as
@@ -130,6 +132,10 @@ def run(scene, out_dir, *, recorder=None, progress=None) -> RunResult:
         ok = np.isfinite(ls)
         if ok.sum() > 4:
             metrics["loop_speed_measured"] = float(np.polyfit(tt[ok], ls[ok], 1)[0])
+        if p["taper"] == 0.0:
+            lp = kw["initial"]
+            metrics["max_tip_speed_exact"] = whip.seam_speed_max(
+                float(ser["t"][-1]), speed=lp.speed, gamma=lp.gamma, center=lp.center, period=kw["rod"].length)[0]
     files = {}
     if w.frames is not None and len(t_half) > 3:
         try:

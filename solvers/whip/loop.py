@@ -94,3 +94,61 @@ def exact_loop(s, t: float, *, speed: float, gamma: float, center: float, delta:
     F = delta * c2 * np.cos(phi) + a - delta * c2
     G = delta * c2 * np.sin(phi)
     return {"phi": phi, "x": x, "y": y, "vx": vx, "vy": vy, "F": F, "G": G}
+
+
+def periodic_loop(s, t, *, speed: float, gamma: float, center: float, period: float,
+                  images: int = 3):
+    """The travelling loop on a quasi-periodic rod of length ``period`` (case I): the sum of the loop
+    :func:`exact_loop` and its images centred at ``center + k period``, ``|k| <= images``.
+
+    The loop of the infinite line restricted to [0, L] is not quasi-periodic: its tails leave
+    phi(L) - phi(0) - 2 pi = -8 exp(-(L/2)/gamma) (for a centred loop) and a velocity jump of the same
+    order across the seam s = 0 = L, a kink whose bending energy grows like 1/h. Summing the images
+    (with phi of the images behind the loop lowered by 2 pi) gives phi(s + L) = phi(s) + 2 pi and an
+    L-periodic velocity exactly; the tails of neighbouring images overlap where the equations are linear
+    in the tails, so the sum solves (2.40-2.42) up to the product of two tails, (4 exp(-(L/2)/gamma))^2.
+
+    s: arclengths [R0/2] (array); t [time units] (a scalar or an array of the shape of s). Returns a
+    dict of arrays of the shape of s: ``phi``
+    [rad], ``vx``, ``vy`` (material velocity [c0]) and ``dx``, ``dy``, the displacement since t = 0
+    [R0/2].
+    """
+    s = np.asarray(s, dtype=float)
+    check_number("period", period, "R0/2", lo=0.0, lo_open=True)
+    out = {k: np.zeros_like(s) for k in ("phi", "vx", "vy", "dx", "dy")}
+    for k in range(-images, images + 1):
+        sk = s - k * period
+        e, e0 = (exact_loop(sk, tt, speed=speed, gamma=gamma, center=center) for tt in (t, 0.0))
+        out["phi"] += e["phi"] - (2.0 * np.pi if k < 0 else 0.0)
+        out["vx"] += e["vx"]
+        out["vy"] += e["vy"]
+        out["dx"] += e["x"] - e0["x"]
+        out["dy"] += e["y"] - e0["y"]
+    return out
+
+
+def seam_speed_max(duration: float, *, speed: float, gamma: float, center: float, period: float,
+                   n_samples: int = 2001) -> tuple[float, float]:
+    """Maximum over t in [0, duration] of the speed of the material point at the seam s = 0 = L of
+    :func:`periodic_loop` (the 'tip' of a quasi-periodic rod), and its time.
+
+    duration [time units]; the other parameters as in :func:`periodic_loop`. Returns (speed [c0],
+    time [time units]): the best of ``n_samples`` equally spaced times refined by a bounded scalar
+    search between its neighbours (relative accuracy about 1e-10)."""
+    from scipy.optimize import minimize_scalar
+    check_number("duration", duration, "time units", lo=0.0)
+    lp = dict(speed=speed, gamma=gamma, center=center, period=period)
+
+    def v(t):
+        e = periodic_loop(np.zeros(np.shape(t)), t, **lp)
+        return np.hypot(e["vx"], e["vy"])
+
+    ts = np.linspace(0.0, duration, n_samples)
+    vs = v(ts)
+    i = int(np.argmax(vs))
+    if 0 < i < n_samples - 1:
+        r = minimize_scalar(lambda t: -float(v(t)), bounds=(ts[i - 1], ts[i + 1]), method="bounded",
+                            options={"xatol": 1e-10 * max(duration, 1.0)})
+        if -r.fun > vs[i]:
+            return float(-r.fun), float(r.x)
+    return float(vs[i]), float(ts[i])

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import scheme
 from .errors import WhipInputError, check_number, fail
-from .loop import check_loop, exact_loop
+from .loop import check_loop, exact_loop, periodic_loop
 
 
 class Status(str, enum.Enum):
@@ -153,19 +153,43 @@ class WhipRun:
         L = self.series["angmom"]
         return float(np.max(np.abs(L - L[0])) / max(abs(L[0]), 1e-300))
 
+    def _tip_speed_peak(self) -> tuple[float, float]:
+        """(max, time of max) of the tip speed over the whole run [0, t_end].
+
+        The tip speed is sampled at the half levels (k + 1/2) tau, second-order accurate there, which
+        cover only [tau/2, t_end - tau/2]. A maximum at an end of the run (a speed still rising when
+        the run stops) would be missed by tau/2 times the slope, a first-order error; so the series is
+        also extrapolated linearly from its two end samples to t = 0 and t = t_end (second order)."""
+        v, t = self.series["tip_speed"], self.series["t_half"]
+        if v.size < 2:
+            return float(v.max()), float(t[int(np.argmax(v))])
+        tau = float(t[1] - t[0])
+        cand_v = np.r_[v, 1.5 * v[0] - 0.5 * v[1], 1.5 * v[-1] - 0.5 * v[-2]]
+        cand_t = np.r_[t, t[0] - 0.5 * tau, t[-1] + 0.5 * tau]
+        i = int(np.argmax(cand_v))
+        return float(cand_v[i]), float(cand_t[i])
+
     @property
     def max_tip_speed(self) -> float:
-        return float(np.max(self.series["tip_speed"]))
+        """Maximum tip speed over the run [c0] (see :meth:`_tip_speed_peak`)."""
+        return self._tip_speed_peak()[0]
 
     @property
     def time_of_max_tip_speed(self) -> float:
-        return float(self.series["t_half"][int(np.argmax(self.series["tip_speed"]))])
+        """Time of :attr:`max_tip_speed` [time units] (0 or t_end when the maximum is at an end)."""
+        return self._tip_speed_peak()[1]
 
 
 def loop_top(g: scheme.Grid, th: np.ndarray, X: np.ndarray) -> tuple[float, float]:
-    """Arclength of the loop top (first point from the handle where |theta - theta_1| reaches pi)
-    and its height above the handle node. (nan, nan) if the rod has no loop."""
-    u = np.abs(th - th[0]) - np.pi
+    """Arclength of the loop top (first point from the handle where |theta - theta_ref| reaches pi)
+    and its height above the handle node. (nan, nan) if the rod has no loop.
+
+    theta_ref is the direction of the rod behind the loop: the handle edge's angle theta_1 in cases
+    II-IV; in case I the direction of the period X_N - X_0, which is constant, whereas theta_1 turns
+    with the tails of the loop as the loop nears the seam (by about -4 exp(-d/gamma), d the distance
+    of the top ahead to the seam), which would bias the loop position by about gamma/2 times that."""
+    ref = math.atan2(X[-1, 1] - X[0, 1], X[-1, 0] - X[0, 0]) if g.case == "I" else th[0]
+    u = np.abs(th - ref) - np.pi
     idx = np.nonzero((u[:-1] < 0.0) & (u[1:] >= 0.0))[0]
     if idx.size == 0:
         return math.nan, math.nan
@@ -250,13 +274,18 @@ def simulate(*, rod: Rod, case: str, initial: TravellingLoop | AngleProfile, dur
 
     # ---------------------------------------------------------------- initial levels 0 and 1
     if isinstance(initial, TravellingLoop):
-        ex0 = exact_loop(s_edges, 0.0, speed=initial.speed, gamma=initial.gamma, center=initial.center)
-        ex1 = exact_loop(s_edges, tau, speed=initial.speed, gamma=initial.gamma, center=initial.center)
-        th0, th1 = ex0["phi"], ex1["phi"]
-        hx0 = exact_loop(np.zeros(1), 0.0, speed=initial.speed, gamma=initial.gamma, center=initial.center)
-        hx1 = exact_loop(np.zeros(1), tau, speed=initial.speed, gamma=initial.gamma, center=initial.center)
-        v0 = np.array([hx1["x"][0] - hx0["x"][0], hx1["y"][0] - hx0["y"][0]])
-        X00 = np.array([0.0, hx0["y"][0]]) if case == "I" else np.zeros(2)
+        lp = dict(speed=initial.speed, gamma=initial.gamma, center=initial.center)
+        if case == "I":       # the quasi-periodic loop (the sum of its images): no kink at the seam
+            th0, th1 = (periodic_loop(s_edges, tt, **lp, period=rod.length)["phi"] for tt in (0.0, tau))
+            hx = periodic_loop(np.zeros(1), tau, **lp, period=rod.length)
+            v0 = np.array([hx["dx"][0], hx["dy"][0]])
+            X00 = np.array([0.0, exact_loop(np.zeros(1), 0.0, **lp)["y"][0]])
+        else:
+            ex0, ex1 = (exact_loop(s_edges, tt, **lp) for tt in (0.0, tau))
+            th0, th1 = ex0["phi"], ex1["phi"]
+            hx0, hx1 = (exact_loop(np.zeros(1), tt, **lp) for tt in (0.0, tau))
+            v0 = np.array([hx1["x"][0] - hx0["x"][0], hx1["y"][0] - hx0["y"][0]])
+            X00 = np.zeros(2)
     else:
         th0 = _as_edge_array("theta", initial.theta, g)
         thd = np.zeros(N) if initial.theta_dot is None else _as_edge_array("theta_dot", initial.theta_dot, g)
