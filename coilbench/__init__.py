@@ -1,9 +1,9 @@
 """coilbench: a testbed for thin elastic rods.
 
-Scenes and the CLI (coilbench.scene, coilbench.cli), backends (coilbench.backends),
-MuJoCo scene generation, line-scan trace extraction, pattern classification,
-rerun recording, sweeps and figures. The reference solvers live in the separate
-``solvers`` package, which never imports anything from here.
+The Python API (:mod:`coilbench.api`): ``run``, ``crosscheck``, ``load_scene``, ``list_backends``. A run goes
+scene -> backend settings -> backend -> RunResult -> analysis -> outputs (:mod:`coilbench.runner`). Also:
+MuJoCo scene generation, line-scan trace extraction, pattern classification, rerun recording, sweeps, figures
+and the CLI. The reference solvers live in the separate ``solvers`` package, which never imports from here.
 """
 import os as _os
 
@@ -11,3 +11,13 @@ import os as _os
 _os.environ.setdefault("NUMBA_CACHE_DIR", _os.path.join(_os.path.expanduser("~"), ".cache", "coilbench-numba"))
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name):  # the API is imported on first use, so that ``import coilbench`` stays light
+    if name in ("run", "crosscheck", "load_scene", "list_backends", "ConfigError"):
+        from . import api
+        return getattr(api, name)
+    raise AttributeError(f"module 'coilbench' has no attribute {name!r}")
+
+
+__all__ = ["run", "crosscheck", "load_scene", "list_backends", "ConfigError", "__version__"]

@@ -12,7 +12,6 @@ import argparse
 import importlib
 import pkgutil
 import sys
-import time
 from pathlib import Path
 
 from .schema import ConfigError
@@ -31,70 +30,37 @@ def _cmd_scenes(args) -> int:
     return 0
 
 
-def default_out_dir(scene_name: str, backend: str) -> Path:
-    return Path("runs") / f"{scene_name}-{backend}"
-
-
-def run_scene(scene, backend: str, out_dir: Path, *, record=None, quiet: bool = False, record_options=None):
-    """Run one scene on one backend, write outputs, return the summary dict. (A run continues from a saved
-    state through the scene key run.initial_state, which the sweep's hysteresis mode sets.)"""
-    from .backends import load_backend
-    from .progress import Progress
-    from .result import Status, write_outputs, RunResult
-    mod = load_backend(backend, scene.kind)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    recorder = None
-    if record is not None:
-        from .record import make_recorder
-        recorder = make_recorder(record, scene=scene, backend=backend, options=record_options)
-    progress = Progress(f"{scene.name}/{backend}", quiet=quiet)
-    t0 = time.perf_counter()
-    result = None
-    try:
-        result = mod.run(scene, out_dir, recorder=recorder, progress=progress)
-    except ConfigError:
-        raise
-    except Exception as exc:  # never lose the summary: report the failure as a status
-        import traceback
-        result = RunResult(status=Status.FAILED, message=f"{type(exc).__name__}: {exc}",
-                           extra={"traceback": traceback.format_exc()})
-    finally:
-        if recorder is not None:
-            if result is not None:
-                recorder.finish(result)  # the final state and the run's status, metrics
-            recorder.close()
-    wall = time.perf_counter() - t0
-    if recorder is not None:
-        result.files["recording"] = str(recorder.path)
-    return write_outputs(out_dir, scene=scene, backend=backend, result=result, wall_time_s=wall)
-
-
 def _cmd_run(args) -> int:
     from .backends import check_backend
+    from .paths import check_out_dir, check_out_file
+    from .runner import default_out_dir, run_scene
     from .scene import load_scene, parse_set
     scene = load_scene(args.scene, parse_set(args.set))
     backend = args.backend or scene.backend
     check_backend(backend, scene.kind)
-    out = Path(args.out) if args.out else default_out_dir(scene.name, backend)
-    if args.save_model:
-        if not backend.startswith("mujoco"):
-            raise ConfigError(f"--save-model needs a MuJoCo backend (mujoco or mujoco-cable), got --backend {backend}")
-        from .backends import load_backend
-        load_backend(backend, scene.kind).save_model(scene, Path(args.save_model))
-        print(f"model written to {args.save_model}")
+    out = check_out_dir(args.out if args.out else default_out_dir(scene.name, backend), "--out")
     record = record_options = None
     if args.record is not None:
-        record = Path(args.record) if args.record != "" else out / "recording.rrd"
+        record = check_out_file(args.record if args.record != "" else out / "recording.rrd", "--record", suffix=".rrd")
         from .rerun_sink import RecordOptions
         record_options = RecordOptions.from_spec(args.record_options)
     elif args.record_options is not None:
         raise ConfigError("--record-options: only used with --record")
-    summary = run_scene(scene, backend, out, record=record, quiet=args.quiet, record_options=record_options)
+    if args.save_model:
+        if not backend.startswith("mujoco"):
+            raise ConfigError(f"--save-model: needs a MuJoCo backend (mujoco or mujoco-cable), got --backend {backend}")
+        model_path = check_out_file(args.save_model, "--save-model", suffix=".xml")
+        from .backends import load_backend
+        load_backend(backend, scene.kind).save_model(scene, model_path)
+    run = run_scene(scene, backend, out, record=record, quiet=args.quiet, record_options=record_options)
+    summary = run.summary
     print(f"status: {summary['status']}  ({summary['message']})")
     for k, v in summary["metrics"].items():
         if not isinstance(v, (list, dict)):
             print(f"  {k} = {v}")
     print(f"outputs: {out.resolve()}")
+    if args.save_model:
+        print(f"  model: {args.save_model}")
     for name, f in summary.get("files", {}).items():
         print(f"  {name}: {f}")
     print(f"  summary: {(out / 'summary.json')}")

@@ -1,13 +1,14 @@
 """Cross-check one scene on several backends: comparisons, report.md / report.json and figures.
 
-Each backend runs through :func:`coilbench.cli.run_scene` into ``OUT/<backend>/``. The comparison reads
-what every backend writes (summary.json, final_state.npz, trace.csv, series.npz) and recomputes the
-shared quantities the same way for all of them, so that no backend's own conventions leak in:
+Each backend runs through :func:`coilbench.runner.run_scene` into ``OUT/<backend>/``, whose analysis step computes
+the pattern metrics of every backend's trace the same way (:mod:`coilbench.analysis`); the comparison takes them
+from each run's metrics and measures the heel and contact point from the final positions by one rule for all
+backends, so that no backend's own conventions leak in:
 
 belt scenes
-- ``pattern``: the label of :func:`coilbench.patterns.classify.classify_trace` on each trace (pass: equal);
-- ``coil_radius_bar``, ``amplitude_bar``, ``wavelength_bar``: :func:`coilbench.patterns.metrics.trace_metrics`
-  (pass: relative difference <= TOL_GEOMETRY);
+- ``pattern``: the label of :func:`coilbench.patterns.classify.classify_metrics` on each trace (pass: equal);
+- ``coil_radius_bar``, ``amplitude_bar``, ``wavelength_bar``, ``drift_ratio``: from
+  :func:`coilbench.patterns.metrics.trace_metrics` (pass: relative difference <= TOL_GEOMETRY);
 - ``contact_distance``: horizontal distance of the contact point from the nozzle axis at the end of the run
   (pass: relative difference <= TOL_GEOMETRY, or absolute <= 2 dl, the discretisation of both);
 - ``heel_rms``: RMS distance between the suspended centrelines (contact point to nozzle, resampled by
@@ -28,6 +29,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .analysis import TRACE_KEYS, cantilever_analysis
+from .patterns.metrics import resample_polyline
 
 TOL_GEOMETRY = 0.10      # relative, on pattern dimensions and the contact point
 TOL_HEEL_RMS = 0.10      # [L_gb]
@@ -51,6 +55,8 @@ class Comparison:
 
 @dataclass
 class BackendRun:
+    """One backend's run as the comparison sees it: its summary (metrics included), final positions
+    (n_nodes, 3) [m], trace (n, 2) [m] and series."""
     backend: str
     status: str
     message: str
@@ -60,30 +66,40 @@ class BackendRun:
     series: dict | None = None
     out_dir: Path | None = None
 
+    @classmethod
+    def from_run(cls, run) -> "BackendRun":
+        """From a :class:`coilbench.runner.Run`."""
+        return cls(backend=run.backend, status=run.status, message=run.message, summary=run.summary,
+                   positions=run.positions, trace=run.trace, series=run.series, out_dir=run.out_dir)
+
+    @property
+    def metrics(self) -> dict:
+        return (self.summary or {}).get("metrics") or {}
+
 
 # ---------------------------------------------------------------------------- running
 
 def run_backends(scene, backends: list[str], out: Path, *, quiet: bool = False) -> list[BackendRun]:
     from .backends import load_backend
-    from .cli import run_scene
+    from .runner import run_scene
     from .schema import ConfigError
     runs = []
     for b in backends:
-        d = out / b
         try:
             load_backend(b, scene.kind)
         except ConfigError as exc:
             runs.append(BackendRun(backend=b, status="unavailable", message=str(exc)))
             continue
-        summary = run_scene(scene, b, d, quiet=quiet)
+        run = run_scene(scene, b, out / b, quiet=quiet)
         if not quiet:
-            print(f"\n[crosscheck] {b}: {summary['status']} ({summary['message']}), "
-                  f"wall {summary['wall_time_s']:.1f} s", flush=True)
-        runs.append(load_run(b, d, summary))
+            print(f"\n[crosscheck] {b}: {run.status} ({run.message}), "
+                  f"wall {run.summary['wall_time_s']:.1f} s", flush=True)
+        runs.append(BackendRun.from_run(run))
     return runs
 
 
 def load_run(backend: str, d: Path, summary: dict | None = None) -> BackendRun:
+    """A run from its output folder ``d`` (summary.json, final_state.npz, trace.csv, series.npz)."""
     summary = summary or json.loads((d / "summary.json").read_text())
     r = BackendRun(backend=backend, status=summary["status"], message=summary["message"], summary=summary, out_dir=d)
     if (d / "final_state.npz").exists():
@@ -99,15 +115,6 @@ def load_run(backend: str, d: Path, summary: dict | None = None) -> BackendRun:
 
 
 # ---------------------------------------------------------------------------- geometry
-
-def resample(x: np.ndarray, n: int) -> np.ndarray:
-    x = np.asarray(x, dtype=float)
-    if len(x) < 2:
-        return np.repeat(x[:1], n, axis=0)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(x, axis=0), axis=1))])
-    u = np.linspace(0.0, s[-1], n)
-    return np.stack([np.interp(u, s, x[:, j]) for j in range(x.shape[1])], axis=1)
-
 
 def heel_from_positions(x: np.ndarray, *, height: float, radius: float) -> tuple[np.ndarray, np.ndarray | None]:
     """The suspended centreline (k, 3) [m], ordered from the nozzle down to the contact point, and the
@@ -148,29 +155,6 @@ def _rel(a, b):
     return (b - a) / abs(a)
 
 
-def _metrics_of(run: BackendRun, lgb: float) -> dict:
-    if run.trace is None or len(run.trace) < 4:
-        return {}
-    out = {}
-    try:
-        from .patterns.metrics import trace_metrics
-        out.update(trace_metrics(run.trace, lgb))
-    except ImportError:
-        pass
-    except Exception as exc:   # a trace too short for the metrics: report, do not fail the cross-check
-        out["_error"] = repr(exc)
-    try:
-        from .patterns.classify import classify_trace
-        c = classify_trace(run.trace, lgb)
-        out["pattern"] = c.label
-        out["pattern_confidence"] = c.confidence
-    except ImportError:
-        pass
-    except Exception as exc:
-        out["_error"] = repr(exc)
-    return out
-
-
 # ---------------------------------------------------------------------------- comparisons
 
 def compare(scene, runs: list[BackendRun]) -> tuple[list[Comparison], dict]:
@@ -183,8 +167,8 @@ def compare(scene, runs: list[BackendRun]) -> tuple[list[Comparison], dict]:
     if scene.kind == "belt":
         lgb = scene.derived()["Lgb_m"]
         H, r0, dl = scene["deploy.height"], scene["rod.radius"], scene["numerics.dl"]
-        mets = {r.backend: _metrics_of(r, lgb) for r in ok}
-        extras["per_backend"] = {b: {k: v for k, v in m.items() if not k.startswith("_")} for b, m in mets.items()}
+        mets = {r.backend: r.metrics for r in ok}
+        extras["per_backend"] = {b: {k: m.get(k) for k in TRACE_KEYS} for b, m in mets.items()}
         labels = {b: mets[b].get("pattern") for b in names}
         comps.append(Comparison(name="pattern", unit="-", values=labels, rel_diff=None, tolerance="equal labels",
                                 passed=(len(set(labels.values())) == 1 and None not in labels.values())
@@ -213,13 +197,13 @@ def compare(scene, runs: list[BackendRun]) -> tuple[list[Comparison], dict]:
         cxy = {b: (None if c is None else [float(c[0]), float(c[1])]) for b, c in contacts.items()}
         extras["contact_xy_m"] = cxy
         if len(names) > 1 and all(contacts[b] is not None for b in names):
-            a, b = (resample(heels[n], HEEL_SAMPLES) for n in (names[0], names[-1]))
+            a, b = (resample_polyline(heels[n], HEEL_SAMPLES) for n in (names[0], names[-1]))
             rms = float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1)))) / lgb
             comps.append(Comparison(name="heel_rms", unit="L_gb", values={f"{names[0]} vs {names[-1]}": rms},
                                     rel_diff=None, tolerance=f"<= {TOL_HEEL_RMS} L_gb", passed=rms <= TOL_HEEL_RMS,
                                     note=f"final time t = {ok[0].summary['sim_time_s']:.4g} s"))
         extras["heels"] = {b: h.tolist() for b, h in heels.items()}
-        tw = {r.backend: r.summary["metrics"].get("heel_twist_final_rad") for r in ok}
+        tw = {r.backend: r.metrics.get("heel_twist_final_rad") for r in ok}
         if len(names) > 1 and all(v is not None for v in tw.values()):
             a, b = tw[names[0]], tw[names[-1]]
             big = min(abs(a), abs(b)) > 5.0
@@ -231,7 +215,7 @@ def compare(scene, runs: list[BackendRun]) -> tuple[list[Comparison], dict]:
             comps.append(Comparison(name="heel_twist", unit="rad", values=tw, rel_diff=None, tolerance="-",
                                     passed=None, note="not reported by every backend"))
     elif scene.kind == "cantilever":
-        tip = {r.backend: r.summary["metrics"].get("tip_deflection_m") for r in ok}
+        tip = {r.backend: r.metrics.get("tip_deflection_m") for r in ok}
         if any(v is None for v in tip.values()):   # compute from positions (clamp at the first node)
             for r in ok:
                 if tip[r.backend] is None:
@@ -239,13 +223,12 @@ def compare(scene, runs: list[BackendRun]) -> tuple[list[Comparison], dict]:
         rd = _rel(tip[names[0]], tip[names[-1]]) if len(names) > 1 else None
         comps.append(Comparison(name="tip_deflection", unit="m", values=tip, rel_diff=rd,
                                 tolerance=f"abs(rel) <= {TOL_TIP:.0%}", passed=None if rd is None else abs(rd) <= TOL_TIP))
-        try:
-            from .mujoco.cantilever import cantilever_closed_form
-            comps.append(Comparison(name="tip_deflection_small_deflection_closed_form", unit="m",
-                                    values={"qL^4/8EI": cantilever_closed_form(scene)}, rel_diff=None,
-                                    tolerance="-", passed=None, note="reference, valid for sag << L"))
-        except ImportError:
-            pass
+        theory = cantilever_analysis(scene, None)["tip_deflection_theory_m"]
+        if theory is not None:
+            comps.append(Comparison(name="tip_deflection_closed_form", unit="m",
+                                    values={f"closed form ({scene['cantilever.load']})": theory}, rel_diff=None,
+                                    tolerance="-", passed=None,
+                                    note="reference: small deflection for gravity and a tip force, exact for an end moment"))
         if len(names) > 1:
             # deflection curves w(x) = z(x) - z(clamp), on x in [0.1 L, L], RMS over the larger tip sag
             L = scene["rod.length"]
@@ -290,6 +273,8 @@ def figures(scene, runs: list[BackendRun], extras: dict, out: Path) -> dict:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from .paths import save_figure
     files = {}
     ok = [r for r in runs if r.positions is not None]
     if scene.kind == "belt":
@@ -304,7 +289,7 @@ def figures(scene, runs: list[BackendRun], extras: dict, out: Path) -> dict:
         ax.set_title(f"{scene.name}: deposited traces")
         ax.legend()
         fig.tight_layout()
-        fig.savefig(out / "traces.png", dpi=120)
+        save_figure(fig, out / "traces.png", dpi=120)
         plt.close(fig)
         files["traces"] = str(out / "traces.png")
         fig, axs = plt.subplots(1, 2, figsize=(9, 4.5))
@@ -323,7 +308,7 @@ def figures(scene, runs: list[BackendRun], extras: dict, out: Path) -> dict:
         axs[0].set_title("heel, side view (x-z)")
         axs[1].set_title("heel, front view (y-z)")
         fig.tight_layout()
-        fig.savefig(out / "heel.png", dpi=120)
+        save_figure(fig, out / "heel.png", dpi=120)
         plt.close(fig)
         files["heel"] = str(out / "heel.png")
     else:
@@ -336,13 +321,14 @@ def figures(scene, runs: list[BackendRun], extras: dict, out: Path) -> dict:
         ax.set_title(f"{scene.name}: final shape")
         ax.legend()
         fig.tight_layout()
-        fig.savefig(out / "shape.png", dpi=120)
+        save_figure(fig, out / "shape.png", dpi=120)
         plt.close(fig)
         files["shape"] = str(out / "shape.png")
     return files
 
 
 def write_report(scene, runs: list[BackendRun], comps: list[Comparison], extras: dict, out: Path) -> dict:
+    from .paths import write_json, write_text
     from .result import _jsonable, versions
     out.mkdir(parents=True, exist_ok=True)
     try:
@@ -360,7 +346,7 @@ def write_report(scene, runs: list[BackendRun], comps: list[Comparison], extras:
         "per_backend_trace_metrics": extras.get("per_backend", {}), "contact_xy_m": extras.get("contact_xy_m"),
     }
     rep = _jsonable(rep)
-    (out / "report.json").write_text(json.dumps(rep, indent=2) + "\n")
+    write_json(out / "report.json", rep)
     lines = [f"# Cross-check: {scene.name} ({scene.kind})", "", scene.description, ""]
     d = scene.derived()
     if d.get("Lgb_m"):
@@ -385,11 +371,37 @@ def write_report(scene, runs: list[BackendRun], comps: list[Comparison], extras:
         if name != "error":
             lines.append(f"![{name}]({Path(f).name})")
     lines.append("")
-    (out / "report.md").write_text("\n".join(lines))
+    write_text(out / "report.md", "\n".join(lines))
     return rep
 
 
-def crosscheck(scene, backends: list[str], out: Path, *, quiet: bool = False) -> dict:
+@dataclass(frozen=True)
+class CrossCheck:
+    """A finished cross-check. runs: one per backend (the first is the reference); comparisons: the report's
+    lines; report: the content of report.json; files: ``report_md``, ``report_json`` and each figure -> path.
+    passed: True when every pass/fail comparison passed, False when one failed, None when none applied."""
+    scene: object
+    runs: list
+    comparisons: list
+    report: dict
+    files: dict
+
+    @property
+    def passed(self) -> bool | None:
+        return self.report.get("passed")
+
+    @property
+    def all_ran(self) -> bool:
+        return all(r.status == "ok" for r in self.runs)
+
+
+def crosscheck(scene, backends: list[str], out: Path, *, quiet: bool = False) -> CrossCheck:
+    """Run ``scene`` on each backend into ``out/<backend>/``, compare, and write the report into ``out``."""
+    from .paths import check_out_dir
+    out = check_out_dir(out, "--out")
     runs = run_backends(scene, backends, out, quiet=quiet)
     comps, extras = compare(scene, runs)
-    return write_report(scene, runs, comps, extras, out)
+    rep = write_report(scene, runs, comps, extras, out)
+    files = {"report_md": str(out / "report.md"), "report_json": str(out / "report.json")}
+    files.update({k: v for k, v in (rep.get("figures") or {}).items() if k != "error"})
+    return CrossCheck(scene=scene, runs=runs, comparisons=comps, report=rep, files=files)

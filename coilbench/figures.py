@@ -34,6 +34,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import fits  # noqa: E402
+from .analysis import meander_regularity, trace_analysis  # noqa: E402
+from solvers import closed_forms  # noqa: E402
 
 PATTERN_COLORS = {"straight": "#777777", "meandering": "#1f77b4", "stretched coiling": "#2ca02c",
                   "alternating loops": "#ff7f0e", "translated coiling": "#d62728", "static coiling": "#9467bd",
@@ -70,10 +72,8 @@ def _classified(row):
     f = row.get("files", {}).get("trace")
     if f and Path(f).is_file() and row["derived"].get("Lgb_m"):
         try:
-            from .patterns.classify import classify_trace
             tr = np.loadtxt(f, delimiter=",", skiprows=1, ndmin=2)
-            if len(tr) > 10:
-                label = classify_trace(tr, row["derived"]["Lgb_m"]).label
+            label = trace_analysis(tr, row["derived"]["Lgb_m"])["pattern"]
         except Exception:  # an unreadable trace leaves the run unclassified, never breaks a figure
             label = None
     row["_pattern"] = label
@@ -269,7 +269,7 @@ def fig_coil_radius(rows, path) -> FigureResult:
            if _num(r, "coil_radius_bar") is not None]
     fig, ax = plt.subplots(figsize=(6.0, 4.5))
     rn = np.linspace(0.6, 12, 300)
-    ax.plot(rn, fits.coil_radius_eq3(1 / rn), "-", color="k", lw=1, label="Eq. 3: κC(κC - κn)² = 1/8")
+    ax.plot(rn, closed_forms.coil_radius_eq3(1 / rn), "-", color="k", lw=1, label="Eq. 3: κC(κC - κn)² = 1/8")
     ax.axhline(2.0, ls=":", color="0.5", lw=0.8)
     ax.text(11.8, 2.02, "R̄C = 2 (κn = 0)", ha="right", va="bottom", fontsize=7, color="0.4")
     if pts:
@@ -279,7 +279,7 @@ def fig_coil_radius(rows, path) -> FigureResult:
         if curved:
             x, y = np.array(curved).T
             ax.plot(x, y, "o", color="C0", label="runs")
-            dev = y / fits.coil_radius_eq3(1 / x) - 1
+            dev = y / closed_forms.coil_radius_eq3(1 / x) - 1
             res.numbers["max |R_C/Eq.3 - 1| over curved rods"] = f"{np.max(np.abs(dev)):.3f} ({len(x)} runs)"
         if straight:
             ax.plot(np.full(len(straight), 12.0), straight, ">", color="C3", label="runs, κn = 0 (R̄n = ∞)")
@@ -326,49 +326,6 @@ def fig_inversion_length(rows, path) -> FigureResult:
         ax.legend(fontsize=7, loc="lower right")
     _save(fig, path)
     return res
-
-
-# A meander is "regular" over the analysed window (the classifier's steady part, arclength fraction 0.3 to 1)
-# if each half of the window is a sinusoid (no self-crossing, fit R^2 >= REGULAR_R2) and the two halves
-# agree in wavelength and semi-amplitude within these fractions of their mean: a meander still growing out
-# of the start-up (near onset) or changing state inside the window fails.
-REGULAR_R2 = 0.8
-REGULAR_DLAMBDA = 0.10
-REGULAR_DA = 0.20
-
-
-def meander_regularity(trace_xy, lgb: float, *, steady_from: float = 0.3) -> dict:
-    """Split the steady part of a trace (arclength fraction steady_from..1) into two halves and fit each.
-
-    trace_xy: (n, 2) [m]; lgb [m]. Returns {"regular": bool, "reason": str, "halves": [metrics of each half:
-    amplitude_bar, wavelength_bar, meander_r2, self_crossings]}.
-    """
-    from .patterns.metrics import trace_metrics
-    tr = np.asarray(trace_xy, dtype=float)
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(tr, axis=0).T))])
-    bounds = [steady_from * s[-1], 0.5 * (1.0 + steady_from) * s[-1], s[-1]]
-    halves = []
-    for lo, hi in zip(bounds, bounds[1:]):
-        part = tr[(s >= lo) & (s <= hi)]
-        if len(part) < 10:
-            return {"regular": False, "reason": "too few trace points in a half of the window", "halves": halves}
-        m = trace_metrics(part, lgb, steady_from=0.0)
-        halves.append({k: m.get(k) for k in ("amplitude_bar", "wavelength_bar", "meander_r2", "self_crossings")})
-    for i, h in enumerate(halves):
-        if h["self_crossings"]:
-            return {"regular": False, "reason": f"half {i + 1} of the window crosses itself", "halves": halves}
-        if h["meander_r2"] is None or h["meander_r2"] < REGULAR_R2:
-            r2 = "none" if h["meander_r2"] is None else f"{h['meander_r2']:.2f}"
-            return {"regular": False, "reason": f"half {i + 1}: sinusoid R^2 {r2} < {REGULAR_R2}", "halves": halves}
-    (a1, l1), (a2, l2) = [(h["amplitude_bar"], h["wavelength_bar"]) for h in halves]
-    dl, da = abs(l1 - l2) / (0.5 * (l1 + l2)), abs(a1 - a2) / (0.5 * (a1 + a2))
-    if dl > REGULAR_DLAMBDA:
-        return {"regular": False, "reason": f"halves' wavelengths {l1:.2f}, {l2:.2f} differ by {100 * dl:.0f} % "
-                f"> {100 * REGULAR_DLAMBDA:.0f} %", "halves": halves}
-    if da > REGULAR_DA:
-        return {"regular": False, "reason": f"halves' amplitudes {a1:.2f}, {a2:.2f} differ by {100 * da:.0f} % "
-                f"> {100 * REGULAR_DA:.0f} %", "halves": halves}
-    return {"regular": True, "reason": "", "halves": halves}
 
 
 def _regularity(row):
@@ -472,13 +429,13 @@ def fig_meander_eps(rows, path) -> FigureResult:
             lab = f"Lgb={key[0]:g} cm, H̄={key[1]:g}"
             a1.plot(e, a, mk, color=col, label=lab, mfc="none")
             a2.plot(e, lam, mk, color=col, label=lab, mfc="none")
-            a1.plot(ee, fits.amplitude_eq4(ee, key[1]), ":", color=col, lw=0.8)
-            a2.plot(ee, fits.wavelength_eq6(ee, key[1]), ":", color=col, lw=0.8)
+            a1.plot(ee, closed_forms.amplitude_eq4(ee, key[1]), ":", color=col, lw=0.8)
+            a2.plot(ee, closed_forms.wavelength_eq6(ee, key[1]), ":", color=col, lw=0.8)
             if key in table:
                 t = table[key]
                 a1.plot(ee, t["A0"]["A0"] * np.sqrt(ee), "-", color=col, lw=0.6)
                 a2.plot(ee, t["lambda"]["lambda0"] + t["lambda"]["slope"] * ee, "-", color=col, lw=0.6)
-                a2.plot(ee, t["A0"]["A0"] * fits.f_eps(ee), "--", color=col, lw=0.5)
+                a2.plot(ee, t["A0"]["A0"] * closed_forms.f_eps(ee), "--", color=col, lw=0.5)
                 res.numbers[f"{lab}: A0"] = t["A0"].text("A0")
                 res.numbers[f"{lab}: lambda_0"] = t["lambda"].text("lambda0")
                 res.numbers[f"{lab}: C1, C2 (paper -2.48, 3.20)"] = (f"{t['lambda']['C1']:.3f}, {t['lambda']['C2']:.3f}")
@@ -489,8 +446,8 @@ def fig_meander_eps(rows, path) -> FigureResult:
         _empty_note(a1)
         _empty_note(a2)
         for h, c in ((15, "0.3"), (33, "0.6")):
-            a1.plot(ee, fits.amplitude_eq4(ee, h), ":", color=c, label=f"paper Eq. 4/6, H̄={h}")
-            a2.plot(ee, fits.wavelength_eq6(ee, h), ":", color=c, label=f"paper Eq. 6, H̄={h}")
+            a1.plot(ee, closed_forms.amplitude_eq4(ee, h), ":", color=c, label=f"paper Eq. 4/6, H̄={h}")
+            a2.plot(ee, closed_forms.wavelength_eq6(ee, h), ":", color=c, label=f"paper Eq. 6, H̄={h}")
     a1.set_xlabel("ε")
     a1.set_ylabel("Ā (semi-amplitude / L_gb)")
     a1.set_title("Fig. 4C: amplitude; solid: A0 ε^½ fit, dotted: paper Eq. 4/6", fontsize=8)

@@ -16,8 +16,7 @@ Fits (the paper's values in brackets):
     fit_wavelength         lambda = lambda_0 + s eps, C1 = s/A0, C2 = lambda_0/A0 (Eq. 5: C1 = -2.48, C2 = 3.20)
     fit_slope              L_inv = m H_bar (+ c)                                (Fig. 2D)
     phase_boundaries       eps at each boundary between consecutive patterns   (Fig. 3A, S5)
-Closed forms used by the figures: :func:`coil_radius_eq3` (Eq. 3), :func:`f_eps` (Eq. S12),
-:func:`wavelength_eq6` (Eq. 6).
+The closed forms these fits are compared with (Eqs. 3-6, S10-S12) are in :mod:`solvers.closed_forms`.
 """
 from __future__ import annotations
 
@@ -271,32 +270,3 @@ def boundary_lines(v: Sequence[float], vb: Sequence[float], labels: Sequence[str
             r = FitResult(name=r.name, status=r.status, message=r.message, values=vals, stderr=errs, n=r.n, rms=r.rms)
         out[key] = r
     return out
-
-
-# ----------------------------------------------------------------------------------- closed forms
-
-def coil_radius_eq3(kappa_n_bar: float | np.ndarray, c: float = 0.5) -> np.ndarray:
-    """Static coil radius R_C/L_gb from Eq. 3: kappa_C (kappa_C - kappa_n)^2 = c^3, largest real root."""
-    kn = np.atleast_1d(np.asarray(kappa_n_bar, dtype=float))
-    out = np.empty_like(kn)
-    for i, k in enumerate(kn):
-        roots = np.roots([1.0, -2.0 * k, k * k, -c ** 3])
-        real = roots[np.abs(roots.imag) < 1e-9].real
-        out[i] = 1.0 / real[real >= k].max()
-    return out
-
-
-def f_eps(eps: float | np.ndarray) -> np.ndarray:
-    """lambda/A0 from inextensibility (Eq. S12); f(0+) = pi."""
-    e = np.asarray(eps, dtype=float)
-    return 3 * np.pi * (1 - e) * np.sqrt(e) / np.sqrt(-1 + 6 * e - 3 * e ** 2 + np.sqrt(1 + 6 * e - 3 * e ** 2))
-
-
-def wavelength_eq6(eps, h_bar, *, d1: float = 1.22, beta: float = 7.14, c1: float = -2.48, c2: float = 3.20):
-    """lambda_bar = (C1 eps + C2)(D1 ln H_bar + beta)/C2 (Eq. 6)."""
-    return (c1 * np.asarray(eps, float) + c2) * (d1 * np.log(np.asarray(h_bar, float)) + beta) / c2
-
-
-def amplitude_eq4(eps, h_bar, *, d1: float = 1.22, beta: float = 7.14, c2: float = 3.20):
-    """A_bar = A0 eps^(1/2) with A0 = (D1 ln H_bar + beta)/C2 (Eqs. 4, 6)."""
-    return (d1 * np.log(np.asarray(h_bar, float)) + beta) / c2 * np.sqrt(np.asarray(eps, float))

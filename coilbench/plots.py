@@ -22,5 +22,6 @@ def plot_trace(trace: np.ndarray, path: Path, *, title: str = "", lgb: float | N
     ax.set_ylabel(f"y [{unit}]")
     ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    from .paths import save_figure
+    save_figure(fig, path, dpi=120)
     plt.close(fig)

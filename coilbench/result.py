@@ -74,21 +74,38 @@ def versions() -> dict[str, str]:
     return out
 
 
+RUN_FILES = ("summary.json", "final_state.npz", "trace.csv", "trace.png", "series.npz")
+
+
 def write_outputs(out_dir: Path, *, scene, backend: str, result: RunResult, wall_time_s: float) -> dict:
-    """Write summary.json, final_state.npz, trace.csv (+ trace.png) and series.npz. Returns the summary."""
+    """Write summary.json, final_state.npz, trace.csv (+ trace.png) and series.npz; return the summary.
+
+    Each file is written atomically, summary.json last. Files of an earlier run in the same folder that this run
+    does not rewrite (the ones its summary.json lists, and the standard outputs) are removed, so the folder never
+    mixes two runs."""
+    from .paths import remove_stale, save_npz, write_json
+    out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    old_files = [str(out_dir / f) for f in RUN_FILES]
+    try:
+        old = json.loads((out_dir / "summary.json").read_text())
+        old_files += [str(f) for f in (old.get("files") or {}).values() if isinstance(f, str)]
+    except (OSError, ValueError, AttributeError):
+        pass
     files = dict(result.files)
     if result.positions is not None:
         arrays = {"positions": np.asarray(result.positions, dtype=float)}
         if result.twist is not None:
             arrays["twist"] = np.asarray(result.twist, dtype=float)
         arrays.update(result.extra.get("final_state", {}))  # a backend's full state (e.g. DER belt: der_belt.*)
-        np.savez(out_dir / "final_state.npz", **arrays)
-        files["final_state"] = str(out_dir / "final_state.npz")
+        files["final_state"] = str(save_npz(out_dir / "final_state.npz", **arrays))
     if result.trace is not None:
+        import io
+        from .paths import write_text
         tr = np.asarray(result.trace, dtype=float).reshape(-1, 2)
-        np.savetxt(out_dir / "trace.csv", tr, delimiter=",", header="x_m,y_m", comments="", fmt="%.9e")
-        files["trace"] = str(out_dir / "trace.csv")
+        buf = io.StringIO()
+        np.savetxt(buf, tr, delimiter=",", header="x_m,y_m", comments="", fmt="%.9e")
+        files["trace"] = str(write_text(out_dir / "trace.csv", buf.getvalue()))
         try:
             from .plots import plot_trace
             plot_trace(tr, out_dir / "trace.png", title=f"{scene.name} ({backend})", lgb=scene.derived()["Lgb_m"])
@@ -96,8 +113,7 @@ def write_outputs(out_dir: Path, *, scene, backend: str, result: RunResult, wall
         except Exception as exc:  # a plotting failure must never lose results
             files["trace_png_error"] = repr(exc)
     if result.series:
-        np.savez(out_dir / "series.npz", **{k: np.asarray(v) for k, v in result.series.items()})
-        files["series"] = str(out_dir / "series.npz")
+        files["series"] = str(save_npz(out_dir / "series.npz", **{k: np.asarray(v) for k, v in result.series.items()}))
     summary = {
         "scene": scene.name,
         "kind": scene.kind,
@@ -114,5 +130,7 @@ def write_outputs(out_dir: Path, *, scene, backend: str, result: RunResult, wall
         "versions": versions(),
     }
     summary = _jsonable(summary)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    keep = [f for k, f in files.items() if not k.endswith("_error")] + [str(out_dir / "summary.json")]
+    remove_stale(out_dir, old_files, keep)
+    write_json(out_dir / "summary.json", summary)
     return summary

@@ -330,25 +330,12 @@ def speed_bound(scene) -> float:
 
 
 def run_mujoco_probed(scene, backend: str, out_dir: Path) -> tuple[dict, MotionProbe]:
-    """run_scene for a MuJoCo belt point, with a :class:`MotionProbe` as the recorder. Returns the summary
+    """:func:`coilbench.runner.run_scene` for a MuJoCo belt point, with a :class:`MotionProbe` as the recorder. Returns the summary
     and the probe."""
-    from .backends import load_backend
-    from .result import RunResult, Status, write_outputs
-    mod = load_backend(backend, scene.kind)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from .runner import run_scene
     p = scene.for_mujoco().params   # MuJoCo's own edge (mujoco.dl)
     probe = MotionProbe(p["numerics.dl"], p["rod.density"] * math.pi * p["rod.radius"] ** 2 * p["numerics.dl"])
-    t0 = time.perf_counter()
-    try:
-        result = mod.run(scene, out_dir, recorder=probe, progress=None)
-    except ConfigError:
-        raise
-    except Exception as exc:  # reported as a status, as run_scene does
-        import traceback
-        result = RunResult(status=Status.FAILED, message=f"{type(exc).__name__}: {exc}",
-                           extra={"traceback": traceback.format_exc()})
-    summ = write_outputs(out_dir, scene=scene, backend=backend, result=result, wall_time_s=time.perf_counter() - t0)
-    return summ, probe
+    return run_scene(scene, backend, out_dir, recorder=probe, quiet=True).summary, probe
 
 
 def mujoco_invariants(scene, summary: dict, probe: MotionProbe) -> list[str]:
@@ -376,9 +363,9 @@ def mujoco_invariants(scene, summary: dict, probe: MotionProbe) -> list[str]:
     return bad
 
 def evaluate(point: Point, out_root: Path) -> Outcome:
-    from .cli import run_scene
-    from .scene import load_scene
     from .backends import load_backend
+    from .runner import run_scene
+    from .scene import load_scene
     try:
         scene = load_scene(point.scene, point.overrides)
         load_backend(point.backend, scene.kind)
@@ -392,7 +379,7 @@ def evaluate(point: Point, out_root: Path) -> Outcome:
         if point.backend in MUJOCO_BACKENDS and scene.kind == "belt":
             summ, probe = run_mujoco_probed(scene, point.backend, out)
         else:
-            summ = run_scene(scene, point.backend, out, quiet=True)
+            summ = run_scene(scene, point.backend, out, quiet=True).summary
     except ConfigError as exc:
         return Outcome(point, "refused", str(exc), time.perf_counter() - t0)
     wall = time.perf_counter() - t0

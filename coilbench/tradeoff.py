@@ -91,28 +91,38 @@ ERROR_METRICS: dict[tuple[str, str], tuple[str, ...]] = {
 
 # closed forms: (backend, kind) -> {metric: (theory metric, validity(metrics, scene) -> bool, why)}
 def _small_deflection(metrics, scene) -> bool:
-    th = metrics.get("tip_deflection_theory_m", metrics.get("closed_form_small_deflection_m"))
+    th = metrics.get("tip_deflection_theory_m")
     if scene.params.get("cantilever.load") == "end-moment":
-        return True  # the DER's end-moment closed form is the exact elastica
+        return True  # the end-moment closed form is the exact elastica
     return isinstance(th, (int, float)) and abs(th) <= 0.01 * scene.params["rod.length"]
 
 
 THEORY: dict[tuple[str, str], dict[str, tuple[str, Any]]] = {
-    ("der", "cantilever"): {"tip_deflection_m": ("tip_deflection_theory_m", _small_deflection)},
-    ("mujoco", "cantilever"): {"tip_deflection_m": ("closed_form_small_deflection_m", _small_deflection)},
-    ("mujoco-cable", "cantilever"): {"tip_deflection_m": ("closed_form_small_deflection_m", _small_deflection)},
+    # every backend: the runner's analysis step adds the closed form (coilbench.analysis.cantilever_analysis)
+    **{(b, "cantilever"): {"tip_deflection_m": ("tip_deflection_theory_m", _small_deflection)}
+       for b in ("der", "mujoco", "mujoco-cable")},
     # case I: the exact travelling loop (thesis 4.24-4.28) keeps its speed and its energy
     ("whip", "whip"): {"loop_speed_measured": ("loop_speed_initial", lambda m, s: s.params["whip.case"] == "I"),
                        "energy_initial_J": ("loop_energy_exact_J", lambda m, s: s.params["whip.case"] == "I")},
 }
 
 
+# a belt run's trace analysis (coilbench.analysis.TRACE_KEYS): the pattern and its dimensions measure the result;
+# the classifier's other features (counts, fractions, fit quality) are diagnostics
+BELT_TRACE_ACCURACY = ("pattern", "coil_radius_bar", "amplitude_bar", "wavelength_bar", "inversions",
+                       "inversion_length_bar")
+
+
 def accuracy_metrics(metrics: dict, backend: str, kind: str) -> list[str]:
     """Names of the metrics that measure the result (not the cost or the bookkeeping)."""
+    from .analysis import TRACE_KEYS
     err = ERROR_METRICS.get((backend, kind), ())
     theory = THEORY.get((backend, kind), {})
+    diagnostics = set(TRACE_KEYS) - set(BELT_TRACE_ACCURACY) if kind == "belt" else set()
     out = []
     for k, v in metrics.items():
+        if k in diagnostics:
+            continue
         if k in err or (k in theory and isinstance(v, (int, float)) and not isinstance(v, bool)):
             out.append(k)
         elif isinstance(v, bool) or isinstance(v, (list, dict)) or v is None:
@@ -220,7 +230,7 @@ def _child_main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--child", required=True)
     spec = json.loads(ap.parse_args(argv).child)
-    from .cli import run_scene
+    from .runner import run_scene
     from .scene import load_scene
     out = Path(spec["out"])
     try:

@@ -4,14 +4,15 @@ import json
 import numpy as np
 import pytest
 
-from coilbench.cli import main, run_scene
+from coilbench.cli import main
+from coilbench.runner import run_scene
 from coilbench.scene import load_scene
 from coilbench.schema import ConfigError
 
 
 def test_cantilever_preset_matches_own_weight_closed_form(tmp_path):
     """The preset (1 cm rod, 50 segments) gives q L^4 / 8 EI within 0.1 %."""
-    summary = run_scene(load_scene("cantilever"), "der", tmp_path, quiet=True)
+    summary = run_scene(load_scene("cantilever"), "der", tmp_path, quiet=True).summary
     m = summary["metrics"]
     assert summary["status"] == "ok"
     assert m["tip_deflection_m"] == pytest.approx(m["tip_deflection_theory_m"], rel=1e-3)
@@ -25,20 +26,20 @@ def test_cantilever_preset_matches_own_weight_closed_form(tmp_path):
 
 def test_cantilever_tip_force_and_end_moment(tmp_path):
     s = run_scene(load_scene("cantilever", {"cantilever.load": "tip-force", "cantilever.tip_force": 1e-6}),
-                  "der", tmp_path / "f", quiet=True)
+                  "der", tmp_path / "f", quiet=True).summary
     assert s["metrics"]["tip_deflection_m"] == pytest.approx(s["metrics"]["tip_deflection_theory_m"], rel=1e-3)
     # a quarter circle: exact elastica R (1 - cos(L/R)) with R = EI / M
     EI = 1.3e6 * np.pi * 1.6e-3 ** 4 / 4
     s = run_scene(load_scene("cantilever", {"cantilever.load": "end-moment",
                                             "cantilever.end_moment": 0.5 * np.pi * EI / 0.01}),
-                  "der", tmp_path / "m", quiet=True)
+                  "der", tmp_path / "m", quiet=True).summary
     assert s["status"] == "ok"
     assert s["metrics"]["tip_deflection_m"] == pytest.approx(s["metrics"]["tip_deflection_theory_m"], rel=2e-3)
 
 
 def test_belt_short_run_writes_trace_series_and_metrics(tmp_path):
     sc = load_scene("belt-meander", {"run.duration": 4.0, "deploy.height": 0.1, "belt.alpha": 1.0})
-    s = run_scene(sc, "der", tmp_path, quiet=True)
+    s = run_scene(sc, "der", tmp_path, quiet=True).summary
     assert s["status"] == "ok", s["message"]
     tr = np.loadtxt(tmp_path / "trace.csv", delimiter=",", skiprows=1)
     assert tr.ndim == 2 and tr.shape[1] == 2 and tr.shape[0] > 5

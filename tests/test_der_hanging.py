@@ -1,5 +1,5 @@
 """A 1 m rod hanging far beyond L_gb (L/L_gb ~ 30): the DER static solve must converge from the straight
-state, and its tip must converge to the extensible-elastica BVP reference (solvers.elastica).
+state, and its tip must converge to the extensible-elastica BVP reference (solvers.closed_forms).
 
 Measured (dl = L/(N - 1/2)): tip error / L = 6.5e-2, 2.8e-2, 1.16e-2, 4.4e-3 at N = 10, 20, 40, 80
 (about first order: the clamp boundary layer sqrt(EI/qL) ~ 1 cm is under-resolved at these N).
@@ -9,7 +9,7 @@ import pytest
 
 from coilbench.backends.der import run_cantilever
 from coilbench.scene import load_scene
-from solvers.elastica import hanging_cantilever_tip
+from solvers.closed_forms import hanging_cantilever_tip
 
 L, E, R0, RHO = 1.0, 1.3e6, 1.6e-3, 1180.0
 

@@ -32,7 +32,7 @@ def test_curved_rod_coiling_inverts_periodically():
     (H = 25 cm, inversions every ~18 L_gb), dl = L_gb/3.3, 45 L_gb deposited. Asserted: at least two
     inversions of the trace curvature, the heel twist reaching both signs beyond 0.5/L_gb, and the
     deposition not stalled by a lifted arch (>= 40 L_gb of trace)."""
-    from solvers.der.traces import coil_analysis
+    from coilbench.patterns.reproduction import coil_analysis
     over = {"numerics.dl": 0.01, "deploy.height": 0.25}
     sc = load_scene("belt-static-curved", over)
     lgb = sc.derived()["Lgb_m"]
@@ -58,7 +58,7 @@ def test_meandering_wavelength_and_amplitude_at_eps_0_3():
     import math
 
     from solvers import scales
-    from solvers.der.traces import meander_analysis
+    from coilbench.patterns.reproduction import meander_analysis
     over = {"numerics.dl": 0.01, "belt.speed": scales.belt_speed_for_epsilon(0.3, 0.023)}
     sc = load_scene("belt-meander", over)
     d = sc.derived()

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from coilbench.crosscheck import BackendRun, TOL_HEEL_RMS, compare, heel_from_positions
+from coilbench.compare import BackendRun, TOL_HEEL_RMS, compare, heel_from_positions
 from coilbench.scene import load_scene
 
 
@@ -20,8 +20,12 @@ def _catenary_like(H, r0, n=60, shift=0.0, lying=20, dl=2.5e-3):
 
 
 def _run(name, x, trace=None, twist=None, wall=1.0):
-    summary = {"status": "ok", "message": "", "wall_time_s": wall, "sim_time_s": 2.0,
-               "metrics": {"heel_twist_final_rad": twist} if twist is not None else {}}
+    """A synthetic run whose metrics are what the runner's analysis step gives its trace."""
+    from coilbench.analysis import trace_analysis
+    metrics = trace_analysis(trace, load_scene("belt-meander").derived()["Lgb_m"])
+    if twist is not None:
+        metrics["heel_twist_final_rad"] = twist
+    summary = {"status": "ok", "message": "", "wall_time_s": wall, "sim_time_s": 2.0, "metrics": metrics}
     return BackendRun(backend=name, status="ok", message="", summary=summary, positions=x, trace=trace)
 
 

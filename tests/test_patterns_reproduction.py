@@ -1,8 +1,10 @@
-"""Trace measurements of solvers.der.traces on synthetic traces with known answers."""
+"""The reproductions' trace measurements (coilbench.patterns.reproduction) and the circle fit, on synthetic
+traces with known answers."""
 import numpy as np
 import pytest
 
-from solvers.der.traces import coil_analysis, eq3_coil_radius_bar, meander_analysis
+from coilbench.patterns.reproduction import coil_analysis, meander_analysis
+from solvers.closed_forms import coil_radius_eq3
 
 LGB = 0.033
 
@@ -21,8 +23,8 @@ def _circles(radius_bar, lengths_bar, ds_bar=0.15):
 
 
 def test_eq3_closed_forms():
-    assert eq3_coil_radius_bar(0.0) == pytest.approx(2.0, rel=1e-12)  # kappa_C^3 = 1/8
-    k = 1 / eq3_coil_radius_bar(0.69)
+    assert coil_radius_eq3(0.0)[0] == pytest.approx(2.0, rel=1e-12)  # kappa_C^3 = 1/8
+    k = 1 / coil_radius_eq3(0.69)[0]
     assert k * (k - 0.69) ** 2 == pytest.approx(0.125, rel=1e-10) and k > 0.69
 
 
@@ -49,23 +51,23 @@ def test_meander_amplitude_and_wavelength_of_a_sinusoid():
 
 
 def test_circle_fit_full_circle_with_noise_and_partial_arc():
-    from solvers.der.traces import circle_fit
+    from coilbench.patterns.metrics import circle_fit
     rng = np.random.default_rng(1)
     phi = np.linspace(0, 2 * np.pi, 200, endpoint=False)
     pts = np.c_[0.4 + 1.3 * np.cos(phi), -0.7 + 1.3 * np.sin(phi)] + 1e-3 * rng.standard_normal((200, 2))
-    xc, yc, r, rms = circle_fit(pts)
+    (xc, yc), r, rms = circle_fit(pts, geometric=True)
     assert r == pytest.approx(1.3, rel=1e-3)
     assert (xc, yc) == pytest.approx((0.4, -0.7), abs=1e-3)
     assert rms == pytest.approx(1e-3, rel=0.2)
     phi = np.linspace(0.2, 0.2 + np.pi / 2, 15)  # a quarter arc, exact: the algebraic fit alone is biased here
-    xc, yc, r, rms = circle_fit(np.c_[2.0 + 0.8 * np.cos(phi), 1.0 + 0.8 * np.sin(phi)])
+    (xc, yc), r, rms = circle_fit(np.c_[2.0 + 0.8 * np.cos(phi), 1.0 + 0.8 * np.sin(phi)], geometric=True)
     assert r == pytest.approx(0.8, rel=1e-10) and (xc, yc) == pytest.approx((2.0, 1.0), abs=1e-10)
     with pytest.raises(ValueError, match="points: must have shape"):
         circle_fit(np.zeros((2, 2)))
 
 
 def test_loop_definitions_agree_on_a_circular_coil():
-    from solvers.der.traces import loop_analysis
+    from coilbench.patterns.reproduction import loop_analysis
     la = loop_analysis(_circles(1.3, [60.0]), LGB)
     assert la["R"]["loop_fit"]["n_loops"] == 6  # (60 - 10) / (2 pi 1.3) = 6.1 loops after the heel
     for name in ("mean_abs_curvature", "median_abs_curvature", "loop_turn", "loop_fit", "loop_half_extent"):
@@ -91,7 +93,7 @@ def _twisting_coil(a, b, sign, ds_bar=0.1, length_bar=60.0, v=0.02):
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_zero_twist_radius_of_a_coil_loosening_with_twist(sign):
     """The zero-twist extrapolation recovers 1/a and the slope b, for either coiling sense (mirror invariant)."""
-    from solvers.der.traces import loop_analysis
+    from coilbench.patterns.reproduction import loop_analysis
     tr, series, dl = _twisting_coil(1.0, -0.3, sign)
     la = loop_analysis(tr, LGB, series, dl)
     z = la["R"]["zero_twist"]
@@ -105,6 +107,6 @@ def test_zero_twist_radius_of_a_coil_loosening_with_twist(sign):
 
 
 def test_deposition_times():
-    from solvers.der.traces import deposition_times
+    from coilbench.patterns.reproduction import deposition_times
     series = {"t": np.array([0.1, 0.2, 0.3, 0.4]), "deposited_m": np.array([0.01, 0.01, 0.03, 0.04])}
     np.testing.assert_array_equal(deposition_times(5, series, 0.01), [0.1, 0.3, 0.3, 0.4, np.nan])

@@ -10,7 +10,7 @@ import re
 
 import pytest
 
-from coilbench import figures
+from coilbench import analysis, figures
 from coilbench.cli import main
 from coilbench.schema import ConfigError
 from coilbench.sweep import parse_spec, run_sweep
@@ -169,29 +169,29 @@ def _meander_trace(n_l=100.0, lam=(10.0, 10.0), amp=(1.0, 1.0)):
 
 def test_meander_regularity_passes_a_steady_meander_and_fails_growing_changing_or_looping_ones():
     import numpy as np
-    ok = figures.meander_regularity(_meander_trace(), LGB)
+    ok = analysis.meander_regularity(_meander_trace(), LGB)
     assert ok["regular"], ok["reason"]
     assert [h["wavelength_bar"] for h in ok["halves"]] == pytest.approx([10.0, 10.0], rel=1e-3)
     assert [h["amplitude_bar"] for h in ok["halves"]] == pytest.approx([1.0, 1.0], rel=2e-3)
     # a 14 % amplitude change over the trace is a 10 % change between the halves' means: still regular
-    assert figures.meander_regularity(_meander_trace(amp=(1.0, 1.14)), LGB)["regular"]
+    assert analysis.meander_regularity(_meander_trace(amp=(1.0, 1.14)), LGB)["regular"]
     # amplitude growing 0.5 -> 1.5 across the trace: the halves' amplitudes differ by ~ 33 %
-    grow = figures.meander_regularity(_meander_trace(amp=(0.5, 1.5)), LGB)
+    grow = analysis.meander_regularity(_meander_trace(amp=(0.5, 1.5)), LGB)
     assert not grow["regular"] and "amplitudes" in grow["reason"]
     # wavelength 8 -> 12 L_gb: the halves' wavelengths differ by ~ 17 %
-    chg = figures.meander_regularity(_meander_trace(lam=(8.0, 12.0)), LGB)
+    chg = analysis.meander_regularity(_meander_trace(lam=(8.0, 12.0)), LGB)
     assert not chg["regular"] and "wavelengths" in chg["reason"]
     # straight, with one loop in the first half of the window (x = 40 L_gb)
     x = np.linspace(0.0, 100.0, 5000)
     t = np.linspace(0.0, 2 * np.pi, 400)
     loop = np.column_stack([40.0 + 1.2 * np.sin(t), 1.2 - 1.2 * np.cos(t)])
     tr = np.vstack([np.column_stack([x[x < 40], 0 * x[x < 40]]), loop, np.column_stack([x[x > 40], 0 * x[x > 40]])])
-    lp = figures.meander_regularity(tr * LGB, LGB)
+    lp = analysis.meander_regularity(tr * LGB, LGB)
     assert not lp["regular"] and "crosses itself" in lp["reason"]
     # a sinusoid that is not one (noise only) fails the R^2 test
     rng = np.random.default_rng(0)
     xs = np.linspace(0.0, 100.0, 4000)
-    noise = figures.meander_regularity(np.column_stack([xs, 0.3 * rng.standard_normal(xs.size)]) * LGB, LGB)
+    noise = analysis.meander_regularity(np.column_stack([xs, 0.3 * rng.standard_normal(xs.size)]) * LGB, LGB)
     assert not noise["regular"]
 
 

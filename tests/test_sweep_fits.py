@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from coilbench import fits
+from solvers import closed_forms
 
 RNG = np.random.default_rng(20140513)
 
@@ -133,15 +134,15 @@ def test_phase_boundaries_and_lines_through_the_origin():
 
 def test_closed_forms_match_the_checked_values():
     # EQUATIONS.md C.2: R_C(0) = 2; R_n = 10, 5, 3, 2, 1 -> 1.758, 1.559, 1.345, 1.140, 0.764
-    assert fits.coil_radius_eq3(0.0)[0] == pytest.approx(2.0, rel=1e-12)
-    got = fits.coil_radius_eq3(1 / np.array([10.0, 5, 3, 2, 1]))
+    assert closed_forms.coil_radius_eq3(0.0)[0] == pytest.approx(2.0, rel=1e-12)
+    got = closed_forms.coil_radius_eq3(1 / np.array([10.0, 5, 3, 2, 1]))
     assert got == pytest.approx([1.758, 1.559, 1.345, 1.140, 0.764], abs=6e-4)
     # C.3: f(0+) = pi; least-squares line on (0, 0.5] has slope -2.49, intercept 3.21 (+-0.02)
-    assert fits.f_eps(1e-6) == pytest.approx(np.pi, rel=1e-5)
+    assert closed_forms.f_eps(1e-6) == pytest.approx(np.pi, rel=1e-5)
     e = np.linspace(1e-6, 0.5, 4001)
-    s, c = np.polyfit(e, fits.f_eps(e), 1)
+    s, c = np.polyfit(e, closed_forms.f_eps(e), 1)
     assert s == pytest.approx(-2.49, abs=0.02) and c == pytest.approx(3.21, abs=0.02)
-    assert fits.wavelength_eq6(0.0, [15, 33, 61, 121]) == pytest.approx([10.44, 11.41, 12.16, 12.99], abs=0.006)
+    assert closed_forms.wavelength_eq6(0.0, [15, 33, 61, 121]) == pytest.approx([10.44, 11.41, 12.16, 12.99], abs=0.006)
 
 
 def test_bad_input_is_refused_naming_the_argument():

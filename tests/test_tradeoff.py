@@ -78,7 +78,7 @@ def test_accuracy_metrics_exclude_bookkeeping():
     m = {"tip_deflection_m": 1e-5, "tip_deflection_theory_m": 1e-5, "tip_deflection_rel_error": 1e-4,
          "tip_error_over_length": 1e-6, "n_segments": 50, "newton_iterations": 3, "load_steps": 1}
     assert T.accuracy_metrics(m, "der", "cantilever") == ["tip_deflection_m"]
-    mj = {"tip_deflection_m": 1e-5, "tip_x_m": 0.01, "closed_form_small_deflection_m": 1e-5, "max_strain": 1e-4,
+    mj = {"tip_deflection_m": 1e-5, "tip_x_m": 0.01, "tip_deflection_theory_m": 1e-5, "max_strain": 1e-4,
           "n_nodes": 51, "settled": True, "tip_deflection_rel_error_vs_small_deflection": 1e-2,
           "timestep_s": 1e-4, "step_cost_ms": 0.1, "cost_per_sim_second_s": 1.0}
     assert T.accuracy_metrics(mj, "mujoco", "cantilever") == ["tip_deflection_m", "tip_x_m"]
@@ -182,8 +182,8 @@ def test_cantilever_errors_against_the_closed_form_converge_at_second_order(cant
     out, res = cantilever_run
     assert [r.status for r in res] == ["ok"] * 3
     sc = load_scene("cantilever")
-    from coilbench.backends.der import cantilever_theory
-    theory = cantilever_theory(sc.params)
+    from coilbench.analysis import cantilever_analysis
+    theory = cantilever_analysis(sc, None)["tip_deflection_theory_m"]
     errs = [r.errors["tip_deflection_m"] for r in res]
     for r, e in zip(res, errs):  # recomputed here from the run's own metric
         assert e == pytest.approx(abs(r.metrics["tip_deflection_m"] - theory) / theory, rel=1e-12)

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from coilbench.cli import main, run_scene
+from coilbench.cli import main
 from coilbench.scene import load_scene
 from coilbench.schema import ConfigError
 

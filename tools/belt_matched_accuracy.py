@@ -106,7 +106,7 @@ def crossing_distance(heel, z: float) -> float | None:
 
 def observables(scene, run_dir: Path) -> dict:
     import numpy as np
-    from coilbench.crosscheck import heel_from_positions
+    from coilbench.compare import heel_from_positions
     lgb = scene.derived()["Lgb_m"]
     with np.load(run_dir / "final_state.npz") as z:
         x = np.array(z["positions"])

@@ -84,7 +84,7 @@ def main(argv=None) -> int:
     ap.add_argument("--reuse", action="store_true", help="reuse a run folder whose summary.json has the same "
                     "parameters (an interrupted table resumes)")
     a = ap.parse_args(argv)
-    from coilbench.crosscheck import compare, load_run
+    from coilbench.compare import compare, load_run
     from coilbench.scene import load_scene
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -124,7 +124,7 @@ def main(argv=None) -> int:
               f"rows={r['final_rows']}", flush=True)
     f, nf = rows
     hf, hn = np.array(f["heel"]), np.array(nf["heel"])
-    from coilbench.crosscheck import resample
+    from coilbench.compare import resample
     rms = float(np.sqrt(np.mean(np.sum((resample(hf, 50) - resample(hn, 50)) ** 2, axis=1))))
     summary = {"scene": a.scene, "duration_s": a.duration, "runs": rows,
                "freeze_speedup": nf["step_cpu_ms"] / f["step_cpu_ms"],

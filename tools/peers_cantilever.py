@@ -42,8 +42,8 @@ Q = RHO * A * G
 
 
 def reference_tip() -> np.ndarray:
-    """(x, z) [m] of the tip of the converged extensible elastica (solvers.elastica)."""
-    from solvers.elastica import hanging_cantilever_tip
+    """(x, z) [m] of the tip of the converged extensible elastica (solvers.closed_forms)."""
+    from solvers.closed_forms import hanging_cantilever_tip
     return hanging_cantilever_tip(length=L, radius=R0, young=E, density=RHO, g=G)
 
 

@@ -42,6 +42,15 @@ def check_backend(name: str, scene_kind: str) -> None:
                           f"{', '.join(kinds)} scenes; backends for '{scene_kind}': {', '.join(can) or 'none'}")
 
 
+def availability(name: str) -> str | None:
+    """None if backend ``name`` can run here, else the reason (a missing package, a wrong MuJoCo version)."""
+    try:
+        mod = importlib.import_module(BACKENDS[name][0])
+    except ModuleNotFoundError as exc:
+        return str(exc)
+    return mod.available() if hasattr(mod, "available") else None
+
+
 def load_backend(name: str, scene_kind: str):
     check_backend(name, scene_kind)
     try:

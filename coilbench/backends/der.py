@@ -2,8 +2,8 @@
 
 cantilever: static equilibrium (Newton with load continuation) of a rod clamped at x = 0 along +x,
     loaded by its own weight, a downward tip force or an end moment about -y (rolls the rod upwards).
-    metrics: tip_deflection_m (|z| of the tip) and tip_deflection_theory_m (q L^4/8EI, P L^3/3EI, or the
-    exact elastica R (1 - cos(L/R)), R = EI/M), tip_deflection_rel_error, n_segments, newton_iterations.
+    metrics: tip_deflection_m (|z| of the tip) [m], n_segments, newton_iterations, load_steps; the closed form
+    and the relative error are added by the runner's analysis step (coilbench.analysis).
 belt: see :mod:`solvers.der.belt` and :func:`run_belt`. final_state.npz also holds the simulation's complete
     state (``der_belt.*`` entries, :meth:`solvers.der.belt.BeltSimulation.state_dict`), which a later belt run
     continues from with ``run.initial_state`` (the sweep's hysteresis mode does this).
@@ -43,22 +43,6 @@ def run(scene, out_dir, *, recorder=None, progress=None) -> RunResult:
         return run_belt(scene, out_dir, recorder=recorder, progress=progress)
     raise ConfigError(f"--backend der cannot run a scene of kind '{scene.kind}': it runs "
                       f"{', '.join(SCENE_KINDS)} scenes")
-
-
-def cantilever_theory(p) -> float:
-    """Closed-form tip deflection [m] for the cantilever scene's load."""
-    mat = _material(p)
-    L = p["rod.length"]
-    load = p["cantilever.load"]
-    if load == "gravity":
-        return mat.density * mat.area * p["run.gravity"] * L ** 4 / (8 * mat.EI)
-    if load == "tip-force":
-        return p["cantilever.tip_force"] * L ** 3 / (3 * mat.EI)
-    M = p["cantilever.end_moment"]
-    if M == 0:
-        return 0.0
-    R = mat.EI / abs(M)
-    return math.copysign(R * (1 - math.cos(L / R)), -M)
 
 
 def run_cantilever(scene, *, recorder=None, progress=None) -> RunResult:
@@ -115,12 +99,8 @@ def run_cantilever(scene, *, recorder=None, progress=None) -> RunResult:
     else:
         rep = solve_static(rod, constraints=c, env=Environment(gravity=g), loads=loads, load_steps=steps,
                            settings=settings, continue_rest_curvature=True)
-    theory = cantilever_theory(p) if p["rod.kappa_n"] == 0 else None  # closed forms are for straight rods
-    tip = float(-rod.x[-1, 2])
-    metrics = {"tip_deflection_m": tip, "tip_deflection_theory_m": theory,
-               "tip_deflection_rel_error": (tip / theory - 1) if theory and abs(theory) > 1e-3 * L else None,
-               "tip_error_over_length": abs(tip - theory) / L if theory is not None else None,
-               "n_segments": n, "newton_iterations": rep.iterations, "load_steps": steps}
+    metrics = {"tip_deflection_m": float(-rod.x[-1, 2]), "n_segments": n, "newton_iterations": rep.iterations,
+               "load_steps": steps}
     en = rod.elastic_energies()
     rec.rod(0, 0.0, rod.x, _directors(rod))
     rec.scalars(0, 0.0, "energy", {"stretch": en[0], "bend": en[1], "twist": en[2],
@@ -205,34 +185,12 @@ def load_initial_state(scene):
     return state
 
 
-def belt_metrics(trace, lgb, series, n_active_max):
-    """Metrics of issue 3 from a trace (n, 2) [m]; pattern metrics from coilbench.patterns."""
-    metrics = {"n_active_nodes_max": int(n_active_max), "deposited_length_bar": None, "pattern": None,
-               "pattern_confidence": None, "coil_radius_bar": None, "amplitude_bar": None, "wavelength_bar": None,
-               "inversions": None, "inversion_length_bar": None, "heel_twist_bar": None}
+def _heel_twist_bar(series) -> float | None:
+    """The mean heel twist over the second half of the run [1/L_gb], or None without the series."""
     ht = series.get("heel_twist_bar")
-    if ht is not None and ht.size:
-        half = ht[ht.size // 2:]
-        metrics["heel_twist_bar"] = float(np.mean(half))
-    if trace is None or trace.shape[0] < 8:
-        return metrics
-    seg = np.linalg.norm(np.diff(trace, axis=0), axis=1)
-    metrics["deposited_length_bar"] = float(seg.sum() / lgb)
-    try:
-        from ..patterns.metrics import trace_metrics
-        from ..patterns.classify import classify_trace
-    except ImportError:  # pragma: no cover - the patterns package is another engineer's
-        return metrics
-    try:
-        m = trace_metrics(trace, lgb)
-        for k in ("coil_radius_bar", "amplitude_bar", "wavelength_bar", "inversions", "inversion_length_bar"):
-            metrics[k] = m.get(k)
-        c = classify_trace(trace, lgb)
-        metrics["pattern"] = c.label
-        metrics["pattern_confidence"] = float(c.confidence)
-    except Exception as exc:  # metrics must never lose the run
-        metrics["pattern_error"] = f"{type(exc).__name__}: {exc}"
-    return metrics
+    if ht is None or not np.size(ht):
+        return None
+    return float(np.mean(ht[np.size(ht) // 2:]))
 
 
 def run_belt(scene, out_dir=None, *, recorder=None, progress=None) -> RunResult:
@@ -269,8 +227,8 @@ def run_belt(scene, out_dir=None, *, recorder=None, progress=None) -> RunResult:
 
     res = sim.run(duration, progress=progress, on_step=on_step)
     trace = res.trace[n_start:] if state is not None else res.trace
-    metrics = belt_metrics(trace, sim.lgb, res.series, res.n_active_max)
-    metrics["heel_twist_final_rad"] = sim.heel_twist_total()  # same definition as the MuJoCo backend's
+    metrics = {"n_active_nodes_max": int(res.n_active_max), "heel_twist_bar": _heel_twist_bar(res.series),
+               "heel_twist_final_rad": sim.heel_twist_total()}  # the MuJoCo backend's definition
     if not scene["run.twist"]:
         # no twist DOFs: the "twist" of the frames is only the reference twist of the transported frame,
         # not a material twist, so the heel twist is undefined rather than a misleading number

@@ -1,7 +1,7 @@
 """``coilbench crosscheck SCENE [--backends der,mujoco] [--set KEY=VALUE ...] [--out DIR]``.
 
 Runs the scene on each backend into DIR/<backend>/ and writes DIR/report.md, DIR/report.json and PNG
-figures comparing them (see :mod:`coilbench.crosscheck`). Exit code 0 when every backend ran (a
+figures comparing them (see :mod:`coilbench.compare`). Exit code 0 when every backend ran (a
 disagreement between backends is a finding, reported as FAIL lines in the report, not a failed job);
 1 when a backend did not run to the end, or with ``--strict`` when a comparison failed; 2 for bad input.
 The report is written either way.
@@ -38,9 +38,10 @@ def _cmd(args) -> int:
         raise ConfigError(f"--backends: each backend at most once, got {args.backends!r}")
     for b in backends:
         check_backend(b, scene.kind)
-    out = Path(args.out) if args.out else Path("runs") / f"crosscheck-{scene.name}"
-    from ..crosscheck import crosscheck
-    rep = crosscheck(scene, backends, out, quiet=args.quiet)
+    from ..paths import check_out_dir
+    out = check_out_dir(args.out if args.out else Path("runs") / f"crosscheck-{scene.name}", "--out")
+    from ..compare import crosscheck
+    rep = crosscheck(scene, backends, out, quiet=args.quiet).report
     status = ", ".join(f"{b['backend']}={b['status']}" for b in rep["backends"])
     print(f"\ncross-check of {scene.name}: {status}")
     for c in rep["comparisons"]:

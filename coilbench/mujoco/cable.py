@@ -346,8 +346,6 @@ def _run_cable_belt(scene, m, d, rod, info, s, *, recorder, progress, n_steps) -
                "nozzle_height_error_max_m": float(np.max(np.abs(ser_clamp))) if ser_clamp else None,
                "contact_x_m": float(x[ic, 0]) if ic >= 0 else None, "contact_y_m": float(x[ic, 1]) if ic >= 0 else None,
                "max_strain": 0.0}
-    from .run import pattern_metrics
-    metrics.update(pattern_metrics(trace, scene.derived()["Lgb_m"]))
     return RunResult(status=status, message=message, metrics=metrics, sim_time_s=float(d.time), steps=k,
                      positions=x, twist=np.concatenate([tw, [0.0]]), trace=trace,
                      series={"t": tt, "fed_length": fed, "clamp_height": np.asarray(ser_clamp)})

@@ -6,40 +6,11 @@ import math
 import numpy as np
 
 from ..result import RunResult, Status
+from ..patterns.metrics import resample_polyline
 from .settings import derive_settings
 
 HEEL_SAMPLES = 50          # points per heel snapshot (resampled by arclength)
 DIVERGED_STRAIN = 0.2      # an edge strain above this means the constraints have failed
-
-
-def resample_polyline(x: np.ndarray, n: int) -> np.ndarray:
-    """``n`` points equally spaced in arclength along the polyline x (k, d)."""
-    x = np.asarray(x, dtype=float)
-    if len(x) < 2:
-        return np.repeat(x[:1], n, axis=0) if len(x) else np.zeros((n, x.shape[1] if x.ndim == 2 else 3))
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(x, axis=0), axis=1))])
-    u = np.linspace(0.0, s[-1], n)
-    return np.stack([np.interp(u, s, x[:, j]) for j in range(x.shape[1])], axis=1)
-
-
-def pattern_metrics(trace: np.ndarray, lgb: float) -> dict:
-    """Trace metrics and the pattern label from coilbench.patterns, if that package is present."""
-    out: dict = {}
-    if trace is None or len(trace) < 4:
-        return out
-    try:
-        from coilbench.patterns.metrics import trace_metrics
-        tm = trace_metrics(trace, lgb)
-        out.update(tm if isinstance(tm, dict) else getattr(tm, "__dict__", {}))
-    except ImportError:
-        pass
-    try:
-        from coilbench.patterns.classify import classify_trace
-        lab = classify_trace(trace, lgb)
-        out["pattern"] = getattr(lab, "label", None) or getattr(lab, "value", None) or str(lab)
-    except ImportError:
-        pass
-    return {k: v for k, v in out.items() if isinstance(v, (int, float, str, bool)) or v is None}
 
 
 def run_belt(scene, *, recorder=None, progress=None) -> RunResult:
@@ -138,7 +109,6 @@ def run_belt(scene, *, recorder=None, progress=None) -> RunResult:
                           "MuJoCo equivalent)" if scene["belt.friction"] == "none" else f"coulomb mu={s.friction:g}",
         "trace_points": 0 if trace is None else len(trace),
     }
-    metrics.update(pattern_metrics(trace, lgb))
     return RunResult(status=status, message=message, metrics=metrics, sim_time_s=sim.t, steps=sim.steps,
                      positions=x, twist=sim.idx.twist(sim.d) if x is not None else None, trace=trace,
                      series=series, extra={"settings": s.describe()})

@@ -67,11 +67,11 @@ from typing import Any
 
 import numpy as np
 
+from ..schema import ConfigError
 from ..schema.base import check_positive
 
-from coilbench.schema import ConfigError
-
-__all__ = ["trace_metrics", "prepare_trace", "self_crossings", "find_loops", "turning_runs", "METRIC_KEYS"]
+__all__ = ["trace_metrics", "prepare_trace", "self_crossings", "find_loops", "turning_runs", "circle_fit",
+           "resample_polyline", "sinusoid_fit", "METRIC_KEYS"]
 
 METRIC_KEYS = (
     "length_total_bar", "length_bar", "n_points", "drift_ratio", "excursion_bar",
@@ -254,19 +254,48 @@ def turning_runs(theta: np.ndarray, *, hysteresis: float = math.pi) -> list[tupl
     return list(zip(pivots[:-1], pivots[1:]))
 
 
-def _circle_fit(p: np.ndarray) -> tuple[np.ndarray, float]:
-    """Algebraic (Kasa) least-squares circle: centre (2,), radius."""
-    x, y = p[:, 0], p[:, 1]
-    A = np.column_stack([x, y, np.ones_like(x)])
-    b = x * x + y * y
-    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
-    cx, cy = sol[0] / 2, sol[1] / 2
-    r = math.sqrt(max(sol[2] + cx * cx + cy * cy, 0.0))
-    return np.array([cx, cy]), r
+def circle_fit(points, *, geometric: bool = False) -> tuple[np.ndarray, float, float]:
+    """Least-squares circle through ``points`` (n >= 3, 2), any length unit.
+
+    The algebraic (Kasa) fit; with ``geometric`` it is refined by Gauss-Newton on the geometric residuals
+    |p - c| - R, which removes the algebraic fit's bias on a partial arc. Returns (centre (2,), radius, rms of the
+    geometric residuals)."""
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 3:
+        raise ValueError(f"points: must have shape (n >= 3, 2), got shape {p.shape}")
+    a = np.column_stack([2.0 * p, np.ones(p.shape[0])])
+    sol = np.linalg.lstsq(a, np.sum(p * p, axis=1), rcond=None)[0]
+    c = sol[:2].copy()
+    r = math.sqrt(max(float(sol[2] + c @ c), 0.0))
+    if geometric:
+        for _ in range(50):
+            d = p - c
+            rho = np.linalg.norm(d, axis=1)
+            rho = np.where(rho > 0, rho, 1e-300)
+            jac = np.column_stack([-d / rho[:, None], -np.ones(p.shape[0])])
+            step = np.linalg.lstsq(jac, -(rho - r), rcond=None)[0]
+            c += step[:2]
+            r += float(step[2])
+            if np.linalg.norm(step) <= 1e-13 * max(abs(r), 1e-300):
+                break
+        r = abs(r)
+    rms = float(np.sqrt(np.mean((np.linalg.norm(p - c, axis=1) - r) ** 2)))
+    return c, float(r), rms
 
 
-def _meander(u: np.ndarray, w: np.ndarray) -> dict:
-    """Sinusoid metrics of a graph w(u) (u increasing). Keys of METRIC_KEYS; None where not defined."""
+def resample_polyline(x, n: int) -> np.ndarray:
+    """``n`` points equally spaced in arclength along the polyline ``x`` (k, d), any unit; (n, d).
+    A single point is repeated; an empty polyline gives zeros of shape (n, d) (d = 3 if unknown)."""
+    x = np.asarray(x, dtype=float)
+    if len(x) < 2:
+        return np.repeat(x[:1], n, axis=0) if len(x) else np.zeros((n, x.shape[1] if x.ndim == 2 else 3))
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(x, axis=0), axis=1))])
+    u = np.linspace(0.0, s[-1], n)
+    return np.stack([np.interp(u, s, x[:, j]) for j in range(x.shape[1])], axis=1)
+
+
+def sinusoid_fit(u: np.ndarray, w: np.ndarray) -> dict:
+    """Sinusoid metrics of a graph w(u) (u increasing, any length unit). Keys of METRIC_KEYS; None where not defined."""
     from scipy.optimize import curve_fit
     out = dict.fromkeys(["amplitude_bar", "amplitude_fit_bar", "amplitude_spec_bar", "amplitude_pp_bar",
                          "wavelength_bar", "wavelength_fit_bar", "wavelength_spec_bar", "meander_r2"])
@@ -481,7 +510,7 @@ def trace_metrics(trace_xy, lgb: float, *, steady_from: float = 0.3, ds_bar: flo
 
     # static coiling: circle fit
     if m["drift_ratio"] < 0.15 and m["turns"] >= 1.0:
-        _, r = _circle_fit(pts)
+        _, r, _ = circle_fit(pts)
         m["coil_radius_bar"] = float(r)
 
     # meanders: a graph w(u) gives amplitude and wavelength along the drift; a trace without crossings
@@ -490,9 +519,9 @@ def trace_metrics(trace_xy, lgb: float, *, steady_from: float = 0.3, ds_bar: flo
     du = np.diff(u)
     if len(du) and m["self_crossings"] == 0:
         if np.all(du > 0):
-            m.update(_meander(u, w))
+            m.update(sinusoid_fit(u, w))
         elif m["drift_ratio"] > 0.05:
-            mm = _meander(sl - sl[0], w)
+            mm = sinusoid_fit(sl - sl[0], w)
             for key in ("wavelength_bar", "wavelength_fit_bar", "wavelength_spec_bar"):
                 if mm[key] is not None:
                     mm[key] *= m["drift_ratio"]

@@ -15,7 +15,7 @@ Python::
 * :mod:`coilbench.sweep.spec`    the spec format; dimensionless axes (eps, H_bar, kappa_n_bar, Lgb via E,
   rho or r0) through :mod:`solvers.scales`; the hysteresis protocol (vb up then down in steps <= v/20).
 * :mod:`coilbench.sweep.engine`  Dask distributed (a local cluster by default, or ``--scheduler``); each
-  point is one ``coilbench.cli.run_scene`` call; resume, retry-once, hysteresis chains as Dask dependencies.
+  point is one ``coilbench.runner.run_scene`` call; resume, retry-once, hysteresis chains as Dask dependencies.
 * :mod:`coilbench.sweep.store`   one row per run, written in transactions; a sweep lock; integrity check;
   CSV / Parquet export.
 * :mod:`coilbench.sweep.testing` the synthetic ``sweep-toy`` backend used by the tests and the benchmark.

@@ -1,7 +1,7 @@
 """Running a sweep on Dask distributed, writing each finished run to the store as it arrives.
 
 The client process expands and validates every point, takes the store's lock, inserts the points,
-and submits one Dask task per run (:func:`execute_point`, which calls ``coilbench.cli.run_scene``).
+and submits one Dask task per run (:func:`execute_point`, which calls :func:`coilbench.runner.run_scene`).
 In hysteresis mode each run of a chain is submitted with the previous run's future as an argument,
 so Dask itself sequences the chain and hands the previous result to the next run; chains run in
 parallel. The run then continues from the previous run's state: the scene gets
@@ -93,7 +93,7 @@ def execute_point(task: dict, prev: dict | None = None) -> dict:
         from ..backends import BACKENDS
         if task.get("backend_entry") and task["backend"] not in BACKENDS:
             BACKENDS[task["backend"]] = tuple(task["backend_entry"])
-        from ..cli import run_scene
+        from ..runner import run_scene
         from ..scene import load_scene
         overrides = dict(task["overrides"])
         scene = load_scene(task["scene"], overrides)
@@ -121,7 +121,7 @@ def execute_point(task: dict, prev: dict | None = None) -> dict:
                 else:
                     base["note"] = f"restart from scratch: the previous run left no {STATE_FILE} in {src}"
         base["initial_state"] = initial
-        summary = run_scene(scene, task["backend"], out, quiet=True)
+        summary = run_scene(scene, task["backend"], out, quiet=True).summary
     except Exception as exc:  # the sweep must record the failure, not die
         import traceback
         base.update(status="error", message=f"{type(exc).__name__}: {exc}", summary=None,

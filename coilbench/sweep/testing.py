@@ -110,7 +110,7 @@ def run(scene, out_dir, *, recorder=None, progress=None) -> RunResult:
         if eps > 0:
             metrics["decay_length_bar"] = TOY_TAU_C * eps ** (-TOY_TAU_A)
         if p["belt.speed"] == 0.0:
-            from ..fits import coil_radius_eq3
+            from solvers.closed_forms import coil_radius_eq3
             metrics["coil_radius_bar"] = float(coil_radius_eq3(kn)[0])
             if kn >= 0.3:
                 metrics["inversion_length_bar"] = TOY_LINV_SLOPE * hbar

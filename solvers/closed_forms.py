@@ -1,0 +1,119 @@
+"""Closed-form references, each written once (numpy and scipy only).
+
+Rod verification
+    cantilever_tip_deflection  the straight cantilever's tip deflection [m] under its own weight (q L^4 / 8EI),
+                               a tip force (P L^3 / 3EI) or an end moment (the exact circular elastica)
+    hanging_cantilever_tip     the large-deflection hanging cantilever, a boundary-value problem (any L / L_gb)
+
+Coiling on a moving belt (Jawed et al.; lengths over L_gb, see solvers.scales for the groups)
+    coil_radius_eq3            static coil radius R_C / L_gb, Eq. 3: kappa_C (kappa_C - kappa_n)^2 = c^3
+    f_eps                      lambda / A0 of a meander from inextensibility, Eqs. S10-S12 (f(0+) = pi)
+    wavelength_eq6             lambda_bar = (C1 eps + C2)(D1 ln H_bar + beta) / C2, Eqs. 5-6
+    amplitude_eq4              A_bar = A0 eps^(1/2), A0 = (D1 ln H_bar + beta) / C2, Eqs. 4, 6
+The paper's constants are module constants (D1, BETA, C1, C2).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+D1, BETA = 1.22, 7.14      # onset wavelength lambda_0 = D1 ln H_bar + beta (Eq. 6, natural log)
+C1, C2 = -2.48, 3.20       # lambda = A0 (C1 eps + C2) (Eq. 5)
+
+__all__ = ["cantilever_tip_deflection", "hanging_cantilever_tip", "coil_radius_eq3", "f_eps", "wavelength_eq6",
+           "amplitude_eq4", "D1", "BETA", "C1", "C2"]
+
+
+def cantilever_tip_deflection(*, load: str, length: float, EI: float, weight_per_length: float = 0.0,
+                              tip_force: float = 0.0, end_moment: float = 0.0) -> float:
+    """Tip deflection [m] of a straight cantilever clamped horizontally.
+
+    load: 'gravity' (q = weight_per_length [N/m], small deflection q L^4 / 8EI), 'tip-force' (tip_force [N],
+    small deflection P L^3 / 3EI) or 'end-moment' (end_moment [N m] about the clamp's lateral axis: the exact
+    elastica, a circular arc of radius R = EI / |M|, deflection R (1 - cos(L / R)), signed opposite to M).
+    length [m], EI [N m^2]. Positive is downwards for gravity and the tip force.
+    """
+    L = float(length)
+    if load == "gravity":
+        return weight_per_length * L ** 4 / (8.0 * EI)
+    if load == "tip-force":
+        return tip_force * L ** 3 / (3.0 * EI)
+    if load == "end-moment":
+        if end_moment == 0:
+            return 0.0
+        R = EI / abs(end_moment)
+        return math.copysign(R * (1.0 - math.cos(L / R)), -end_moment)
+    raise ValueError(f"load: must be 'gravity', 'tip-force' or 'end-moment', got {load!r}")
+
+
+def hanging_cantilever_tip(*, length: float, radius: float, young: float, density: float,
+                           g: float = 9.81, tol: float = 1e-10) -> np.ndarray:
+    """(x, z) [m] of the free end of the planar extensible, unshearable Kirchhoff rod clamped horizontally and
+    hanging under its own weight, solved as a boundary-value problem in the rest arclength s:
+
+        theta' = M / EI,  M' = -(1 + eps) q (L - s) cos(theta),  eps = q (L - s) sin(theta) / EA,
+        x' = (1 + eps) cos(theta),  z' = -(1 + eps) sin(theta),
+        theta(0) = 0, M(L) = 0, x(0) = z(0) = 0,  q = rho A g,
+
+    theta the tangent angle below the horizontal. Valid for any L / L_gb (large deflections included).
+    length [m], radius [m], young [Pa], density [kg/m^3], g [m/s^2].
+    """
+    from scipy.integrate import solve_bvp
+
+    area = math.pi * radius ** 2
+    EI = young * math.pi * radius ** 4 / 4
+    EA = young * area
+    q = density * area * g
+    L = length
+
+    def f(s, y):
+        th, m, x, z = y
+        eps = q * (L - s) * np.sin(th) / EA
+        return np.vstack([m / EI, -(1 + eps) * q * (L - s) * np.cos(th), (1 + eps) * np.cos(th),
+                          -(1 + eps) * np.sin(th)])
+
+    def bc(ya, yb):
+        return np.array([ya[0], yb[1], ya[2], ya[3]])
+
+    s = np.linspace(0, L, 4001)
+    # initial guess: a bend near the clamp over the bending boundary-layer length, then a vertical hang;
+    # for short (stiff) rods the guess is the small-deflection shape
+    ell = min(L, math.sqrt(EI / (q * L)))
+    th0 = 0.5 * math.pi * (1 - np.exp(-s / ell)) if L > 3 * ell else q * (L ** 3 - (L - s) ** 3) / (6 * EI)
+    ds = s[1] - s[0]
+    y0 = np.vstack([th0, q * (L - s) ** 2 / 2 * np.cos(th0), np.cumsum(np.cos(th0)) * ds,
+                    -np.cumsum(np.sin(th0)) * ds])
+    sol = solve_bvp(f, bc, s, y0, tol=tol, max_nodes=400000)
+    if not sol.success:
+        raise RuntimeError(f"hanging-cantilever reference BVP failed: {sol.message}")
+    end = sol.sol(L)
+    return np.array([end[2], end[3]])
+
+
+def coil_radius_eq3(kappa_n_bar: float | np.ndarray, c: float = 0.5) -> np.ndarray:
+    """Static coil radius R_C / L_gb from Eq. 3, kappa_C (kappa_C - kappa_n)^2 = c^3 (the largest real root
+    kappa_C >= kappa_n). kappa_n_bar: natural curvature times L_gb, scalar or array. Returns an array."""
+    kn = np.atleast_1d(np.asarray(kappa_n_bar, dtype=float))
+    out = np.empty_like(kn)
+    for i, k in enumerate(kn):
+        roots = np.roots([1.0, -2.0 * k, k * k, -c ** 3])
+        real = roots[np.abs(roots.imag) < 1e-9].real
+        out[i] = 1.0 / real[real >= k].max()
+    return out
+
+
+def f_eps(eps: float | np.ndarray) -> np.ndarray:
+    """lambda / A0 of a meander from inextensibility (Eqs. S10-S12); f(0+) = pi. eps in (0, 1)."""
+    e = np.asarray(eps, dtype=float)
+    return 3 * np.pi * (1 - e) * np.sqrt(e) / np.sqrt(-1 + 6 * e - 3 * e ** 2 + np.sqrt(1 + 6 * e - 3 * e ** 2))
+
+
+def wavelength_eq6(eps, h_bar, *, d1: float = D1, beta: float = BETA, c1: float = C1, c2: float = C2):
+    """Meander wavelength lambda / L_gb = (C1 eps + C2)(D1 ln H_bar + beta) / C2 (Eqs. 5-6)."""
+    return (c1 * np.asarray(eps, float) + c2) * (d1 * np.log(np.asarray(h_bar, float)) + beta) / c2
+
+
+def amplitude_eq4(eps, h_bar, *, d1: float = D1, beta: float = BETA, c2: float = C2):
+    """Meander semi-amplitude A / L_gb = A0 eps^(1/2), A0 = (D1 ln H_bar + beta) / C2 (Eqs. 4, 6)."""
+    return (d1 * np.log(np.asarray(h_bar, float)) + beta) / c2 * np.sqrt(np.asarray(eps, float))
