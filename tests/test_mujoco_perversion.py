@@ -1,6 +1,6 @@
 """MuJoCo 4.x perversion (issue 6): a curved rod released from tension against the BVP orbit.
 
-coilbench/mujoco/perversion.py: kappa_hat = 1/m, EI = 1 N m^2, Gamma = 0.75 (nu = 1/3), first edge clamped,
+coilbench/studies/perversion_mujoco.py: kappa_hat = 1/m, EI = 1 N m^2, Gamma = 0.75 (nu = 1/3), first edge clamped,
 last edge held on the z axis against rotation and pulled by T e_z; straight start at 1.02 T_c with a 1 cm
 centred bump, hold midway between the first two clamped-rod onsets until one perversion forms, then lower.
 Full-size numbers: tools/mujoco_perversion.py (L = 40 m, dl = 0.2 and 0.1 m; runs/mujoco-perversion/table.md).
@@ -29,7 +29,7 @@ L, DL, DT, TARGET = 30.0, 0.3, 0.1, 0.7
 
 @pytest.fixture(scope="module")
 def result():
-    from coilbench.mujoco.perversion import PerversionScene, measure, run_protocol
+    from coilbench.studies.perversion_mujoco import PerversionScene, measure, run_protocol
     assert major_version() >= 4
     sc = PerversionScene(length=L, dl=DL, dt=DT, damping=0.05, bump=1e-2, n_decay=3.0, window=8.0,
                          hold_max=3000.0, settle_max=1500.0)

@@ -7,14 +7,14 @@ which is second order in dl. Measured (see tools/perversion_der_crosscheck.py): 
 +0.75 % / +0.16 %, torsion +0.23 % / +0.04 %, centreline RMS 0.0104 / 0.0025 /kappa_hat.
 The slow test takes about 10 s.
 
-Nucleation (coilbench.perversion_der.nucleate_single): the straight clamped rod's mode onsets against the
+Nucleation (coilbench.studies.perversion_der.nucleate_single): the straight clamped rod's mode onsets against the
 clamped Euler modes, and one centred perversion from the straight rod matching the orbit-laid rod and the BVP
 (about 3 s and 8 s).
 """
 import numpy as np
 import pytest
 
-from coilbench.perversion_der import CrossCheckParams, Status, bvp_orbit, from_orbit, measure
+from coilbench.studies.perversion_der import CrossCheckParams, Status, bvp_orbit, from_orbit, measure
 from coilbench.schema import ConfigError
 
 
@@ -56,7 +56,7 @@ def test_der_equilibrium_converges_to_the_bvp_orbit():
 # ------------------------------------------------------------------ nucleation of a single perversion
 
 def test_nucleation_inputs_are_refused_before_any_work():
-    from coilbench.perversion_der import hold_tension, lower_statically, make_straight, run_schedule
+    from coilbench.studies.perversion_der import hold_tension, lower_statically, make_straight, run_schedule
     p = CrossCheckParams(length=20.0, dl=0.5)
     with pytest.raises(ConfigError, match=r"fraction: must be a finite number in \(0, 1\) \[-\], got 1.5"):
         hold_tension(p, 1.5)
@@ -72,7 +72,7 @@ def test_straight_rod_onsets_converge_to_the_clamped_euler_modes():
     """The DER straight clamped rod loses stability where the continuum linearisation says (T_n = T_c - EI k_n^2,
     k_1 L = 2 pi, k_2 L = 8.9868), the fundamental mode with one sign change of kappa3 at the centre.
     Measured (L = 20/kappa_hat): T_1 DER - T_1 = +0.0070 (dl 0.25), +0.0013 (dl 0.125), +6e-5 T_c (dl 0.0625)."""
-    from coilbench.perversion_der import der_mode_onsets, mode_onsets, straight_modes
+    from coilbench.studies.perversion_der import der_mode_onsets, mode_onsets, straight_modes
     coarse, fine = (CrossCheckParams(length=20.0, dl=dl) for dl in (0.25, 0.125))
     t1, t2, _ = mode_onsets(fine)
     assert t1 == pytest.approx(1 - (2 * np.pi / 20.0) ** 2 * 0.75) and t2 < t1
@@ -100,7 +100,7 @@ def test_nucleation_from_straight_gives_one_centred_perversion_on_the_bvp_helice
     L and dl in the same windows to 2 e^-6 = 0.5 %. Against the BVP the DER discretisation error applies:
     measured at L = 60, dl = 0.2 -> 0.1: kappa +1.28 % -> +0.39 %, tau +0.47 % -> +0.12 % (orders 1.7, 2.0),
     extrapolated to dl = 0.4 with order 2: kappa 5.1 %, tau 1.9 %; bounds 1.3x that (7 %, 2.5 %)."""
-    from coilbench.perversion_der import lower_statically, make_straight, nucleate_single, sign_changes
+    from coilbench.studies.perversion_der import lower_statically, make_straight, nucleate_single, sign_changes
     f, L, dl = 0.8, 40.0, 0.4
     p = CrossCheckParams(length=L, dl=dl, bump=0.05, damping=0.02, dt=2.0, ramp_time=60.0, hold_time=6000.0)
     exp = make_straight(p)

@@ -1,7 +1,7 @@
 """The perversion backend's speed/accuracy ladder (issue 10): coilbench.backends.perversion.fidelity_levels.
 
 The levels are run in-process on a short family (4 orbits, 0.999 .. 0.5 T_c; reported orbit at 0.6 T_c), and each
-level's orbit metrics are compared with the finest level (coilbench.tradeoff._errors, relative errors). Pass: the
+level's orbit metrics are compared with the finest level (coilbench.studies.tradeoff._errors, relative errors). Pass: the
 largest error over the orbit metrics (centre_kappa1, max_curvature, perversion_extension_m) decreases strictly from
 level to level towards the finest; the closed-form metrics (kappa_inf, tau_inf, end_to_end_fraction: functions of
 T only) agree to 1e-12 at every level; the residuals (first-integral drift, total twist) shrink with the tolerance;
@@ -13,7 +13,7 @@ import pytest
 
 from coilbench.backends import perversion as be
 from coilbench.scene import load_scene
-from coilbench.tradeoff import _errors, accuracy_metrics
+from coilbench.studies.tradeoff import _errors, accuracy_metrics
 
 FAST = {"perversion.n_orbits": 4, "perversion.n_nodes": 201, "perversion.T_stop_fraction": 0.5}
 ORBIT = ("centre_kappa1", "max_curvature", "perversion_extension_m")

@@ -2,7 +2,7 @@
 import numpy as np
 
 from coilbench.scene import load_scene
-from coilbench.stability import check_invariants, rod_belt_points
+from coilbench.studies.stability import check_invariants, rod_belt_points
 
 
 def _state(tmp_path, pos):

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from coilbench.scene import load_scene
-from coilbench.stability import (MotionProbe, Point, evaluate, matrix_markdown, mujoco_invariants, rod_belt_points,
+from coilbench.studies.stability import (MotionProbe, Point, evaluate, matrix_markdown, mujoco_invariants, rod_belt_points,
                                  speed_bound)
 
 #: Points of the full matrix that are WRONG because of a defect of coilbench/mujoco (issue 10): none at present.

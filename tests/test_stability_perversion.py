@@ -1,18 +1,18 @@
-"""Stability at the extremes (issue 10), the perversion rows (coilbench.stability.perversion_points), at CI size.
+"""Stability at the extremes (issue 10), the perversion rows (coilbench.studies.stability.perversion_points), at CI size.
 
-Pass criteria: the points run here are 'stable' (run ok, and coilbench.stability.perversion_invariants hold:
+Pass criteria: the points run here are 'stable' (run ok, and coilbench.studies.stability.perversion_invariants hold:
 first-integral drift <= 1e-6, ends within 1e-6 of the helices, F3(0) and the lab force equal to T within
 1e-6 T_c, total twist <= 1e-8, axial advance tau/lambda within 1e-4, every metric finite) or, for the points
 labelled 'must be refused', 'refused' before any work with a message naming the key, the limit and the value.
 Only the cheap rows run here (about 35 s CPU): the refusals, 0.5 T_c, the 1e-2 T_c phantom rod (self-contact
 flagged) and the 1e-2 T_c thin rod (contact on, admitted: T_min = 4.5e-4 T_c; at S_factor = 10 it was WRONG, see
-coilbench.stability.perversion_points). The near-onset rows ((1 - 1e-4) T_c: 10-15 s CPU each, 70-90 s before continuation.STEP_NODE_GROWTH) and 1e-3 T_c
+coilbench.studies.stability.perversion_points). The near-onset rows ((1 - 1e-4) T_c: 10-15 s CPU each, 70-90 s before continuation.STEP_NODE_GROWTH) and 1e-3 T_c
 (45-70 s CPU each) are tools/stability_matrix.py --backend perversion [--full]; the A = 2 rows that failed there
 are covered by tests/test_perversion_family.py::test_family_for_A_2_gets_past_the_old_twist_bound.
 """
 import pytest
 
-from coilbench import stability as S
+from coilbench.studies import stability as S
 
 
 THIN = "T = 0.01 T_c, thin rod (D kappa_hat = 0.005, contact on)"

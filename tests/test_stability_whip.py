@@ -1,13 +1,13 @@
 """Stability matrix (issue 10) at CI size for the whip: every point stable or refused.
 
-The verdicts are computed by coilbench.stability from the run outputs (finite state and metrics,
+The verdicts are computed by coilbench.studies.stability from the run outputs (finite state and metrics,
 relative energy drift below 1e-3), not from the backend's own status alone.
 """
 from pathlib import Path
 
 import pytest
 
-from coilbench.stability import Outcome, Point, check_invariants, evaluate, matrix_markdown, whip_points
+from coilbench.studies.stability import Outcome, Point, check_invariants, evaluate, matrix_markdown, whip_points
 
 
 @pytest.fixture(scope="module")

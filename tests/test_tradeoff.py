@@ -10,7 +10,7 @@ import math
 import pytest
 
 from coilbench import cli
-from coilbench import tradeoff as T
+from coilbench.studies import tradeoff as T
 from coilbench.schema import ConfigError
 from coilbench.scene import load_scene
 

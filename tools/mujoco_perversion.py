@@ -4,7 +4,7 @@
     nice -n 10 python tools/mujoco_perversion.py [--length 40] [--dl 0.2 0.1] [--dt 0.05] [--damping 0.05]
         [--bump 1e-2] [--targets 0.8 0.6] [--n-decay 4] [--window 10] [--out runs/mujoco-perversion]
 
-Scene and protocol: coilbench/mujoco/perversion.py (kappa_hat = 1/m, EI = 1 N m^2, Gamma = 0.75, first edge
+Scene and protocol: coilbench/studies/perversion_mujoco.py (kappa_hat = 1/m, EI = 1 N m^2, Gamma = 0.75, first edge
 clamped, last edge held on the z axis against rotation and pulled by T e_z; straight start at 1.02 T_c, ramp to
 the hold tension midway between the clamped rod's first two mode onsets, hold until one kappa3 sign change and
 the helix radius are reached, then ramp to each target and settle). For each dl and target: the tails' kappa and
@@ -23,10 +23,10 @@ import numpy as np
 
 def _der_reference(sc, targets, orbits):
     """The DER rods of the same L, dl, windows: laid on the orbit (from_orbit: finite length + DER discretisation)
-    and nucleated by coilbench.perversion_der's own protocol (nucleate_single + lower_statically, as in
+    and nucleated by coilbench.studies.perversion_der's own protocol (nucleate_single + lower_statically, as in
     tools/perversion_der_crosscheck.py: bump 1e-3 m, damping 0.02/s, dt 2 s), measured by perversion_der.measure."""
     from dataclasses import replace
-    from coilbench.perversion_der import (Status, from_orbit, lower_statically, make_straight, measure,
+    from coilbench.studies.perversion_der import (Status, from_orbit, lower_statically, make_straight, measure,
                                           nucleate_single, sign_changes)
     p = sc.crosscheck_params()
     rows = []
@@ -68,7 +68,7 @@ def _table(a, rows, der_rows, runs) -> list[str]:
                      f"{100 * r['tau_mat_rel']:+.2f} % | {100 * r['tau_fit_rel']:+.2f} % | {r['handedness_ok']} | "
                      f"{r['rms_centreline']:.2e} | {r['twist_total']:+.1e} | {r['settled']} |")
     if der_rows:
-        lines += ["", "DER rods of the same L, dl, windows (coilbench.perversion_der: orbit-laid = from_orbit; "
+        lines += ["", "DER rods of the same L, dl, windows (coilbench.studies.perversion_der: orbit-laid = from_orbit; "
                   "nucleated = nucleate_single + lower_statically), against the same BVP:", "",
                   "| DER rod | T/T_c | dl [m] | sign changes | kappa_mat | kappa_fit | tau_mat | tau_fit | RMS [m] |",
                   "|" + "---|" * 9]
@@ -117,8 +117,8 @@ def main(argv=None) -> int:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from coilbench.mujoco.perversion import PerversionScene, measure, run_protocol
-    from coilbench.perversion_der import bvp_orbit
+    from coilbench.studies.perversion_mujoco import PerversionScene, measure, run_protocol
+    from coilbench.studies.perversion_der import bvp_orbit
     from solvers.perversion import reconstruct_centreline
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

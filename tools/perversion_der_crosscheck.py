@@ -7,7 +7,7 @@
 Part 1 (the comparison). For each tension T/T_c the BVP orbit is computed (solvers.perversion, continuation
 from 0.9 T_c); a DER rod of length L (kappa_hat = 1/m, EI = 1 N m^2, Gamma = 0.75) is laid on it, its ends
 held against rotation at the orbit's end state (first edge clamped; last edge fixed in x, y and twist, free
-in z, pulled by T e_z) and relaxed by static Newton, at every dl. Measured (coilbench.perversion_der.measure):
+in z, pulled by T e_z) and relaxed by static Newton, at every dl. Measured (coilbench.studies.perversion_der.measure):
 asymptotic curvature and torsion (material curvatures and a geometric helix fit, in windows 6/rho_slow from
 the centre and 1 m from the ends), total twist (whole rod and |s - s_c| <= 10 m), centreline RMS distance
 over |s - s_c| <= 10 m after rigid alignment, observed orders of convergence in dl.
@@ -15,7 +15,7 @@ over |s - s_c| <= 10 m after rigid alignment, observed orders of convergence in 
 Part 2 (nucleation, --no-nucleation skips it), on straight rods clamped on the z axis with a 5 cm centred
 Gaussian bump, damping 0.02/s:
 * the table (--table-lengths, --table-ramps; dl = 0.25 m): T ramped linearly 1.02 -> 0.8 T_c over each ramp
-  time, 200 s hold, static polish; and the mode-selection protocol (coilbench.perversion_der.nucleate_single:
+  time, 200 s hold, static polish; and the mode-selection protocol (coilbench.studies.perversion_der.nucleate_single:
   hold between the DER rod's onsets of the first two clamped modes until the fundamental has grown, then static
   continuation); number of sign changes of kappa3 against L, ramp rate and L rho_slow;
 * the comparison: nucleate_single on the rod of --length at every dl, lowered by static continuation to each
@@ -41,7 +41,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from coilbench.perversion_der import (CrossCheckParams, Status, bvp_orbit, der_profiles, from_orbit,  # noqa: E402
+from coilbench.studies.perversion_der import (CrossCheckParams, Status, bvp_orbit, der_profiles, from_orbit,  # noqa: E402
                                       der_mode_onsets, lower_statically, make_straight, measure, mode_onsets,
                                       nucleate_single, run_schedule, sign_changes)
 
@@ -405,7 +405,7 @@ def nucleation_figures(out: Path, snaps, nkeep, tensions, dls, length):
         x, s = sn["x"], sn["s"]
         s_c = sn["L"] / 2 + c.centre_offset
         sgn = 1.0 if np.mean(sn["k3"][(s < s_c - 2) & (s > 2)]) > 0 else -1.0
-        from coilbench.perversion_der import bvp_orbit as _bo
+        from coilbench.studies.perversion_der import bvp_orbit as _bo
         orbit = nkeep.get(("orbit", f)) or _bo(CrossCheckParams(length=sn["L"]), f)
         half = min(s_c, sn["L"] - s_c)
         cl = reconstruct_centreline(orbit, s_max=half, n=4001)

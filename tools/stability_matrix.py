@@ -3,7 +3,7 @@
 
     python tools/stability_matrix.py [--backend der|mujoco|whip|perversion] [--full] [--out runs/stability]
 
-Belt-scene rod extremes for der/mujoco (coilbench.stability.rod_belt_points), the whip extremes for
+Belt-scene rod extremes for der/mujoco (coilbench.studies.stability.rod_belt_points), the whip extremes for
 whip (whip_points), the perversion extremes for perversion (perversion_points: T from 1e-3 T_c to
 (1 - 1e-4) T_c x Gamma in {2/3, 1} x A in {0.5, 1, 2} with --full; the points at 1e-3 T_c take minutes each).
 Without --full each run is short (the CI size); --full runs the preset duration.
@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 from coilbench.progress import Progress
-from coilbench.stability import perversion_points, rod_belt_points, run_matrix, whip_points, write_matrix
+from coilbench.studies.stability import perversion_points, rod_belt_points, run_matrix, whip_points, write_matrix
 
 
 def main() -> int:

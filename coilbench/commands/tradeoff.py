@@ -23,7 +23,7 @@ def _cmd(args) -> int:
     from ..progress import Progress
     from ..scene import load_scene, parse_set
     from ..schema import ConfigError
-    from .. import tradeoff as T
+    from ..studies import tradeoff as T
     budget = T.parse_budget(args.budget)
     if args.n_levels < 2:
         raise ConfigError(f"--n-levels: must be an integer >= 2 [-], got {args.n_levels}")

@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import CubicSpline, interp1d
 
-from .schema import ConfigError
+from ..schema import ConfigError
 
 
 class Status(str, enum.Enum):
@@ -533,7 +533,7 @@ def lower_statically(exp: Experiment, targets, *, max_step: float = 0.1, min_ste
 
 # ----------------------------------------------------------------------------------------------- measuring
 
-def _helix_fit(x: np.ndarray):
+def helix_fit(x: np.ndarray):
     """(kappa, tau_signed, R, c, rms) of the helix about an axis parallel to z best fitting x (m, 3)."""
     A = np.column_stack([2 * x[:, 0], 2 * x[:, 1], np.ones(len(x))])
     b = x[:, 0] ** 2 + x[:, 1] ** 2
@@ -547,7 +547,7 @@ def _helix_fit(x: np.ndarray):
     return R / den, c / den, R, c, rms
 
 
-def _kabsch_rms(P: np.ndarray, Q: np.ndarray) -> float:
+def kabsch_rms(P: np.ndarray, Q: np.ndarray) -> float:
     """RMS distance between point sets P, Q (m, 3) after the optimal proper rigid motion of P onto Q."""
     Pc, Qc = P - P.mean(0), Q - Q.mean(0)
     U, _, Vt = np.linalg.svd(Pc.T @ Qc)
@@ -647,7 +647,7 @@ def measure(exp: Experiment, orbit=None, *, end_margin: float | None = None) -> 
     kap = np.hypot(k1, k2)
     kappa_mat = 0.5 * (kap[left].mean() + kap[right].mean())
     tau_mat = 0.5 * (abs(k3[left].mean()) + abs(k3[right].mean()))
-    fl, fr = _helix_fit(exp.rod.x[left]), _helix_fit(exp.rod.x[right])
+    fl, fr = helix_fit(exp.rod.x[left]), helix_fit(exp.rod.x[right])
     handed = bool(np.sign(k3[left].mean()) != np.sign(k3[right].mean()) and np.sign(fl[1]) != np.sign(fr[1]))
     _, _, tw = exp.rod.curvatures()
     w = p.window
@@ -656,7 +656,7 @@ def measure(exp: Experiment, orbit=None, *, end_margin: float | None = None) -> 
     sgn = 1.0 if k3[left].mean() > 0 else -1.0
     cl = reconstruct_centreline(orbit, s_max=min(orbit.S, w * kh + 1.0), n=4001)
     xb = interp1d(cl.s, cl.x, axis=0, kind="cubic")(sgn * r[central] * kh) / kh
-    rms = _kabsch_rms(exp.rod.x[central], xb)
+    rms = kabsch_rms(exp.rod.x[central], xb)
     rr = np.linspace(-w, w, 20001)  # int kappa3 over |s - s_c| <= w, kappa3 linear between nodes
     twist_c = float(np.trapezoid(np.interp(s_c + rr, s[1:-1], k3[1:-1]), rr))
     g = elastic_gradient(exp.rod)

@@ -1,6 +1,6 @@
 """A perversion in MuJoCo 4.x: a naturally curved rod released from tension (issue 6).
 
-The scene follows the DER cross-check of :mod:`coilbench.perversion_der` (scaled units: kappa_hat = 1/m,
+The scene follows the DER cross-check of :mod:`coilbench.studies.perversion_der` (scaled units: kappa_hat = 1/m,
 EI = 1 N m^2, Gamma = GJ/EI = 0.75, so forces are in EI kappa_hat^2 = 1 N and T_c = EI kappa_hat^2 / Gamma):
 
 - a 1D flexcomp rod of length L along +z, radius r = slenderness / kappa_hat, E = 4 EI / (pi r^4), shear modulus
@@ -14,14 +14,14 @@ EI = 1 N m^2, Gamma = GJ/EI = 0.75, so forces are in EI kappa_hat^2 = 1 N and T_
 - gravity off; slide damping ``damping`` * vertex mass (a quasi-static approach).
 
 The protocol (:func:`run_protocol`): start straight at T_start T_c, ramp to T_hold (midway between the first two
-onsets of the clamped rod, :func:`coilbench.perversion_der.mode_onsets`), hold until kappa3 has changed sign once
+onsets of the clamped rod, :func:`coilbench.studies.perversion_der.mode_onsets`), hold until kappa3 has changed sign once
 and the lateral amplitude has reached the helix radius at T_hold (or ``hold_max``), then ramp to each target
 tension and let it settle (tip speed below ``still_speed``).
 
 Readout: kappa3 at the interior vertices is MuJoCo's discrete vertex twist (twist-joint differences plus the
 reference twist in d.plastic) divided by the segment length; the curvature is the centreline's discrete
 curvature (both are per unit rest length). :func:`measure` compares a state with the BVP orbit at its tension
-(helix windows n_decay / rho_slow from the centre and from the ends, as coilbench.perversion_der.measure).
+(helix windows n_decay / rho_slow from the centre and from the ends, as coilbench.studies.perversion_der.measure).
 """
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .rod import RodIndex, curvature_vectors
+from ..mujoco.rod import RodIndex, curvature_vectors
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -71,8 +71,8 @@ class PerversionScene:
         return self.length / self.n_edges()
 
     def crosscheck_params(self):
-        """The matching coilbench.perversion_der.CrossCheckParams (for mode_onsets, bvp_orbit)."""
-        from ..perversion_der import CrossCheckParams
+        """The matching coilbench.studies.perversion_der.CrossCheckParams (for mode_onsets, bvp_orbit)."""
+        from .perversion_der import CrossCheckParams
         return CrossCheckParams(length=self.length, dl=self.edge_length(), kappa_hat=self.kappa_hat,
                                 Gamma=self.Gamma, EI=self.EI, slenderness=self.slenderness,
                                 line_density=self.line_density, n_decay=self.n_decay, window=self.window)
@@ -182,7 +182,7 @@ def build(sc: PerversionScene) -> Sim:
 
 def sign_changes(s, k3, margin: float) -> np.ndarray:
     """Positions [m] of the sign changes of kappa3 more than ``margin`` from either end."""
-    from ..perversion_der import zero_crossings
+    from .perversion_der import zero_crossings
     L = s[-1] + (s[1] - s[0])
     ok = (s > margin) & (s < L - margin)
     return zero_crossings(s[ok], k3[ok])
@@ -190,7 +190,7 @@ def sign_changes(s, k3, margin: float) -> np.ndarray:
 
 def lateral_amplitude(sim: Sim) -> float:
     """Largest distance of a vertex from the z axis (the held ends' axis) [m]."""
-    from ..perversion_der import axis_distance_max
+    from .perversion_der import axis_distance_max
     return axis_distance_max(sim.positions())
 
 
@@ -228,7 +228,7 @@ def tip_speed(sim: Sim) -> float:
 def run_protocol(sc: PerversionScene, targets=(0.8, 0.6), *, progress=None):
     """Nucleate one perversion and lower the tension to each target [T_c]. Returns (sim, states) with states a
     list of dicts (T_over_Tc, positions, s, kappa, kappa3, t, settled, speed)."""
-    from ..perversion_der import mode_onsets
+    from .perversion_der import mode_onsets
     from solvers.perversion import RodParams, helix_from_tension
     T1, T2, _ = mode_onsets(sc.crosscheck_params())
     f_hold = 0.5 * (T1 + T2)
@@ -265,9 +265,9 @@ def run_protocol(sc: PerversionScene, targets=(0.8, 0.6), *, progress=None):
 
 
 def measure(sc: PerversionScene, state: dict, orbit=None) -> dict:
-    """Compare one settled state with the BVP orbit at its tension (as coilbench.perversion_der.measure)."""
+    """Compare one settled state with the BVP orbit at its tension (as coilbench.studies.perversion_der.measure)."""
     from scipy.interpolate import interp1d
-    from ..perversion_der import _helix_fit, _kabsch_rms, bvp_orbit
+    from .perversion_der import bvp_orbit, helix_fit, kabsch_rms
     from solvers.perversion import reconstruct_centreline, slowest_rate
     f = state["T_over_Tc"]
     orbit = orbit or bvp_orbit(sc.crosscheck_params(), f)
@@ -286,7 +286,7 @@ def measure(sc: PerversionScene, state: dict, orbit=None) -> dict:
     right = (r >= a) & (s <= L - a)
     if left.sum() < 5 or right.sum() < 5:
         raise RuntimeError(f"length: the helix windows a = {a:.3g} m from the centre and the ends are empty")
-    fl, fr = _helix_fit(x[left]), _helix_fit(x[right])
+    fl, fr = helix_fit(x[left]), helix_fit(x[right])
     central = np.abs(r) <= sc.window
     sgn = 1.0 if k3[left].mean() > 0 else -1.0
     cl = reconstruct_centreline(orbit, s_max=min(orbit.S, sc.window * kh + 1.0), n=4001)
@@ -301,7 +301,7 @@ def measure(sc: PerversionScene, state: dict, orbit=None) -> dict:
         "centre_offset": s_c - 0.5 * L,
         "handedness_ok": bool(np.sign(k3[left].mean()) != np.sign(k3[right].mean())
                               and np.sign(fl[1]) != np.sign(fr[1])),
-        "rms_centreline": _kabsch_rms(x[central], xb), "window": (a, 0.5 * L - a),
+        "rms_centreline": kabsch_rms(x[central], xb), "window": (a, 0.5 * L - a),
         "twist_total": state["twist_total"], "settled": state["settled"], "speed": state["speed"],
     }
     for k in ("kappa_mat", "kappa_fit"):

@@ -39,7 +39,7 @@ import numpy as np
 
 from solvers import scales
 
-from .schema import ConfigError
+from ..schema import ConfigError
 
 
 @dataclass(frozen=True)
@@ -61,7 +61,7 @@ class Outcome:
 
 
 def _material_point(base, backend, group, label, *, young=None, density=None, radius=None, duration):
-    from .scene import load_scene
+    from ..scene import load_scene
     sc = load_scene(base)
     if backend.startswith("mujoco"):
         sc = sc.for_mujoco()  # scale MuJoCo's own preset resolution (mujoco.dl), not the DER's
@@ -79,7 +79,7 @@ def _material_point(base, backend, group, label, *, young=None, density=None, ra
 
 def rod_belt_points(backend: str = "der", *, full: bool = False, base: str = "belt-meander") -> list[Point]:
     """The belt-scene extremes of issue 10. ``full`` runs the preset duration, else a short run."""
-    from .scene import load_scene
+    from ..scene import load_scene
     sc = load_scene(base)
     dur = sc["run.duration"] if full else min(2.0, sc["run.duration"])
     lgb = sc.derived()["Lgb_m"]
@@ -332,7 +332,7 @@ def speed_bound(scene) -> float:
 def run_mujoco_probed(scene, backend: str, out_dir: Path) -> tuple[dict, MotionProbe]:
     """:func:`coilbench.runner.run_scene` for a MuJoCo belt point, with a :class:`MotionProbe` as the recorder. Returns the summary
     and the probe."""
-    from .runner import run_scene
+    from ..runner import run_scene
     p = scene.for_mujoco().params   # MuJoCo's own edge (mujoco.dl)
     probe = MotionProbe(p["numerics.dl"], p["rod.density"] * math.pi * p["rod.radius"] ** 2 * p["numerics.dl"])
     return run_scene(scene, backend, out_dir, recorder=probe, quiet=True).summary, probe
@@ -363,9 +363,9 @@ def mujoco_invariants(scene, summary: dict, probe: MotionProbe) -> list[str]:
     return bad
 
 def evaluate(point: Point, out_root: Path) -> Outcome:
-    from .backends import load_backend
-    from .runner import run_scene
-    from .scene import load_scene
+    from ..backends import load_backend
+    from ..runner import run_scene
+    from ..scene import load_scene
     try:
         scene = load_scene(point.scene, point.overrides)
         load_backend(point.backend, scene.kind)
@@ -423,7 +423,7 @@ def matrix_markdown(outcomes: list[Outcome]) -> str:
 def write_matrix(outcomes: list[Outcome], out_dir: Path) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "stability.md").write_text(matrix_markdown(outcomes))
-    from .result import _jsonable
+    from ..result import _jsonable
     (out_dir / "stability.json").write_text(json.dumps(_jsonable([
         {"group": o.point.group, "label": o.point.label, "backend": o.point.backend, "scene": o.point.scene,
          "overrides": o.point.overrides, "verdict": o.verdict, "detail": o.detail, "wall_time_s": o.wall_time_s}

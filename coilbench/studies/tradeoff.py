@@ -1,7 +1,7 @@
 """Speed/accuracy trade: run one scene at a ladder of fidelity levels and compare.
 
 Each level is a set of ``--set`` overrides. Every level runs in its own child process
-(``python -m coilbench.tradeoff --child ...``): the child first runs a short warm-up of the
+(``python -m coilbench.studies.tradeoff --child ...``): the child first runs a short warm-up of the
 coarsest level (so that loading numba's on-disk cache, about 0.8 s, and other first-call costs are
 not charged to the level), then the level itself. The wall time is that run's ``wall_time_s``
 (excluding start-up and warm-up), and its process CPU time is reported beside it (steadier than the
@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .schema import ConfigError
+from ..schema import ConfigError
 
 
 @dataclass
@@ -115,7 +115,7 @@ BELT_TRACE_ACCURACY = ("pattern", "coil_radius_bar", "amplitude_bar", "wavelengt
 
 def accuracy_metrics(metrics: dict, backend: str, kind: str) -> list[str]:
     """Names of the metrics that measure the result (not the cost or the bookkeeping)."""
-    from .analysis import TRACE_KEYS
+    from ..analysis import TRACE_KEYS
     err = ERROR_METRICS.get((backend, kind), ())
     theory = THEORY.get((backend, kind), {})
     diagnostics = set(TRACE_KEYS) - set(BELT_TRACE_ACCURACY) if kind == "belt" else set()
@@ -141,7 +141,7 @@ def _ladder_dl_only(scene, n):
 def _ladder_mujoco(scene, n):
     """MuJoCo: halve numerics.dl and the (derived) MuJoCo timestep together; the edge stiffness and the
     contact time constant are re-derived from them at each level (see coilbench.schema.mujoco)."""
-    from .mujoco.settings import derive_settings
+    from ..mujoco.settings import derive_settings
     scene = scene.for_mujoco()
     dt = derive_settings(scene).timestep
     dl = scene.params["numerics.dl"]
@@ -158,7 +158,7 @@ LADDERS: dict[tuple[str, str], Any] = {
 
 def default_levels(scene, n: int) -> list[dict[str, Any]]:
     """The backend's ladder of ``n`` levels (coarse to fine) for ``scene`` (whose ``backend`` is set)."""
-    from .backends import BACKENDS
+    from ..backends import BACKENDS
     import importlib
     if n < 2:
         raise ConfigError(f"--n-levels: must be an integer >= 2 [-], got {n}")
@@ -226,12 +226,12 @@ def _warmup_overrides(scene, first_level: dict) -> dict:
 
 
 def _child_main(argv: list[str]) -> int:
-    """``python -m coilbench.tradeoff --child SPEC``: warm-up then the level (run in a fresh process)."""
+    """``python -m coilbench.studies.tradeoff --child SPEC``: warm-up then the level (run in a fresh process)."""
     ap = argparse.ArgumentParser()
     ap.add_argument("--child", required=True)
     spec = json.loads(ap.parse_args(argv).child)
-    from .runner import run_scene
-    from .scene import load_scene
+    from ..runner import run_scene
+    from ..scene import load_scene
     out = Path(spec["out"])
     try:
         if spec.get("warmup") is not None:
@@ -249,7 +249,7 @@ def _run_child(scene_spec: str, backend: str, overrides: dict[str, Any], out_dir
                warmup: dict | None = None) -> tuple[dict, float]:
     spec = {"scene": scene_spec, "backend": backend, "overrides": overrides, "out": str(out_dir),
             "warmup": warmup}
-    args = [sys.executable, "-m", "coilbench.tradeoff", "--child", json.dumps(spec)]
+    args = [sys.executable, "-m", "coilbench.studies.tradeoff", "--child", json.dumps(spec)]
     out_dir.mkdir(parents=True, exist_ok=True)
     with open(out_dir / "child_stdout.txt", "w") as fo, open(out_dir / "child_stderr.txt", "w") as fe:
         proc = subprocess.Popen(args, stdout=fo, stderr=fe, text=True)
@@ -305,8 +305,8 @@ def _errors(metrics: dict, ref: dict | None, scene, backend: str, *, use_theory:
 
 
 def _scene_for(scene_spec: str, backend: str | None, base_overrides: dict):
-    from .backends import check_backend
-    from .scene import load_scene
+    from ..backends import check_backend
+    from ..scene import load_scene
     scene = load_scene(scene_spec, base_overrides)
     backend = backend or scene.backend
     check_backend(backend, scene.kind)
@@ -317,7 +317,7 @@ def run_tradeoff(scene_spec: str, backend: str | None, *, levels: list[dict] | N
                  base_overrides: dict, out_dir: Path, progress=None, warmup: bool = True) -> list[LevelResult]:
     """Run every level (each in a child process) and compute the errors. Every level is validated
     (ConfigError) before any runs."""
-    from .scene import load_scene
+    from ..scene import load_scene
     scene, backend = _scene_for(scene_spec, backend, base_overrides)
     if levels is None:
         levels = default_levels(scene, n_levels)
@@ -438,14 +438,14 @@ def write_report(results: list[LevelResult], out_dir: Path, *, budget: float, ti
     data = {"title": title, "budget": budget, "recommended": rec.index if rec else None,
             "reference_convergence": conv,
             "levels": [{**r.__dict__, "max_error": None if r.is_reference else r.max_error} for r in results]}
-    from .result import _jsonable
+    from ..result import _jsonable
     (out_dir / "tradeoff.json").write_text(json.dumps(_jsonable(data), indent=2) + "\n")
     _pareto_png(results, out_dir / "tradeoff.png", budget=budget, title=title, rec=rec)
     return data
 
 
 def _pareto_png(results, path: Path, *, budget: float, title: str, rec=None) -> None:
-    from .plots import plt
+    from ..plots import plt
     fig, ax = plt.subplots(figsize=(6, 4.2))
     known = [r for r in results if not r.is_reference and math.isfinite(r.max_error)]
     xs = [r.wall_time_s for r in known]
@@ -477,7 +477,7 @@ def _pareto_png(results, path: Path, *, budget: float, title: str, rec=None) -> 
 
 def check_shortcuts(scene_spec: str, shortcuts: list[dict], base_overrides: dict) -> None:
     """ConfigError naming the shortcut if a scene with it applied is refused (call before any work)."""
-    from .scene import load_scene
+    from ..scene import load_scene
     for sc in shortcuts:
         try:
             load_scene(scene_spec, {**base_overrides, **sc})
