@@ -186,3 +186,34 @@ def test_raw_pixel_format_read_equals_bgr_decode(frames, codec, colour, tmp_path
     assert stack_columns(path, 160, max_frames=7).shape == (240, 7)
     with pytest.raises(ConfigError, match=r"max_frames: must be an integer in \[1, inf\) \[frames\], got 0"):
         stack_columns(path, 160, max_frames=0)
+
+
+# A meander stays a graph y(x) on the belt until it folds back (heading 90 degrees), so the steepest a rod
+# can lay is a slope that grows without bound. A sine of semi-amplitude 40 px and wavelength 80 px has a
+# largest slope of 2 pi 40 / 80 = pi (72 degrees); 260 px: 0.97 (44 degrees). At 4000 px/m, 0.02 m/s and
+# 30 fps (2.67 belt px per frame), white on black (no belt texture, no lighting: a noise-free
+# background) and the usual dark rod on a light belt, without and with sensor noise, lossy and lossless.
+STEEP_PPM, STEEP_VB, STEEP_FPS = 4000.0, 0.02, 30.0
+
+
+@pytest.mark.parametrize("codec", ["MJPG", "FFV1"])
+@pytest.mark.parametrize("noise", [0.0, 5.0])
+@pytest.mark.parametrize("levels", [(0.0, 255.0), (190.0, 40.0)], ids=["white-on-black", "dark-on-light"])
+@pytest.mark.parametrize("lam_px", [80, 100, 120, 260])
+def test_steep_sine_clean_and_noisy(lam_px, levels, noise, codec, tmp_path):
+    from scipy.spatial import cKDTree
+    view = BeltView(px_per_m=STEEP_PPM, belt_level=levels[0], rod_level=levels[1], noise=noise, seed=1)
+    X = np.linspace(0.0, 7 * lam_px, 7 * 400 + 1)
+    truth = np.column_stack([X, 40.0 * np.sin(2 * np.pi * X / lam_px)])       # [px]
+    path = tmp_path / "steep.avi"
+    write_video(trace_frames(truth / STEEP_PPM, view=view, belt_speed=STEEP_VB, fps=STEEP_FPS), path,
+                fps=STEEP_FPS, codec=codec)
+    ex = extract_trace(stack_columns(path, 160), Calibration(px_per_m=STEEP_PPM, belt_speed=STEEP_VB, fps=STEEP_FPS))
+    xy = ex.trace * STEEP_PPM
+    xy[:, 0] += 7 * lam_px              # frame 0 sees the largest X (raster convention)
+    core = (xy[:, 0] > 0.5 * lam_px) & (xy[:, 0] < 6.5 * lam_px)   # the ends are cut by the frame edges
+    # peak-to-peak within 1 px of 80 px (measured 79.75-80.07); every point within 2 px of the true
+    # curve (measured 1.0-1.4 px: the frame step is 2.67 px, which sets the x registration)
+    assert np.ptp(xy[core, 1]) == pytest.approx(80.0, abs=1.0)
+    d, _ = cKDTree(_dense(truth, step=0.05)).query(xy[core])
+    assert d.max() < 2.0

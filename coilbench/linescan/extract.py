@@ -239,15 +239,20 @@ def segment(spacetime: np.ndarray, *, rod_width_px: float = 3.0, k_sigma: float 
     u8 = np.clip((img - lo) / (hi - lo) * 255, 0, 255).astype(np.uint8)
     bg = cv2.medianBlur(u8, min(k, 255)).astype(np.float32) * (hi - lo) / 255 + lo
     bg = cv2.GaussianBlur(bg, (0, 0), k / 3)
-    rel = img / np.maximum(bg, 1e-3) - 1.0   # lighting divided out
+    # lighting divided out; on a dark belt (bright rod) the division would amplify the belt's noise and
+    # the codec's ringing, so the divisor is at least a quarter of the image's grey range
+    rel = (img - bg) / np.maximum(bg, 0.25 * (hi - lo))
     rel = cv2.GaussianBlur(rel, (0, 0), max(rod_width_px / 3, 0.7))
     if polarity == "auto":
         p_lo, p_hi = np.percentile(rel, [0.5, 99.5])
         polarity = "dark" if -p_lo > p_hi else "bright"
     s = -rel if polarity == "dark" else rel
     med = float(np.median(s))
-    mad = float(np.median(np.abs(s - med))) * 1.4826 + 1e-6
-    thr = med + k_sigma * mad
+    mad = float(np.median(np.abs(s - med))) * 1.4826
+    # threshold: k_sigma robust standard deviations of the background, and at least a quarter of the
+    # rod's contrast (the 90th percentile of the column maxima), which decides on a noise-free image
+    contrast = float(np.percentile(s.max(axis=0), 90)) - med
+    thr = med + max(k_sigma * mad, 0.25 * contrast, 1e-6)
     mask = s > thr
     strength = np.where(mask, s - med, 0.0).astype(np.float32)
     return mask, strength
