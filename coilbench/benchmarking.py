@@ -1,0 +1,176 @@
+"""What the benchmarks and studies in ``tools/`` share: paths, numba warm-up, timing and markdown tables.
+
+The scripts in ``tools/`` run as ``python tools/NAME.py`` from a checkout in which coilbench is installed
+(editable, in ``.venv``); they import the installed package, this module included, and never each other.
+
+Paths
+    repo_root()          the checkout holding this package [Path]
+    runs_dir(*parts)     ``REPO/runs/...``, where tools write by default
+    cable_python()       the interpreter of the second environment (``.venv-cable``, MuJoCo 3.x)
+    single_thread()      one BLAS/OpenMP/numba thread per process (call before numpy is imported)
+Numba
+    warm_numba(*solvers) compile (or load from the cache) the kernels of 'der' and/or 'whip' before timing
+    warmed_belt_simulation(preset, overrides)   a DER belt simulation ready to be timed step by step
+Timing (CPU and wall side by side, both in seconds)
+    Stopwatch            ``with Stopwatch() as sw: ...`` then ``sw.cpu_s``, ``sw.wall_s``
+    timed(fn, *a, **kw)  (result, cpu_s, wall_s)
+Tables
+    fmt(value, nd)       one cell: None -> "-", floats to ``nd`` significant digits, lists in brackets
+    markdown_table(header, rows, nd)   a GitHub-markdown table (text, final newline)
+
+CPU time is :func:`time.process_time` (every thread of this process), wall time :func:`time.perf_counter`.
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+__all__ = ["repo_root", "runs_dir", "cable_python", "single_thread", "warm_numba", "warmed_belt_simulation",
+           "Stopwatch", "timed", "fmt", "markdown_table"]
+
+_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
+# ---------------------------------------------------------------------------------------------- paths
+
+def repo_root() -> Path:
+    """The checkout this package was imported from (the folder holding ``coilbench/`` and ``pyproject.toml``)."""
+    return Path(__file__).resolve().parents[1]
+
+
+def runs_dir(*parts: str) -> Path:
+    """``REPO/runs`` (joined with ``parts``): the default output folder of the tools. Not created here."""
+    return repo_root().joinpath("runs", *parts)
+
+
+def cable_python() -> Path:
+    """The Python of the second environment, ``REPO/.venv-cable/bin/python`` (MuJoCo 3.17, backend
+    mujoco-cable; ``python3 tools/quickstart.py test`` creates it). The path may not exist."""
+    return repo_root() / ".venv-cable" / "bin" / "python"
+
+
+def single_thread() -> None:
+    """One thread for BLAS, OpenMP and numba in this process (and its children), unless already set, so that
+    timings on a shared machine are of one core. Effective only before numpy / numba are first imported."""
+    for k in _THREAD_VARS:
+        os.environ.setdefault(k, "1")
+
+
+# ---------------------------------------------------------------------------------------------- numba
+
+def _warm_der() -> None:
+    from .backends.der import belt_params, run_cantilever
+    from .scene import load_scene
+    from solvers.der.belt import BeltSimulation
+    run_cantilever(load_scene("cantilever"))            # static Newton solve
+    sim = BeltSimulation(*belt_params(load_scene("belt-meander")))
+    for _ in range(20):                                 # dynamic belt steps, contact and injection
+        sim.advance()
+
+
+def _warm_whip() -> None:
+    from solvers.whip import _kernels
+    _kernels.warm_up()
+
+
+_WARM: dict[str, Callable[[], None]] = {"der": _warm_der, "whip": _warm_whip}
+
+
+def warm_numba(*solvers: str) -> dict[str, float]:
+    """Compile (or load from numba's cache) the kernels of the named solvers, so that what is timed next is the
+    computation only. solvers: any of 'der' (a static cantilever solve and 20 steps of a belt-meander
+    simulation) and 'whip'; none given: 'der'. Returns the wall time [s] spent per solver."""
+    names = solvers or ("der",)
+    spent = {}
+    for n in names:
+        if n not in _WARM:
+            raise ValueError(f"warm_numba: solver must be one of {', '.join(_WARM)}, got {n!r}")
+        t0 = time.perf_counter()
+        _WARM[n]()
+        spent[n] = time.perf_counter() - t0
+    return spent
+
+
+def warmed_belt_simulation(preset: str, overrides: dict | None = None):
+    """(scene, material, belt params, BeltSimulation) of a DER belt preset with overrides (dotted keys, SI),
+    after :func:`warm_numba` ('der'), so that timing the returned simulation's ``advance()`` times steps only."""
+    from .backends.der import belt_params
+    from .scene import load_scene
+    from solvers.der.belt import BeltSimulation
+    sc = load_scene(preset, overrides or {})
+    mat, bp = belt_params(sc)
+    warm_numba("der")
+    return sc, mat, bp, BeltSimulation(mat, bp)
+
+
+# ---------------------------------------------------------------------------------------------- timing
+
+class Stopwatch:
+    """CPU and wall time [s] of a block, measured side by side: ``with Stopwatch() as sw: ...``; then
+    ``sw.cpu_s``, ``sw.wall_s`` (while the block runs: the time so far)."""
+
+    def __enter__(self) -> "Stopwatch":
+        self._c0, self._w0 = time.process_time(), time.perf_counter()
+        self._cpu = self._wall = None
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._cpu, self._wall = time.process_time() - self._c0, time.perf_counter() - self._w0
+
+    @property
+    def cpu_s(self) -> float:
+        return self._cpu if self._cpu is not None else time.process_time() - self._c0
+
+    @property
+    def wall_s(self) -> float:
+        return self._wall if self._wall is not None else time.perf_counter() - self._w0
+
+
+@dataclass(frozen=True)
+class Timed:
+    """A result with the CPU and wall time [s] it took."""
+    result: Any
+    cpu_s: float
+    wall_s: float
+
+    def __iter__(self):
+        return iter((self.result, self.cpu_s, self.wall_s))
+
+
+def timed(fn: Callable, *args, **kwargs) -> Timed:
+    """Call ``fn(*args, **kwargs)``; returns (result, cpu_s, wall_s) as a :class:`Timed` (unpacks as a tuple)."""
+    with Stopwatch() as sw:
+        out = fn(*args, **kwargs)
+    return Timed(out, sw.cpu_s, sw.wall_s)
+
+
+# ---------------------------------------------------------------------------------------------- tables
+
+def fmt(v, nd: int = 3) -> str:
+    """One table cell: None -> '-', a float to ``nd`` significant digits, a list or tuple in brackets, else
+    str(v). A '|' in the text becomes '/' and line breaks become spaces, so the cell cannot break the table."""
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, float):
+        return f"{v:.{nd}g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(fmt(x, nd) for x in v) + "]"
+    return str(v).replace("|", "/").replace("\n", " ")
+
+
+def markdown_table(header: Sequence[str], rows: Iterable[Sequence], nd: int = 3) -> str:
+    """A GitHub-markdown table: ``header`` (column titles, units in brackets), then one line per row of cells
+    (each through :func:`fmt` with ``nd`` significant digits). Returns the text with a final newline."""
+    header = list(header)
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for r in rows:
+        cells = [fmt(x, nd) for x in r]
+        if len(cells) != len(header):
+            raise ValueError(f"markdown_table: a row has {len(cells)} cells, the header {len(header)}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
