@@ -35,6 +35,7 @@ import numpy as np  # noqa: E402
 
 from . import fits  # noqa: E402
 from .analysis import meander_regularity, trace_analysis  # noqa: E402
+from .backends import is_synthetic  # noqa: E402
 from solvers import closed_forms  # noqa: E402
 
 PATTERN_COLORS = {"straight": "#777777", "meandering": "#1f77b4", "stretched coiling": "#2ca02c",
@@ -658,7 +659,7 @@ def draw(name: str, store_path, out: str | Path | None = None, *, sweep: str | N
     backends = sorted({r["backend"] for r in rows})
     _SOURCE_NOTE["text"] = (f"{len(rows)} ok runs in {Path(store_path).name}" + (f" [{sweep}]" if sweep else "")
                             + (f", backend: {', '.join(backends)}" if backends else "")
-                            + (" (SYNTHETIC, not physics)" if any(b.startswith("sweep-toy") for b in backends) else ""))
+                            + (" (SYNTHETIC, not physics)" if any(is_synthetic(b) for b in backends) else ""))
     try:
         return FIGURES[name][0](rows, path)
     finally:

@@ -16,8 +16,8 @@ Failure injection through ``run.seed``: 13 fails the first time in a folder and 
 run's final_state.npz) the metric ``chain_depth`` is the previous run's (read from the summary.json beside it)
 plus one, so tests can check that each run starts from the last.
 
-:func:`register` adds the backend to the registry of this process; the sweep engine ships the
-registry entry to its workers.
+The tests register it (and :mod:`sweep_toy_stateless`) through ``COILBENCH_BACKENDS`` (tests/conftest.py), the
+registry's plugin variable; the sweep engine ships the registry entry to its workers.
 """
 from __future__ import annotations
 
@@ -30,9 +30,11 @@ import numpy as np
 
 from solvers import scales
 
-from ..result import RunResult, Status
+from coilbench.result import RunResult, Status
 
 NAME = "sweep-toy"
+SYNTHETIC = True  # figures drawn from its runs say so
+DESCRIPTION = "synthetic backend for sweep tests (not physics)"
 SCENE_KINDS = ("cantilever", "belt")
 INITIAL_STATE_KINDS = ("belt",)
 CPU_S_PER_SIM_S = 0.01
@@ -40,11 +42,6 @@ TOY_D1, TOY_BETA, TOY_C1, TOY_C2 = 1.22, 7.14, -2.48, 3.20
 # pattern = the first name whose upper eps bound exceeds eps (bounds off the usual grids' points)
 TOY_BOUNDARIES = ((0.0, "straight"), (0.32, "meandering"), (0.47, "stretched coiling"),
                   (0.62, "alternating loops"), (0.93, "translated coiling"), (1.01, "static coiling"))
-
-
-def register() -> None:
-    from ..backends import BACKENDS
-    BACKENDS.setdefault(NAME, (__name__, SCENE_KINDS, "synthetic backend for sweep tests (not physics)"))
 
 
 def available() -> str | None:

@@ -1,15 +1,12 @@
 """The ``sweep-toy`` synthetic backend without an ``initial_state`` hook (tests the hysteresis fallback)."""
 from __future__ import annotations
 
-from . import testing
+import sweep_toy as testing
 
 NAME = "sweep-toy-stateless"
+SYNTHETIC = True
+DESCRIPTION = "synthetic backend without initial_state (not physics)"
 SCENE_KINDS = testing.SCENE_KINDS
-
-
-def register() -> None:
-    from ..backends import BACKENDS
-    BACKENDS.setdefault(NAME, (__name__, SCENE_KINDS, "synthetic backend without initial_state (not physics)"))
 
 
 def available() -> str | None:

@@ -1,6 +1,6 @@
 """Sweeps end to end: Dask execution, SIGKILL and resume, retry of failed runs, the hysteresis protocol, CLI.
 
-All runs use the synthetic `sweep-toy` backend (coilbench/sweep/testing.py), which burns a known amount of
+All runs use the synthetic `sweep-toy` backend (tests/sweep_toy.py), which burns a known amount of
 CPU and returns closed-form metrics, so these tests check the machinery, not the physics.
 """
 from __future__ import annotations
@@ -18,7 +18,7 @@ import pytest
 
 from coilbench.cli import main
 from coilbench.sweep import ResultStore, parse_spec, run_sweep
-from coilbench.sweep.testing import toy_pattern
+from sweep_toy import toy_pattern
 
 GRID = """
 [sweep]

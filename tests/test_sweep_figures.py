@@ -1,7 +1,7 @@
 """`coilbench figure`: every figure draws from a store, and the numbers it fits are the constants put in.
 
 The store is filled by the synthetic `sweep-toy` backend, whose metrics follow the paper's equations with
-known constants (coilbench/sweep/testing.py), so the data path store -> groups -> fits is checked exactly.
+known constants (tests/sweep_toy.py), so the data path store -> groups -> fits is checked exactly.
 """
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from coilbench import analysis, figures
 from coilbench.cli import main
 from coilbench.schema import ConfigError
 from coilbench.sweep import parse_spec, run_sweep
-from coilbench.sweep import testing as toy
+import sweep_toy as toy
 
 H = '[sweep]\nname = "{n}"\nscene = "{sc}"\nbackend = "sweep-toy"\nmode = "{m}"\n'
 SPECS = [

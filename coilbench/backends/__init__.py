@@ -7,6 +7,10 @@ A backend is a module with::
     def run(scene, out_dir, *, recorder=None, progress=None) -> coilbench.result.RunResult
 
 Modules are imported lazily so that, e.g., the DER runs without MuJoCo installed.
+
+Further backends (plugins) are registered through the environment variable ``COILBENCH_BACKENDS``:
+``name=module[,name=module...]``, each module importable and defining ``SCENE_KINDS`` and ``run``, optionally
+``DESCRIPTION``, ``available()`` and ``SYNTHETIC = True`` (made-up results: figures drawn from its runs say so).
 """
 from __future__ import annotations
 
@@ -26,6 +30,36 @@ BACKENDS: dict[str, tuple[str, tuple[str, ...], str]] = {
     "perversion": ("coilbench.backends.perversion", ("perversion",),
                    "static Kirchhoff BVP / continuation solver (solvers.perversion)"),
 }
+
+
+def _plugins() -> None:
+    import os
+    spec = os.environ.get("COILBENCH_BACKENDS", "").strip()
+    for item in filter(None, (s.strip() for s in spec.split(","))):
+        name, sep, module = item.partition("=")
+        if not sep or not name.strip() or not module.strip():
+            raise ConfigError(f"COILBENCH_BACKENDS: each entry must be name=module, got {item!r}")
+        if name.strip() in BACKENDS:
+            continue
+        try:
+            mod = importlib.import_module(module.strip())
+        except ImportError as exc:
+            raise ConfigError(f"COILBENCH_BACKENDS: cannot import {module.strip()!r} for backend {name.strip()!r} "
+                              f"({exc})") from None
+        BACKENDS[name.strip()] = (module.strip(), tuple(mod.SCENE_KINDS), getattr(mod, "DESCRIPTION", module.strip()))
+
+
+_plugins()
+
+
+def is_synthetic(name: str) -> bool:
+    """True for a registered backend whose results are made up (a test backend): ``SYNTHETIC = True``."""
+    if name not in BACKENDS:
+        return False
+    try:
+        return bool(getattr(importlib.import_module(BACKENDS[name][0]), "SYNTHETIC", False))
+    except ImportError:
+        return False
 
 
 def check_backend(name: str, scene_kind: str) -> None:

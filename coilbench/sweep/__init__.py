@@ -18,7 +18,6 @@ Python::
   point is one ``coilbench.runner.run_scene`` call; resume, retry-once, hysteresis chains as Dask dependencies.
 * :mod:`coilbench.sweep.store`   one row per run, written in transactions; a sweep lock; integrity check;
   CSV / Parquet export.
-* :mod:`coilbench.sweep.testing` the synthetic ``sweep-toy`` backend used by the tests and the benchmark.
 Packaged example specs: ``coilbench/sweeps/*.toml`` (``coilbench sweep NAME`` finds them by name).
 """
 from .engine import SweepReport, SweepStatus, execute_point, run_sweep  # noqa: F401

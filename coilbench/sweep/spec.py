@@ -384,10 +384,6 @@ def expand(spec: SweepSpec) -> list[Point]:
     from ..scene import load_scene
     base = load_scene(spec.scene)
     backend = spec.backend or base.backend
-    if backend in ("sweep-toy", "sweep-toy-stateless"):  # synthetic test backends register on demand
-        from . import _toy_stateless, testing
-        testing.register()
-        _toy_stateless.register()
     from ..backends import check_backend
     check_backend(backend, base.kind)
     fixed_canon = resolve_values(base.params, spec.fixed, lgb_via=spec.lgb_via, where="set.")
