@@ -50,7 +50,7 @@ class Scene:
         return scales.derived_groups(
             radius=p["rod.radius"], young=p["rod.young"], density=p["rod.density"],
             height=p.get("deploy.height"), speed=p.get("deploy.speed"), belt_speed=p.get("belt.speed"),
-            kappa_n=p.get("rod.kappa_n", 0.0), g=p.get("run.gravity", scales.G_STANDARD) or scales.G_STANDARD)
+            kappa_n=p.get("rod.kappa_n", 0.0), g=p["run.gravity"] or scales.G_STANDARD)
 
     def with_overrides(self, overrides: dict[str, Any]) -> "Scene":
         return build_scene(self._raw_tables(), overrides, source=self.source, name=self.name)

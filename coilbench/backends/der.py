@@ -87,12 +87,12 @@ def run_cantilever(scene, *, recorder=None, progress=None) -> RunResult:
     static_iter = max(p["numerics.newton_max_iter"], int(4 * n) + 50)
     settings = NewtonSettings(force_tol=p["numerics.newton_tol"] * scale, max_iter=static_iter,
                               twist=p["run.twist"])
-    if p.get("run.planar", False):
+    if p["run.planar"]:
         from solvers.der.quasistatic import planar_constraints
         c, settings = planar_constraints(rod, c, settings)  # y of every node and all angles held
     if progress:
         progress(0.0, f"static Newton, {n} segments, {steps} load steps")
-    if p.get("run.quasi_static", False):
+    if p["run.quasi_static"]:
         # the cantilever is already a static solve: quasi-static mode takes the belt's quasi-static step instead
         # (one step from the straight rod, no load continuation); it equals solve_static (tested)
         rep, steps = _cantilever_quasi_static(rod, c, g, loads, settings, p), 1
@@ -123,7 +123,7 @@ def _cantilever_quasi_static(rod, c, g, loads, settings, p):
     rod.v[:] = 0.0
     rod.omega[:] = 0.0
     return static_step(rod, p["numerics.dt"], constraints=c, env=Environment(gravity=g), settings=settings,
-                       loads=loads, inertia=float(p.get("run.quasi_static_inertia", 0.0)))
+                       loads=loads, inertia=float(p["run.quasi_static_inertia"]))
 
 
 def _directors(rod):
@@ -149,18 +149,18 @@ def belt_params(scene, t_start: float = 0.0):
                     gravity=p["run.gravity"],
                     damping=p["run.damping"], newton_tol=p["numerics.newton_tol"],
                     newton_max_iter=int(p["numerics.newton_max_iter"]), twist=bool(p["run.twist"]),
-                    quasi_static=bool(p.get("run.quasi_static", False)),
-                    quasi_static_inertia=float(p.get("run.quasi_static_inertia", 0.0)),
-                    planar=bool(p.get("run.planar", False)),
-                    belt_speed_after=p.get("belt.speed_after"),
-                    switch_time=None if p.get("belt.switch_time") is None else t_start + p["belt.switch_time"])
+                    quasi_static=bool(p["run.quasi_static"]),
+                    quasi_static_inertia=float(p["run.quasi_static_inertia"]),
+                    planar=bool(p["run.planar"]),
+                    belt_speed_after=p["belt.speed_after"],
+                    switch_time=None if p["belt.switch_time"] is None else t_start + p["belt.switch_time"])
     return _material(p), bp
 
 
 def load_initial_state(scene):
     """The saved DER belt state named by run.initial_state (a dict of arrays), or None if unset.
     ConfigError (before any work) if the file is not a DER belt state or its rod differs from the scene's."""
-    path = scene.params.get("run.initial_state")
+    path = scene.params["run.initial_state"]
     if path is None:
         return None
     from solvers.der.belt import BeltSimulation, BeltStateError
@@ -238,7 +238,7 @@ def run_belt(scene, out_dir=None, *, recorder=None, progress=None) -> RunResult:
     # continuation and belt-speed step bookkeeping (times on the simulation clock, positions in the belt frame)
     metrics.update(start_time_s=t_start, start_trace_points=n_start if state is not None else 0,
                    start_contact_x_m=start_contact[0], start_contact_y_m=start_contact[1],
-                   initial_state=scene.params.get("run.initial_state"))
+                   initial_state=scene.params["run.initial_state"])
     sw = [s for s in sim.switches if s[0] >= t_start - 0.5 * bp.dt]
     if sw:
         t_sw, vb0, vb1, n_sw, cx, cy = sw[-1]

@@ -27,7 +27,6 @@ Material extremes keep H_bar and dl/L_gb at the preset's values, so that each ax
 """
 from __future__ import annotations
 
-import json
 import math
 import re
 import time
@@ -322,7 +321,7 @@ def speed_bound(scene) -> float:
     EI kappa^2 / 2 of a rod curved at kappa = 2 / L_gb + kappa_n turned into kinetic energy rho A u^2 / 2 of the
     same length: u = sqrt(EI / rho A) kappa, with EI / rho A = 2 g L_gb^3) + v + |vb| (the feed and the belt)."""
     p = scene.params
-    g = p.get("run.gravity", 9.81) or 9.81
+    g = p["run.gravity"] or scales.G_STANDARD  # L_gb is defined with standard gravity when gravity is off
     d = scene.derived()
     lgb = d["Lgb_m"]
     return (math.sqrt(2 * g * p["deploy.height"]) + math.sqrt(2 * g * lgb) * (2.0 + abs(d["kappa_n_bar"] or 0.0))
@@ -421,10 +420,11 @@ def matrix_markdown(outcomes: list[Outcome]) -> str:
 
 
 def write_matrix(outcomes: list[Outcome], out_dir: Path) -> None:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "stability.md").write_text(matrix_markdown(outcomes))
+    """OUT/stability.md and OUT/stability.json, each written atomically."""
+    from ..paths import write_json, write_text
     from ..result import _jsonable
-    (out_dir / "stability.json").write_text(json.dumps(_jsonable([
+    write_text(Path(out_dir) / "stability.md", matrix_markdown(outcomes))
+    write_json(Path(out_dir) / "stability.json", _jsonable([
         {"group": o.point.group, "label": o.point.label, "backend": o.point.backend, "scene": o.point.scene,
          "overrides": o.point.overrides, "verdict": o.verdict, "detail": o.detail, "wall_time_s": o.wall_time_s}
-        for o in outcomes]), indent=2) + "\n")
+        for o in outcomes]))
