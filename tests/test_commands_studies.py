@@ -1,0 +1,148 @@
+"""The study commands at CI size: ``coilbench stability`` and ``coilbench crosscheck-table``, and the tools'
+shared helpers (:mod:`coilbench.benchmarking`)."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from coilbench.cli import main
+
+
+# ---------------------------------------------------------------------------------------------- stability
+
+def test_stability_runs_the_selected_points_and_writes_the_matrix(tmp_path, capsys):
+    rc = main(["stability", "--backend", "whip", "--only", "c = 0.01", "--only", "c = 1 c0", "--out", str(tmp_path),
+               "-q"])
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    rows = json.loads((tmp_path / "whip" / "stability.json").read_text())
+    verdicts = {r["label"]: r["verdict"] for r in rows}
+    assert verdicts == {"c = 0.01 c0": "stable", "c = 1 c0 (must be refused: supersonic loop)": "refused"}
+    refused = next(r for r in rows if r["verdict"] == "refused")
+    assert "whip.loop_speed" in refused["detail"] and "got 1.0" in refused["detail"]
+    md = (tmp_path / "whip" / "stability.md").read_text()
+    assert md.count("\n| whip c |") == 2 and md == out[:len(md)]
+    assert "2 points: 1 stable, 1 refused, 0 unstable or WRONG" in out
+
+
+def test_stability_list_runs_nothing(tmp_path, capsys):
+    rc = main(["stability", "--backend", "perversion", "--list", "--out", str(tmp_path / "s")])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "T = 0.0001 T_c, phantom rod (must be refused: mesh)" in out
+    assert not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--backend", "nope"], ["--backend", "whip", "'nope'"]),
+    (["--backend", "whip", "--only", "no such point"], ["--only", "'no such point'"]),
+])
+def test_stability_bad_input_is_one_line_before_any_run(tmp_path, capsys, argv, words):
+    rc = main(["stability", *argv, "--out", str(tmp_path / "s")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("coilbench: error: ") and err.count("\n") == 1 and "Traceback" not in err
+    assert all(w in err for w in words), err
+    assert not (tmp_path / "s").exists()
+
+
+def test_stability_refuses_an_output_path_that_is_a_file(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    rc = main(["stability", "--backend", "whip", "--only", "c = 0.01", "--out", str(f)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--out" in err and "stable" not in err
+
+
+# ---------------------------------------------------------------------------------------------- crosscheck-table
+
+def test_crosscheck_table_resolutions():
+    from coilbench.scene import load_scene
+    from coilbench.studies.crosscheck_table import resolutions
+    dl = load_scene("belt-static").for_mujoco()["numerics.dl"]
+    assert dl == 5e-3   # the belt presets' mujoco.dl
+    assert resolutions("belt-static", 2.0) == [dl, dl / 2]
+    assert resolutions("belt-static", 1.0) == [dl]
+
+
+@pytest.fixture(scope="module")
+def tiny_table(tmp_path_factory):
+    out = tmp_path_factory.mktemp("xtable")
+    rc = main(["crosscheck-table", "--points", "static", "--duration", "0.1", "--refine", "1", "--out", str(out),
+               "-q"])
+    return rc, out, json.loads((out / "table.json").read_text())
+
+
+def test_crosscheck_table_at_one_point(tiny_table):
+    rc, out, data = tiny_table
+    assert rc == 0
+    rows = data["rows"]
+    assert [(r["point"], r["backend"]) for r in rows] == [("static", "der"), ("static", "mujoco")]
+    for r in rows:
+        assert r["status"] == "ok" and r["dl_m"] == 5e-3 and r["duration_s"] == 0.1
+        assert r["wall_s"] > 0 and r["cost_s_per_s"] == pytest.approx(r["wall_s"] / 0.1, rel=0.05)
+        summ = json.loads((out / "static-dl5mm" / r["backend"] / "summary.json").read_text())
+        assert summ["params"]["numerics.dl"] == 5e-3 and summ["sim_time_s"] == pytest.approx(0.1, abs=0.02)
+        assert r["heel_twist_rad"] == summ["metrics"].get("heel_twist_final_rad")
+    names = {c["name"] for c in data["comparisons"]}
+    assert {"pattern", "contact_distance", "wall_time"} <= names
+    assert {c["pair"] for c in data["comparisons"]} == {"der vs mujoco"}
+    md = (out / "table.md").read_text()
+    assert md.count("\n| static | der | 5 | 0.1 | ok |") == 1 and md.count("\n| static | mujoco | 5 | 0.1 | ok |") == 1
+    assert md.count("\n| static | 5 | der vs mujoco |") == len(data["comparisons"])
+
+
+def test_crosscheck_table_reuse_reads_the_runs_instead_of_running_them(tiny_table, capsys):
+    rc, out, data = tiny_table
+    assert main(["crosscheck-table", "--points", "static", "--duration", "0.1", "--refine", "1", "--out", str(out),
+                 "--reuse", "-q"]) == 0
+    again = json.loads((out / "table.json").read_text())
+    # the wall times are those stored in the run folders: the runs were read, not repeated
+    assert [r["wall_s"] for r in again["rows"]] == [r["wall_s"] for r in data["rows"]]
+    assert again["comparisons"] == data["comparisons"]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--points", "nowhere"], ["--points", "'nowhere'", "meander"]),
+    (["--points", "static", "--backends", "der,nope"], ["--backend", "'nope'"]),
+    (["--points", "static", "--duration", "-1"], ["--duration", "[s]", "-1"]),
+    (["--points", "static", "--refine", "0.5"], ["--refine", ">= 1", "0.5"]),
+])
+def test_crosscheck_table_bad_input_is_one_line_before_any_run(tmp_path, capsys, argv, words):
+    rc = main(["crosscheck-table", *argv, "--out", str(tmp_path / "t")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("coilbench: error: ") and err.count("\n") == 1 and "Traceback" not in err
+    assert all(w in err for w in words), err
+    assert not (tmp_path / "t").exists()
+
+
+# ---------------------------------------------------------------------------------------------- benchmarking
+
+def test_markdown_table_and_cells():
+    from coilbench.benchmarking import fmt, markdown_table
+    assert fmt(None) == "-" and fmt(0.0123456) == "0.0123" and fmt(0.0123456, 5) == "0.012346"
+    assert fmt([1.0, None]) == "[1, -]" and fmt("a|b\nc") == "a/b c" and fmt(True) == "True" and fmt(7) == "7"
+    text = markdown_table(["x [m]", "y"], [[1.23456, "p|q"], [None, 2]])
+    assert text == "| x [m] | y |\n|---|---|\n| 1.23 | p/q |\n| - | 2 |\n"
+    with pytest.raises(ValueError, match="2 cells, the header 3"):
+        markdown_table(["a", "b", "c"], [[1, 2]])
+
+
+def test_timed_measures_cpu_and_wall_side_by_side():
+    import time
+
+    from coilbench.benchmarking import Stopwatch, timed
+    result, cpu, wall = timed(time.sleep, 0.05)
+    assert result is None and wall >= 0.05 and cpu < 0.04   # sleeping is wall time, not CPU time
+    with Stopwatch() as sw:
+        sum(i * i for i in range(200000))
+    assert sw.cpu_s > 0 and sw.wall_s > 0
+
+
+def test_warm_numba_names_the_solvers():
+    from coilbench.benchmarking import warm_numba
+    with pytest.raises(ValueError, match="'der', 'whip'|der, whip"):
+        warm_numba("nope")
+    assert set(warm_numba("whip")) == {"whip"}
