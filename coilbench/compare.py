@@ -273,8 +273,6 @@ def figures(scene, runs: list[BackendRun], extras: dict, out: Path) -> dict:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from .paths import save_figure
     files = {}
     ok = [r for r in runs if r.positions is not None]
     if scene.kind == "belt":
@@ -288,10 +286,7 @@ def figures(scene, runs: list[BackendRun], extras: dict, out: Path) -> dict:
         ax.set_ylabel("y / L_gb")
         ax.set_title(f"{scene.name}: deposited traces")
         ax.legend()
-        fig.tight_layout()
-        save_figure(fig, out / "traces.png", dpi=120)
-        plt.close(fig)
-        files["traces"] = str(out / "traces.png")
+        files["traces"] = _finish(fig, out / "traces.png")
         fig, axs = plt.subplots(1, 2, figsize=(9, 4.5))
         for b, h in extras.get("heels", {}).items():
             h = np.asarray(h)
@@ -307,10 +302,7 @@ def figures(scene, runs: list[BackendRun], extras: dict, out: Path) -> dict:
         axs[0].legend()
         axs[0].set_title("heel, side view (x-z)")
         axs[1].set_title("heel, front view (y-z)")
-        fig.tight_layout()
-        save_figure(fig, out / "heel.png", dpi=120)
-        plt.close(fig)
-        files["heel"] = str(out / "heel.png")
+        files["heel"] = _finish(fig, out / "heel.png")
     else:
         fig, ax = plt.subplots(figsize=(6, 4))
         for r in ok:
@@ -320,11 +312,19 @@ def figures(scene, runs: list[BackendRun], extras: dict, out: Path) -> dict:
         ax.set_ylabel("z [mm]")
         ax.set_title(f"{scene.name}: final shape")
         ax.legend()
-        fig.tight_layout()
-        save_figure(fig, out / "shape.png", dpi=120)
-        plt.close(fig)
-        files["shape"] = str(out / "shape.png")
+        files["shape"] = _finish(fig, out / "shape.png")
     return files
+
+
+def _finish(fig, path: Path) -> str:
+    """Lay out, save (atomically) and close a report figure; its path."""
+    import matplotlib.pyplot as plt
+
+    from .paths import save_figure
+    fig.tight_layout()
+    save_figure(fig, path, dpi=120)
+    plt.close(fig)
+    return str(path)
 
 
 def write_report(scene, runs: list[BackendRun], comps: list[Comparison], extras: dict, out: Path) -> dict:

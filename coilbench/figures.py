@@ -104,12 +104,23 @@ def _legend(ax, **kw) -> None:
         ax.legend(fontsize=kw.pop("fontsize", 6), loc=kw.pop("loc", "best"), **kw)
 
 
+def _finish_panels(fig, path: Path, *panels) -> None:
+    """Label each panel (ax, xlabel, ylabel, title), add its legend, save the figure."""
+    for ax, xlabel, ylabel, title in panels:
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_title(title, fontsize=8)
+        _legend(ax)
+    _save(fig, path)
+
+
 def _save(fig, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     if _SOURCE_NOTE["text"]:
         fig.text(0.995, 0.005, _SOURCE_NOTE["text"], ha="right", va="bottom", fontsize=6, color="0.35")
-    fig.savefig(path, dpi=120)
+    from .paths import save_figure
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -538,15 +549,8 @@ def fig_onset_lgb_h(rows, path) -> FigureResult:
     else:
         _empty_note(a1, "no (L_gb, H̄) group with >= 3 meandering ε values")
     a1.set_xscale("log")
-    a1.set_xlabel("L_gb [cm]")
-    a1.set_ylabel("λ̄0")
-    a1.set_title("Fig. 4F: onset wavelength against L_gb (dotted: paper Eq. 6)", fontsize=8)
-    a2.set_xlabel("H̄")
-    a2.set_ylabel("λ̄0")
-    a2.set_title("Fig. 4F inset: λ̄0 against H̄ (fit over H̄ > 8)", fontsize=8)
-    for ax in (a1, a2):
-        _legend(ax)
-    _save(fig, path)
+    _finish_panels(fig, path, (a1, "L_gb [cm]", "λ̄0", "Fig. 4F: onset wavelength against L_gb (dotted: paper Eq. 6)"),
+                   (a2, "H̄", "λ̄0", "Fig. 4F inset: λ̄0 against H̄ (fit over H̄ > 8)"))
     return res
 
 
@@ -614,15 +618,8 @@ def fig_curvature(rows, path) -> FigureResult:
     else:
         _empty_note(a1)
         _empty_note(a2)
-    a1.set_xlabel("R̄n = 1/κ̄n")
-    a1.set_ylabel("Ā0")
-    a1.set_title("Fig. 5A: A0 against R̄n; solid: the same hinge fitted to A0", fontsize=8)
-    a2.set_xlabel("R̄n = 1/κ̄n")
-    a2.set_ylabel("λ̄0")
-    a2.set_title("Fig. 5B: λ̄0 against R̄n; solid: fit of Eqs. 7-8", fontsize=8)
-    for ax in (a1, a2):
-        _legend(ax)
-    _save(fig, path)
+    _finish_panels(fig, path, (a1, "R̄n = 1/κ̄n", "Ā0", "Fig. 5A: A0 against R̄n; solid: the same hinge fitted to A0"),
+                   (a2, "R̄n = 1/κ̄n", "λ̄0", "Fig. 5B: λ̄0 against R̄n; solid: fit of Eqs. 7-8"))
     return res
 
 
