@@ -10,10 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from solvers.whip import (Numerics, Rod, TravellingLoop, exact_loop, loop_energy, simulate,
+from solvers.whip import (Numerics, Rod, TravellingLoop, loop_energy, periodic_loop, simulate,
                           speed_fixed_height, stopping_delta)
 
-# --- case I, delta = 1: the exact loop (gamma = 4, far from the seam: tails 4 exp(-13.75) ~ 4e-6)
+# --- case I, delta = 1: the exact quasi-periodic loop (gamma = 4; the loop's tails at the seam 4 exp(-13.75) ~ 4e-6)
 C, GAM, L1, S0 = 0.5, 4.0, 120.0, 55.0
 
 
@@ -30,7 +30,7 @@ def test_case1_loop_translates_with_shape_preserved_at_second_order(case1_runs):
     errs = {}
     for N, run in case1_runs.items():
         assert run.status.value == "ok"
-        ex = exact_loop(run.grid.s_edges, run["t"][-1], speed=C, gamma=GAM, center=S0)["phi"]
+        ex = periodic_loop(run.grid.s_edges, run["t"][-1], speed=C, gamma=GAM, center=S0, period=L1)["phi"]
         errs[N] = np.max(np.abs(run.theta - ex))
     order = math.log2(errs[240] / errs[480])
     assert order > 1.8, errs                  # measured 2.02
@@ -63,7 +63,7 @@ def test_material_point_at_the_loop_top_moves_at_2c():
     j = int(np.argmax(sp))
     assert sp[j] == pytest.approx(2 * C, rel=1e-3)
     assert abs(run.grid.s_nodes[j] - run["loop_s"][n]) < 2 * run.grid.h   # it is the loop top
-    ex = exact_loop(run.grid.s_nodes, run["t"][n], speed=C, gamma=GAM, center=S0)
+    ex = periodic_loop(run.grid.s_nodes, run["t"][n], speed=C, gamma=GAM, center=S0, period=L1)
     np.testing.assert_allclose(v[:, 0], ex["vx"], atol=2e-3 * C)   # the whole velocity field
     np.testing.assert_allclose(v[:, 1], ex["vy"], atol=2e-3 * C)
 

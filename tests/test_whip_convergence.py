@@ -120,3 +120,22 @@ def test_reported_loop_speed_and_energy_converge_at_second_order(backend_metrics
     assert e_energy[-1] < 3e-4, e_energy              # measured 2.0e-4 at N = 320
     for N in NS:
         assert m[N]["energy_drift_rel"] < 1e-10       # measured 2e-13 ... 7e-13
+
+
+def test_clamped_handle_initial_energy_converges_at_second_order():
+    """whip-crack geometry (case III, L = 400, gamma = 40, loop at mid-rod): the loop's tail makes
+    phi(0) = 0.027 rad against the clamp; without the reflected-tail offset that kink adds about
+    phi(0)^2 / h to the energy and the initial energy drifts up with N (differences -5.3e-3, -6.5e-4,
+    +1.1e-3 at N = 200 ... 1600)."""
+    from solvers.whip import clamp_offset
+    lp = dict(speed=0.5, gamma=40.0, center=200.0)
+    assert clamp_offset(np.array([0.0]), **lp)[0] == pytest.approx(exact_loop(np.array([0.0]), 0.0, **lp)["phi"][0])
+    e0 = []
+    for N in (200, 400, 800, 1600):
+        r = simulate(rod=Rod(length=400.0), case="III", duration=1.0, initial=TravellingLoop(**lp),
+                     numerics=Numerics(n_segments=N), n_frames=0)
+        assert r.status.value == "ok"
+        e0.append(float(r["energy"][0]))
+    d = np.diff(e0)
+    assert np.all(d < 0), e0                              # monotone, as O(h^2) from one side
+    assert min(math.log2(a / b) for a, b in zip(d[:-1], d[1:])) > 1.8, e0   # measured 1.99, 1.97

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from solvers.whip import (Numerics, PhysicalUnits, Rod, TravellingLoop, exact_loop, loop_energy, simulate,
+from solvers.whip import (Numerics, PhysicalUnits, Rod, TravellingLoop, loop_energy, periodic_loop, simulate,
                           speed_fixed_height, stopping_delta)
 
 U = PhysicalUnits(radius=0.01)
@@ -35,7 +35,7 @@ def part_loop(out: Path) -> dict:
     for N in (120, 240, 480, 960):
         r = simulate(rod=Rod(length=Ld), case="I", duration=20.0, initial=TravellingLoop(speed=c, gamma=gam, center=s0),
                      numerics=Numerics(n_segments=N), n_frames=0)
-        ex = exact_loop(r.grid.s_edges, r["t"][-1], speed=c, gamma=gam, center=s0)["phi"]
+        ex = periodic_loop(r.grid.s_edges, r["t"][-1], speed=c, gamma=gam, center=s0, period=Ld)["phi"]
         err = float(np.max(np.abs(r.theta - ex)))
         rows.append({"N": N, "h_over_gamma": Ld / N / gam, "profile_err_rad": err,
                      "order": None if prev is None else math.log2(prev / err),

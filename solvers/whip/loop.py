@@ -127,6 +127,21 @@ def periodic_loop(s, t, *, speed: float, gamma: float, center: float, period: fl
     return out
 
 
+def clamp_offset(s, *, speed: float, gamma: float, center: float):
+    """The loop's tail reflected behind a clamped handle, ``phi(-s, 0)`` [rad] (s [R0/2], array), to be
+    subtracted from the loop's angle at both initial levels in cases II and III (and IV, for the same
+    initial data).
+
+    The loop alone has phi(0) = 4 arctan exp(-center/gamma) != 0 (0.027 rad for the whip-crack preset):
+    against the clamp phi(0) = 0 that is a kink whose bending energy grows like 1/h, so the initial
+    energy does not converge with N. The reflected tail removes the kink smoothly over a few gamma (at
+    the clamp the tail's small slope phi_s(0) doubles). The same offset at both levels keeps the angular
+    velocities of the exact loop; the node velocities, integrated from the pinned handle, change by the
+    product of the offset and the tail's rotation, ~ (c/gamma) phi(0)^2 per unit length behind the loop
+    (a rigid x velocity of -1.1e-3 c0 beyond the tail for the whip-crack preset, -0.26 % of its energy)."""
+    return exact_loop(-np.asarray(s, dtype=float), 0.0, speed=speed, gamma=gamma, center=center)["phi"]
+
+
 def seam_speed_max(duration: float, *, speed: float, gamma: float, center: float, period: float,
                    n_samples: int = 2001) -> tuple[float, float]:
     """Maximum over t in [0, duration] of the speed of the material point at the seam s = 0 = L of
