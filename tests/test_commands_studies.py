@@ -146,3 +146,54 @@ def test_warm_numba_names_the_solvers():
     with pytest.raises(ValueError, match="'der', 'whip'|der, whip"):
         warm_numba("nope")
     assert set(warm_numba("whip")) == {"whip"}
+
+
+# ---------------------------------------------------------------------------------------------- figure --all
+
+_TOY = '[sweep]\nname = "{n}"\nscene = "{sc}"\nbackend = "sweep-toy"\nmode = "grid"\n[set]\n"run.duration" = 0.01\n'
+
+
+@pytest.fixture(scope="module")
+def toy_store(tmp_path_factory):
+    from coilbench.sweep import parse_spec, run_sweep
+    path = tmp_path_factory.mktemp("figall") / "toy.sqlite"
+    specs = [_TOY.format(n="static-coil", sc="belt-static") + "[grid]\nkappa_n_bar = [0.0, 0.5]\nH_bar = [15.0, 30.0]\n",
+             _TOY.format(n="phase-kappa-eps", sc="belt-meander")
+             + '"deploy.speed" = 0.02\n[grid]\nkappa_n_bar = [0.0, 0.3]\neps = [0.1, 0.8]\n',
+             _TOY.format(n="my-own-sweep", sc="belt-meander") + "[grid]\neps = [0.1, 0.2]\n"]
+    for text in specs:
+        assert run_sweep(parse_spec(text), path, workers=0, quiet=True).status.value == "complete"
+    return path
+
+
+def _pngs(folder):
+    return sorted(p.name for p in folder.glob("*.png"))
+
+
+def test_figure_all_draws_every_figure_of_the_store_sweeps(toy_store, tmp_path, capsys):
+    out = tmp_path / "figs"
+    assert main(["figure", "--all", "--store", str(toy_store), "--out-dir", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert _pngs(out) == ["coil-radius.png", "inversion-length.png", "phase-kappa-eps.png"]
+    assert "paper: R_C(kappa_n = 0) = 2; Eq. 3 within 10 %" in text
+    assert "no figure for the sweep(s) my-own-sweep" in text
+    out2 = tmp_path / "one"
+    assert main(["figure", "--all", "--store", str(toy_store), "--sweep", "static-coil", "--out-dir", str(out2)]) == 0
+    assert _pngs(out2) == ["coil-radius.png", "inversion-length.png"]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--sweep", "nope"], ["--sweep", "'nope'", "static-coil"]),
+    (["--sweep", "my-own-sweep"], ["--all", "no sweep", "my-own-sweep"]),
+    (["coil-radius"], ["--all", "without NAME"]),
+])
+def test_figure_all_bad_input(toy_store, tmp_path, capsys, argv, words):
+    rc = main(["figure", "--all", "--store", str(toy_store), "--out-dir", str(tmp_path / "f"), *argv])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and all(w in err for w in words), err
+    assert not (tmp_path / "f").exists()
+
+
+def test_figure_out_dir_needs_all(toy_store, tmp_path, capsys):
+    rc = main(["figure", "coil-radius", "--store", str(toy_store), "--out-dir", str(tmp_path)])
+    assert rc == 2 and "--out-dir: only used with --all" in capsys.readouterr().err
