@@ -10,6 +10,10 @@ Coiling on a moving belt (Jawed et al.; lengths over L_gb, see solvers.scales fo
     f_eps                      lambda / A0 of a meander from inextensibility, Eqs. S10-S12 (f(0+) = pi)
     wavelength_eq6             lambda_bar = (C1 eps + C2)(D1 ln H_bar + beta) / C2, Eqs. 5-6
     amplitude_eq4              A_bar = A0 eps^(1/2), A0 = (D1 ln H_bar + beta) / C2, Eqs. 4, 6
+
+Twisted rods
+    LocalizedHelix             the localized helix of a clamped, twisted rod: envelope, lateral displacement, end
+                               tension and moment (van der Heijden & Thompson 2000)
 The paper's constants are module constants (D1, BETA, C1, C2).
 """
 from __future__ import annotations
@@ -21,7 +25,7 @@ import numpy as np
 D1, BETA = 1.22, 7.14      # onset wavelength lambda_0 = D1 ln H_bar + beta (Eq. 6, natural log)
 C1, C2 = -2.48, 3.20       # lambda = A0 (C1 eps + C2) (Eq. 5)
 
-__all__ = ["cantilever_tip_deflection", "hanging_cantilever_tip", "coil_radius_eq3", "f_eps", "wavelength_eq6",
+__all__ = ["cantilever_tip_deflection", "hanging_cantilever_tip", "coil_radius_eq3", "f_eps", "wavelength_eq6", "LocalizedHelix",
            "amplitude_eq4", "D1", "BETA", "C1", "C2"]
 
 
@@ -117,3 +121,75 @@ def wavelength_eq6(eps, h_bar, *, d1: float = D1, beta: float = BETA, c1: float 
 def amplitude_eq4(eps, h_bar, *, d1: float = D1, beta: float = BETA, c2: float = C2):
     """Meander semi-amplitude A / L_gb = A0 eps^(1/2), A0 = (D1 ln H_bar + beta) / C2 (Eqs. 4, 6)."""
     return (d1 * np.log(np.asarray(h_bar, float)) + beta) / c2 * np.sqrt(np.asarray(eps, float))
+
+
+class LocalizedHelix:
+    """The localized helix of a long, clamped, twisted rod (van der Heijden & Thompson 2000; the helical-buckling
+    case of Gazzola, Dudte & Mahadevan 2018, section 3.4.1).
+
+    An isotropic, inextensible Kirchhoff rod of length L [m], bending stiffness B = EI [N m^2] and twisting stiffness
+    C = GJ [N m^2], clamped at both ends on one axis, the ends brought together by the slack D [m] and turned
+    relative to each other by the angle R [rad]. Far from the buckle the rod is straight, carrying the tension
+    T [N] along the axis and the twisting moment M [N m]. With the tangent at angle theta to the axis,
+
+        1 - cos theta(s) = 2 (1 - M^2 / (4 T B)) sech^2(a s / 2),   a = sqrt(4 T B - M^2) / B,
+        rho(s) = (a B / T) sech(a s / 2)    (distance of the centreline from the axis),
+
+    s [m] measured from the centre of the buckle. T and M follow from the two end conditions (dimensionless
+    t = T L^2 / B, m = M L / B, infinite-line approximation, exact as D / L -> 0):
+
+        D / L = sqrt(16 / t (1 - m^2 / (4 t))),    R = m B / C + 4 arccos(m / (2 sqrt(t))),
+
+    on the low-tension branch (m / (2 sqrt(t)) above the value where R is largest). Attributes: ``tension`` T [N],
+    ``moment`` M [N m], ``t``, ``m``, ``a`` [1/m].
+    """
+
+    def __init__(self, *, length: float, bending: float, twisting: float, slack: float, rotation: float):
+        from scipy.optimize import brentq
+        for name, v in (("length", length), ("bending", bending), ("twisting", twisting), ("slack", slack),
+                        ("rotation", rotation)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: must be a finite number > 0, got {v!r}")
+        if slack >= length:
+            raise ValueError(f"slack: must be smaller than length ({length!r}), got {slack!r}")
+        self.L, self.B, self.C, self.D, self.R = float(length), float(bending), float(twisting), float(slack), float(rotation)
+        gamma, d = self.C / self.B, self.D / self.L
+
+        # eliminate t with the slack condition: with c = m / (2 sqrt(t)) in (0, 1), d^2 = 16 (1 - c^2) / t, so
+        # t = 16 (1 - c^2) / d^2 and m = 2 c sqrt(t); the rotation condition then fixes c
+        def t_of(c):
+            return 16.0 * (1.0 - c * c) / (d * d)
+
+        def rot(c):
+            return 2.0 * c * math.sqrt(t_of(c)) / gamma + 4.0 * math.acos(c) - self.R
+
+        # R(c) rises from 2 pi (c = 0) to a maximum near c = 1/sqrt(2) and falls to 0 at c = 1 (the Greenhill
+        # limit m^2 = 4 t, T -> 0): two solutions. The one with c above the maximum is the low-tension branch, on
+        # which T falls as R grows towards the maximum (the branch of the published reference values).
+        from scipy.optimize import minimize_scalar
+        top = minimize_scalar(lambda c: -rot(c), bounds=(1e-9, 1.0 - 1e-12), method="bounded",
+                              options={"xatol": 1e-14}).x
+        lo, hi = top, 1.0 - 1e-15
+        if rot(lo) * rot(hi) > 0:
+            raise ValueError(f"rotation: no localized helix for R = {rotation!r} rad at slack {slack!r} m "
+                             f"(reachable: 0 to {rot(top) + self.R:.6g} rad)")
+        c = brentq(rot, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+        self.t = t_of(c)
+        self.m = 2.0 * c * math.sqrt(self.t)
+        self.tension = self.t * self.B / self.L ** 2       # T [N]
+        self.moment = self.m * self.B / self.L              # M [N m]
+        self.a = math.sqrt(4.0 * self.tension * self.B - self.moment ** 2) / self.B   # [1/m]
+
+    def one_minus_cos(self, s) -> np.ndarray:
+        """1 - cos theta(s), s [m] from the buckle's centre."""
+        s = np.asarray(s, dtype=float)
+        return 2.0 * (1.0 - self.moment ** 2 / (4.0 * self.tension * self.B)) / np.cosh(0.5 * self.a * s) ** 2
+
+    def envelope(self, s) -> np.ndarray:
+        """theta(s) [rad], the angle between the tangent and the axis."""
+        return np.arccos(np.clip(1.0 - self.one_minus_cos(s), -1.0, 1.0))
+
+    def lateral(self, s) -> np.ndarray:
+        """rho(s) [m], the distance of the centreline from the axis."""
+        s = np.asarray(s, dtype=float)
+        return (self.a * self.B / self.tension) / np.cosh(0.5 * self.a * s)
