@@ -5,7 +5,7 @@ state, edge strain below the limit, no vertex faster than the energy bound) or r
 Reduced: every point runs 0.4 s of simulated time (0.1 s at dt = preset/100); the start-up defects of
 kappa_n_bar = 2 and H_bar = 2 showed at step 1, so the reduced run covers them. The string-wave growth of
 H_bar = 121 set in after 0.9 s, beyond the reduced run: only the full matrix
-``python tools/stability_matrix.py --backend mujoco`` (every point, 2 s) covers it.
+``coilbench stability --backend mujoco`` (every point, 2 s) covers it.
 KNOWN_GENERATOR_DEFECTS (points the full matrix reports as WRONG, defects of coilbench/mujoco, not of the
 checks) are left out of this CI set.
 """

@@ -7,7 +7,7 @@ labelled 'must be refused', 'refused' before any work with a message naming the 
 Only the cheap rows run here (about 35 s CPU): the refusals, 0.5 T_c, the 1e-2 T_c phantom rod (self-contact
 flagged) and the 1e-2 T_c thin rod (contact on, admitted: T_min = 4.5e-4 T_c; at S_factor = 10 it was WRONG, see
 coilbench.studies.stability.perversion_points). The near-onset rows ((1 - 1e-4) T_c: 10-15 s CPU each, 70-90 s before continuation.STEP_NODE_GROWTH) and 1e-3 T_c
-(45-70 s CPU each) are tools/stability_matrix.py --backend perversion [--full]; the A = 2 rows that failed there
+(45-70 s CPU each) are `coilbench stability --backend perversion [--full]`; the A = 2 rows that failed there
 are covered by tests/test_perversion_family.py::test_family_for_A_2_gets_past_the_old_twist_bound.
 """
 import pytest

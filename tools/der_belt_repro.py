@@ -13,12 +13,10 @@ to OUT/CASE.npy, and figures to OUT/*.png.
                                                            # vb = 0 coiling of curved rods (Fig. 2C-E)
     nice python tools/der_belt_repro.py kappa 0 0.1 0.17 0.25 0.43 0.69 1.0 --dl 0.01 --dt 0.01 --lgb-deposited 90 \
         --out runs/fig2c/h15                               # Fig. 2C points (H_bar = 15)
-    nice python tools/der_belt_repro.py kappa 0.69 ... --gj-factor 0.1 | --nozzle free --name X
-                                                           # DIAGNOSTIC variants (not the paper's model)
     python tools/der_belt_repro.py fig2c --from runs/fig2c/h15 --from runs/fig2c/diag --out runs/der_repro
-                                # Fig. 2C with every R_C
-                                # definition of solvers.der.traces.loop_analysis: fig2c_radius.png, fig2c_twist.png,
-                                # fig2c_table.json (variants tabulated; the free-nozzle one also plotted)
+                                # Fig. 2C with every R_C definition of
+                                # coilbench.patterns.reproduction.loop_analysis: fig2c_radius.png, fig2c_twist.png,
+                                # fig2c_table.json (stored variants tabulated; a free-nozzle one also plotted)
     nice python tools/der_belt_repro.py plot               # figures from the stored results
     nice python tools/der_belt_repro.py plot-static --from DIR1 --from DIR2   # Fig. 2C + inversion panels
     nice python tools/der_belt_repro.py plot-eps --from DIR1 --from DIR2      # Fig. 4C/D + meander traces
@@ -26,127 +24,44 @@ to OUT/CASE.npy, and figures to OUT/*.png.
                                            # Fig. 4E critical slowing down: steady meanders, then eps -> 0;
                                            # tau-plot re-analyses the stored runs (see tau() for the protocol)
 Options: --dl, --dt, --lgb-deposited (default 40), --out (default runs/der_repro), --set KEY=VALUE (any
-scene override, repeatable), --name SUFFIX (stored case name). Static cases are measured with
-solvers.der.traces.coil_analysis (R_C, inversions, L_inv), belt cases also with meander_analysis (last
-40 L_gb), both stored under "coil" in results.json.
+scene override, repeatable), --name SUFFIX (stored case name). Every case runs through
+coilbench.runner.run_scene (its run folder OUT/CASE/); static cases are measured with
+coilbench.patterns.reproduction.coil_analysis (R_C, inversions, L_inv), belt cases also with meander_analysis
+(last 40 L_gb), both stored under "coil" in results.json.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import math
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from coilbench.benchmarking import Stopwatch
+from coilbench.patterns.reproduction import coil_analysis, loop_analysis, meander_analysis
+from coilbench.runner import run_scene
+from coilbench.scene import load_scene
+from solvers import scales
+from solvers.closed_forms import BETA, C1, C2, D1, coil_radius_eq3, f_eps
 
-from coilbench.backends.der import run_belt  # noqa: E402
-from coilbench.scene import load_scene  # noqa: E402
-from solvers import scales  # noqa: E402
-from solvers.der.traces import coil_analysis, eq3_coil_radius_bar, loop_analysis, meander_analysis  # noqa: E402
-
-C1, C2, D1, BETA = -2.48, 3.20, 1.22, 7.14
 LGB_PRESET = scales.gravito_bending_length(1.6e-3, 1.3e6, 1180.0)  # [m] L_gb of the presets' rod
 
 
-def f_eps(eps):
-    """Eq. S12: lambda/A0 as a function of eps."""
-    return 3 * math.pi * (1 - eps) * math.sqrt(eps) / math.sqrt(-1 + 6 * eps - 3 * eps ** 2 + math.sqrt(1 + 6 * eps - 3 * eps ** 2))
+def eq3_coil_radius_bar(kappa_n_bar: float) -> float:
+    """R_C / L_gb of Eq. 3 (c = 0.5) at one kappa_n_bar."""
+    return float(coil_radius_eq3(kappa_n_bar)[0])
 
 
-def _diagnostic_belt_run(sc, gj_factor: float = 1.0, nozzle: str = "clamped"):
-    """A DER belt run with one diagnostic change that is NOT the paper's model (Fig. 2C cause hunt):
-    gj_factor scales the twist stiffness GJ of the rod (bending, mass, rotational inertia unchanged);
-    nozzle = 'free' leaves the material angle of the two injector edges free (a nozzle in which the rod can
-    spin about its axis, so no twist is imposed at the top), new edges continuing the last edge's material
-    frame (run.nozzle_jitter is not applied). Also records the series probe_* (the orientation of m1 at the
-    contact point, see on_step). Returns a RunResult-like namespace (status, message, trace, series, metrics).
-    With gj_factor = 1 and nozzle = 'clamped' it is the backend's BeltSimulation run itself."""
-    import dataclasses
-    from types import SimpleNamespace
-    from coilbench.backends.der import belt_params
-    from solvers.der.belt import BeltSimulation, BeltStatus
-    from solvers.der.params import RodMaterial
-
-    @dataclasses.dataclass(frozen=True, kw_only=True)
-    class ScaledTwistMaterial(RodMaterial):
-        gj_factor: float = 1.0
-
-        @property
-        def GJ(self) -> float:
-            return self.gj_factor * RodMaterial.GJ.fget(self)
-
-    class FreeNozzleBelt(BeltSimulation):
-        def _constraints(self, dt):
-            c = super()._constraints(dt)
-            n = self.rod.n_nodes
-            c.release(4 * np.arange(n - self.n_inj, n - 1) + 3)
-            return c
-
-        def _inject(self):
-            rod, p = self.rod, self.p
-            if rod.x[rod.n_nodes - self.n_inj, 2] > p.height - 0.5 * p.dl:
-                return
-            new = np.array([0.0, 0.0, rod.x[-1, 2] + p.dl])
-            k_rest = 2.0 * math.tan(0.5 * self.mat.kappa_n * p.dl)
-            rod.append_edge(new, theta_new=float(rod.theta[-1]), d1_new=None, l_rest_new=p.dl,
-                            v_new=np.array([0.0, 0.0, -p.speed]), kappa1_rest_new=k_rest)
-            self.state = np.append(self.state, np.int8(0))
-
-    mat, bp = belt_params(sc)
-    if gj_factor != 1.0:
-        mat = ScaledTwistMaterial(**{f.name: getattr(mat, f.name) for f in dataclasses.fields(RodMaterial)},
-                                  gj_factor=gj_factor)
-    sim = (FreeNozzleBelt if nozzle == "free" else BeltSimulation)(mat, bp)
-    probe = {"t": [], "m1_in": [], "m1_z": [], "m1_in_heel": []}
-
-    def on_step(s):
-        """Orientation of the natural curvature (m1) at the contact point: m1 . N_in on the 3 deposited edges
-        behind it (N_in the horizontal normal towards the centre of the coil being laid), m1 . z, and m1 . N_in
-        on the 2 suspended edges above it."""
-        if s.steps % bp.record_every:
-            return
-        ic = s.contact_index()
-        rod = s.rod
-        if ic < 5 or ic + 3 >= rod.n_nodes:
-            return
-        m1, _ = rod.material_frames()
-        tg = rod.tangent
-        z = np.array([0.0, 0.0, 1.0])
-        sgn = np.sign(np.cross(tg[ic - 5], tg[ic - 1]) @ z) or 1.0
-        def m1_in(j):
-            nin = sgn * np.cross(z, tg[j])
-            nin /= max(np.linalg.norm(nin), 1e-300)
-            return float(m1[j] @ nin)
-        probe["t"].append(s.t)
-        probe["m1_in"].append(np.mean([m1_in(j) for j in (ic - 3, ic - 2, ic - 1)]))
-        probe["m1_z"].append(float(np.mean(m1[ic - 3:ic, 2])))
-        probe["m1_in_heel"].append(np.mean([m1_in(j) for j in (ic, ic + 1)]))
-
-    r = sim.run(sc["run.duration"], on_step=on_step)
-    r.series.update({f"probe_{k}": np.asarray(v) for k, v in probe.items()})
-    return SimpleNamespace(status=SimpleNamespace(value="ok" if r.status is BeltStatus.OK else "diverged"),
-                           message=r.message, trace=r.trace, series=r.series, sim_time_s=r.t, steps=r.steps,
-                           metrics={"n_active_nodes_max": r.n_active_max, "gj_factor": gj_factor, "nozzle": nozzle,
-                                    "heel_twist_final_rad": sim.heel_twist_total()})
-
-
-def run_case(name, preset, overrides, out: Path, lgb_deposited: float, gj_factor: float = 1.0,
-             nozzle: str = "clamped", probe: bool = False):
+def run_case(name, preset, overrides, out: Path, lgb_deposited: float):
     sc = load_scene(preset, overrides)
     lgb = sc.derived()["Lgb_m"]
     v = sc["deploy.speed"]
     dur = lgb_deposited * lgb / v + sc["deploy.height"] / v  # deposit + the initial heel
     sc = sc.with_overrides({**overrides, "run.duration": dur})
-    t0 = time.perf_counter()
-    if gj_factor != 1.0 or nozzle != "clamped" or probe:
-        res = _diagnostic_belt_run(sc, gj_factor, nozzle)
-    else:
-        res = run_belt(sc)
-    wall = time.perf_counter() - t0
+    with Stopwatch() as sw:
+        res = run_scene(sc, "der", out / name, quiet=True).result
+    wall = sw.wall_s
     np.save(out / f"{name}.npy", res.trace)
     np.savez(out / f"{name}_series.npz", **res.series)
     coil = coil_analysis(res.trace, lgb, res.series) if res.trace.shape[0] > 20 else {}
@@ -159,8 +74,7 @@ def run_case(name, preset, overrides, out: Path, lgb_deposited: float, gj_factor
         la = loop_analysis(res.trace, lgb, ser, sc["numerics.dl"])  # twist off: no material heel twist
         coil["R_definitions"] = la["R"]
     rec = {"name": name, "preset": preset, "overrides": overrides, "derived": sc.derived(), "wall_s": wall,
-           "numerics": {"dl": sc["numerics.dl"], "dt": sc["numerics.dt"]},
-           "diagnostic": {"gj_factor": gj_factor, "nozzle": nozzle},
+           "cpu_s": sw.cpu_s, "numerics": {"dl": sc["numerics.dl"], "dt": sc["numerics.dt"]},
            "coil": coil,
            "sim_time_s": res.sim_time_s, "steps": res.steps, "status": res.status.value, "message": res.message,
            "metrics": {k: v for k, v in res.metrics.items() if not isinstance(v, (list, dict))}}
@@ -241,7 +155,7 @@ def _case_dl(rec) -> float:
 
 def plot_eps(dirs, out: Path):
     """Fig. 4C/D from the stored belt cases of the given folders: semi-amplitude and wavelength of the last
-    40 L_gb (solvers.der.traces.meander_analysis) against Eq. 4/6 and Eq. S12, fitted exponent, traces."""
+    40 L_gb (coilbench.patterns.reproduction.meander_analysis) against Eq. 4/6 and Eq. S12, fitted exponent, traces."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -380,7 +294,7 @@ FIG2C_DEFS = (("mean_abs_curvature", "1 / mean|k| (1 L_gb window)", "o"),
 
 
 def fig2c_table(dirs, h_bar=15.15, tol=0.5):
-    """Every stored vb = 0 case at H_bar = h_bar (+- tol) of the folders: solvers.der.traces.loop_analysis
+    """Every stored vb = 0 case at H_bar = h_bar (+- tol) of the folders: coilbench.patterns.reproduction.loop_analysis
     (all R_C definitions) against Eq. 3. Diagnostic variants (gj_factor, nozzle, twist off, other seeds) are
     returned too, flagged by ``variant`` (None for the paper's model at the preset's seed)."""
     rows = []
@@ -574,9 +488,8 @@ def fit_decay(xm, a, x_min=0.0, a_max=np.inf):
 
 
 def _run_or_reuse(name, overrides, out: Path):
-    """coilbench.cli.run_scene of belt-meander with overrides into out/name, unless a finished ok run with the
+    """coilbench.runner.run_scene of belt-meander with overrides into out/name, unless a finished ok run with the
     same parameters is there already. Returns its summary."""
-    from coilbench.cli import run_scene
     d = out / name
     sc = load_scene("belt-meander", overrides)
     f = d / "summary.json"
@@ -589,9 +502,9 @@ def _run_or_reuse(name, overrides, out: Path):
         if old.get("status") == "ok" and der(old.get("params", {})) == der(json.loads(json.dumps(sc.params))) and fresh:
             print(f"{name}: reusing {d}", flush=True)
             return old
-    t0 = time.perf_counter()
-    summ = run_scene(sc, "der", d, quiet=True)
-    print(f"{name}: {summ['status']} in {time.perf_counter() - t0:.0f} s wall, sim to {summ['sim_time_s']:.1f} s, "
+    with Stopwatch() as sw:
+        summ = run_scene(sc, "der", d, quiet=True).summary
+    print(f"{name}: {summ['status']} in {sw.wall_s:.0f} s wall ({sw.cpu_s:.0f} s CPU), sim to {summ['sim_time_s']:.1f} s, "
           f"{summ['message']}", flush=True)
     if summ["status"] != "ok":
         raise SystemExit(f"{name}: run not ok: {summ['message']}")
@@ -785,14 +698,8 @@ def main(argv=None):
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="extra scene override (float or true/false), e.g. --set belt.stick_speed=1e-5")
     ap.add_argument("--from", dest="src", action="append", default=[], help="plot-static: result folders")
-    ap.add_argument("--name", help="case name suffix for the stored results (diagnostic runs)")
+    ap.add_argument("--name", help="case name suffix for the stored results (variants of a case)")
     ap.add_argument("--h-bar", type=float, default=15.15, help="fig2c: the deployment height H/L_gb of the cases")
-    ap.add_argument("--gj-factor", type=float, default=1.0,
-                    help="kappa: DIAGNOSTIC, not the paper's rod: twist stiffness GJ times this factor")
-    ap.add_argument("--nozzle", choices=["clamped", "free"], default="clamped",
-                    help="kappa: DIAGNOSTIC 'free': the rod may spin about its axis in the nozzle (paper: clamped)")
-    ap.add_argument("--probe", action="store_true",
-                    help="kappa: also record the orientation of m1 at the contact point (series probe_*)")
     ap.add_argument("--first-lgb", type=float, default=60.0, help="tau: L_gb deposited by the first (largest eps) meander")
     ap.add_argument("--step-lgb", type=float, default=30.0, help="tau: L_gb deposited after each eps step down the chain")
     ap.add_argument("--decay-lgb", type=float, default=25.0, help="tau: L_gb deposited after the switch to eps = 0")
@@ -825,7 +732,7 @@ def main(argv=None):
     elif a.what == "kappa":
         for kb in a.eps:  # static coiling (vb = 0) of a rod of natural curvature kappa_n_bar = kb
             run_case(f"kappa_{kb:.3f}{sfx}", "belt-static-curved", {**num, "rod.kappa_n": kb / LGB_PRESET}, out,
-                     a.lgb_deposited, gj_factor=a.gj_factor, nozzle=a.nozzle, probe=a.probe)
+                     a.lgb_deposited)
     elif a.what == "tau":
         tau(a.eps or [0.1, 0.2, 0.3, 0.4], num, out, a.first_lgb, a.step_lgb, a.decay_lgb, a.sanity_lgb)
     elif a.what == "tau-plot":
