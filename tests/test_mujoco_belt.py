@@ -8,9 +8,10 @@ import pytest
 
 import mujoco  # noqa: E402  (tests/conftest.py collects this file only with the matching MuJoCo major)
 
-from coilbench.mujoco.build import (MODELS_DIR, arc_points, free_rod_xml, lying_rod_xml,  # noqa: E402
-                                    model_xml)
+from coilbench.mujoco.belt import BeltSim  # noqa: E402
+from coilbench.mujoco.build import MODELS_DIR, arc_points, free_rod_xml, lying_rod_xml, model_xml  # noqa: E402
 from coilbench.mujoco.rod import RodIndex, curvature_vectors  # noqa: E402
+from coilbench.mujoco.settings import derive_settings  # noqa: E402
 from coilbench.scene import load_scene  # noqa: E402
 from coilbench.schema import ConfigError  # noqa: E402
 
@@ -27,7 +28,7 @@ def belt(**over):
 
 def _carried_velocity(scene, direction):
     """Mean velocity (3,) [m/s] of a rod lying on the belt, and its largest spin rate times r0 [m/s]."""
-    m = mujoco.MjModel.from_xml_string(lying_rod_xml(scene, direction=direction, length=0.05))
+    m = mujoco.MjModel.from_xml_string(lying_rod_xml(derive_settings(scene), direction=direction, length=0.05))
     d = mujoco.MjData(m)
     idx = RodIndex(m)
     mujoco.mj_step(m, d, int(0.5 / m.opt.timestep))       # settle onto the belt
@@ -58,9 +59,8 @@ def test_rolling_friction_is_what_stops_rolling():
 
 
 def test_fed_length_matches_v_t_within_one_segment_and_nozzle_error():
-    from coilbench.mujoco.belt import BeltSim
     sc = load_scene("belt-meander", SMALL)
-    sim = BeltSim.from_scene(sc)
+    sim = BeltSim.build(derive_settings(sc))
     dl, v, H = sim.dl, sc["deploy.speed"], sc["deploy.height"]
     L0 = sim.layout.i_nozzle * dl
     clamp = []
@@ -110,11 +110,10 @@ def test_free_curved_rod_relaxes_to_rest_curvature():
 def test_natural_curvature_points_along_belt_velocity_at_the_nozzle():
     """Fed with no gravity, the rod curls with its rest curvature vector along +x just below the nozzle
     (the DER's convention: kappa_n along the belt velocity)."""
-    from coilbench.mujoco.belt import BeltSim
     kappa = 20.0
     # no symmetry-breaking field: its lateral bending would add to the curvature being measured
     sc = belt(run__duration=1.0, run__gravity=0.0, rod__kappa_n=kappa, deploy__height=0.1, run__perturbation=0.0)
-    sim = BeltSim.from_scene(sc)
+    sim = BeltSim.build(derive_settings(sc))
     sim.m.flex_damping[:] = 0.02
     for _ in range(int(round(1.0 / sim.m.opt.timestep))):
         sim.step()
@@ -140,7 +139,7 @@ def test_templates_load_on_their_own(name):
 @pytest.mark.parametrize("preset", ["belt-meander", "belt-static-curved", "cantilever"])
 def test_generated_models_compile_with_the_scene_parameters(preset):
     sc = load_scene(preset)
-    xml, layout = model_xml(sc)
+    xml, layout = model_xml(derive_settings(sc))
     m = mujoco.MjModel.from_xml_string(xml)
     idx = RodIndex(m)
     assert idx.n_nodes == layout.n_nodes
@@ -158,9 +157,9 @@ def test_mujoco_runs_the_presets_at_mujoco_dl_not_the_ders_dl(preset):
     # the belt presets give the DER numerics.dl = 10 mm and MuJoCo mujoco.dl = 5 mm (tests/test_scene_resolution.py)
     sc = load_scene(preset)
     assert sc["mujoco.dl"] < sc["numerics.dl"]
-    _, layout = model_xml(sc)
+    _, layout = model_xml(derive_settings(sc))
     assert layout.dl == pytest.approx(sc["mujoco.dl"], rel=1e-12)
-    _, same = model_xml(load_scene(preset, {"numerics.dl": sc["mujoco.dl"]}))
+    _, same = model_xml(derive_settings(load_scene(preset, {"numerics.dl": sc["mujoco.dl"]})))
     assert same.n_nodes == layout.n_nodes
     from coilbench.backends import mujoco4
     r = mujoco4.run(load_scene(preset, {"deploy.height": 0.05, "run.duration": 0.05}), None)
@@ -179,7 +178,6 @@ def test_save_model_round_trips(tmp_path):
 
 
 def test_derived_settings_follow_the_physics():
-    from coilbench.mujoco.settings import derive_settings
     a = derive_settings(belt())
     b = derive_settings(belt(numerics__dl=1.25e-3))
     assert b.edge_stiffness == pytest.approx(4 * a.edge_stiffness)        # k ~ 1/dl^2
@@ -221,11 +219,11 @@ def test_frozen_rod_is_carried_at_belt_speed_without_contacts():
     """Freezing the rod more than alpha L_gb behind the contact point removes its contacts, and frozen
     vertices keep their belt-frame position. (Whether the trace changes depends on whether the unfrozen
     lying rod really sticks; at this small size it slides, see tools/mujoco_bench.py.)"""
-    from coilbench.mujoco.belt import BeltSim
     # a short rod lying on the belt is pushed along by the heel (it slides at about (v - vb)); with
     # vb = v there is no excess length, the lying rod sticks, and a short run freezes some of it
     over = dict(SMALL, **{"belt.alpha": 0.5, "run.duration": 6.0, "belt.speed": 0.023, "mujoco.freeze": True})
-    sims = [BeltSim.from_scene(load_scene("belt-meander", dict(over, **{"mujoco.freeze": f}))) for f in (True, False)]
+    sims = [BeltSim.build(derive_settings(load_scene("belt-meander", dict(over, **{"mujoco.freeze": f}))))
+            for f in (True, False)]
     n = int(round(6.0 / sims[0].m.opt.timestep))
     fz, free = sims
     first = None                        # belt-frame x of the first frozen vertices, when they froze
@@ -252,12 +250,11 @@ def test_initial_perturbation_is_the_ders_field():
     than the DER's 2 mm, which delayed the lateral instability; tools/mujoco_belt_diagnose.py.)"""
     from coilbench.backends.der import belt_params
     from coilbench.mujoco.build import belt_layout
-    from coilbench.mujoco.settings import derive_settings
     from solvers.der.belt import BeltSimulation
     for seed in (0, 7):
         sc = belt(run__seed=seed)
         amp = sc["run.perturbation"]
-        lay = belt_layout(sc, derive_settings(sc))
+        lay = belt_layout(derive_settings(sc))
         mj = lay.start_points[: lay.i_nozzle + 1, :2]           # free vertices, tip (u = 0) to nozzle (u = 1)
         u_mj = np.arange(len(mj)) / (len(mj) - 1)
         mat, bp = belt_params(sc)
@@ -275,7 +272,7 @@ def test_initial_perturbation_is_the_ders_field():
         assert np.max(np.abs(le / lay.dl - 1.0)) < 1e-12
     # a short rod (H = 6.6 cm, 12 edges), where adding the field to a vertical line stretched edges by 4 %
     sc = belt(deploy__height=0.066)
-    lay = belt_layout(sc, derive_settings(sc))
+    lay = belt_layout(derive_settings(sc))
     le = np.linalg.norm(np.diff(lay.start_points, axis=0), axis=1)
     assert np.max(np.abs(le / lay.dl - 1.0)) < 1e-12 and lay.start_points[0, 2] > 2 * sc["rod.radius"]
 
@@ -285,10 +282,9 @@ def test_laid_down_arclength_rate_is_the_feed_speed():
     vb = 0.87 v): the material arclength from the tip to the contact vertex grows at v, within 5 % (measured
     0.98-0.99 v at H = 0.1, 0.2 and 0.5 m, eps = 0.13: the small deficit is the heel growing while the contact
     point drifts upstream at about v - vb, in the DER as well)."""
-    from coilbench.mujoco.belt import BeltSim
     sc = load_scene("belt-meander", {**BASE, "deploy.height": 0.1, "run.duration": 8.0})
     v, vb = sc["deploy.speed"], sc["belt.speed"]
-    sim = BeltSim.from_scene(sc)
+    sim = BeltSim.build(derive_settings(sc))
     t, laid = [], []
     for k in range(int(round(sc["run.duration"] / sim.m.opt.timestep))):
         sim.step()
@@ -348,8 +344,7 @@ def test_heel_twist_readout_is_zero_for_a_twist_free_3d_rod():
 def test_startup_substeps_resolve_the_segment_bending_time():
     """Closed forms of the start-up rule (coilbench.mujoco.settings.startup_substeps), and the step still
     advances by exactly one timestep while split."""
-    from coilbench.mujoco.belt import BeltSim
-    from coilbench.mujoco.settings import derive_settings, segment_bending_time
+    from coilbench.mujoco.settings import segment_bending_time
     sc = belt(run__duration=0.1)
     p = sc.params
     r, E, rho, dl = p["rod.radius"], p["rod.young"], p["rod.density"], p["numerics.dl"]
@@ -358,16 +353,15 @@ def test_startup_substeps_resolve_the_segment_bending_time():
     s = derive_settings(sc)
     assert s.startup_substeps == math.ceil(2 * s.timestep / t_seg) and s.startup_substeps > 1
     assert s.startup_time == pytest.approx(math.sqrt(sc.derived()["Lgb_m"] / 9.81), rel=1e-12)
-    sim = BeltSim.from_scene(sc)
+    sim = BeltSim.build(derive_settings(sc))
     for k in range(1, 4):
         sim.step()
         assert sim.t == pytest.approx(k * s.timestep, rel=1e-9) and sim.m.opt.timestep == s.timestep
 
 
-def _startup_strain(scene, settings, n_steps):
+def _startup_strain(settings, n_steps):
     """Largest edge strain of the whole rod (held part included) over the first n_steps steps."""
-    from coilbench.mujoco.belt import BeltSim
-    sim = BeltSim.from_scene(scene, settings)
+    sim = BeltSim.build(settings)
     worst = 0.0
     for _ in range(n_steps):
         sim.step()
@@ -383,12 +377,78 @@ def test_start_transient_keeps_the_edges_inextensible(case):
     edges stay within 1 % over the start-up (and the held rod, read between steps, on its path); the control
     without them stretches an edge by several % in the first step (11.2 % and 2.8 % measured)."""
     import dataclasses
-    from coilbench.mujoco.settings import derive_settings
     base = load_scene("belt-meander")
     lgb = base.derived()["Lgb_m"]
     over = ({"rod.kappa_n": 2.0 / lgb} if case.startswith("curved") else {"deploy.height": 2.0 * lgb})
     sc = load_scene("belt-meander", {**over, "run.duration": 0.1})
     s = derive_settings(sc)
     n = int(math.ceil(s.startup_time / s.timestep)) + 2
-    assert _startup_strain(sc, s, n) < 0.01
-    assert _startup_strain(sc, dataclasses.replace(s, startup_substeps=1), 1) > 0.02
+    assert _startup_strain(s, n) < 0.01
+    assert _startup_strain(dataclasses.replace(s, startup_substeps=1), 1) > 0.02
+
+
+# ------------------------------------------------------------------ the backend edge
+
+MODULES_BELOW_THE_EDGE = ("belt", "build", "cable", "cantilever", "rod", "run")
+
+
+@pytest.mark.parametrize("module", MODULES_BELOW_THE_EDGE)
+def test_modules_below_the_edge_read_only_the_resolved_settings(module):
+    """coilbench/mujoco/MODULE.py reads no scene: no name 'scene' or 'params', no .params / .for_mujoco() /
+    .derived(), no derive_settings (the backend resolves the scene once, coilbench.mujoco.settings)."""
+    import ast
+    from pathlib import Path
+    import coilbench.mujoco as pkg
+    tree = ast.parse((Path(pkg.__file__).parent / f"{module}.py").read_text())
+    bad = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Name) and node.id in ("scene", "params", "derive_settings"):
+            bad.append(f"line {node.lineno}: {node.id}")
+        elif isinstance(node, ast.Attribute) and node.attr in ("params", "for_mujoco", "derived"):
+            bad.append(f"line {node.lineno}: .{node.attr}")
+        elif isinstance(node, ast.arg) and node.arg == "scene":
+            bad.append(f"line {node.lineno}: argument scene")
+    assert not bad, bad
+
+
+@pytest.mark.parametrize("preset,over", [
+    ("belt-meander", {"deploy.height": 0.05, "run.duration": 0.05}),
+    ("cantilever", {"numerics.dl": 1e-3}),
+])
+def test_a_run_resolves_its_scene_once(preset, over, tmp_path, monkeypatch):
+    """One run: derive_settings called once, Scene.for_mujoco applied once; the model written is the one run."""
+    import coilbench.mujoco.settings as S
+    from coilbench.runner import run_scene
+    from coilbench.scene import Scene
+    calls = {"derive": 0, "for_mujoco": 0}
+    derive, for_mujoco = S.derive_settings, Scene.for_mujoco
+
+    def counted_derive(scene):
+        calls["derive"] += 1
+        return derive(scene)
+
+    def counted_for_mujoco(self):
+        calls["for_mujoco"] += 1
+        return for_mujoco(self)
+    monkeypatch.setattr(S, "derive_settings", counted_derive)
+    monkeypatch.setattr(Scene, "for_mujoco", counted_for_mujoco)
+    run = run_scene(load_scene(preset, over), "mujoco", tmp_path, quiet=True)
+    assert run.ok, run.message
+    assert calls == {"derive": 1, "for_mujoco": 1}
+    assert (tmp_path / "model.xml").read_text() == model_xml(derive(load_scene(preset, over)))[0]
+
+
+@pytest.mark.parametrize("backend,preset,over,match", [
+    ("mujoco", "cantilever", {"cantilever.load": "end-moment", "cantilever.end_moment": 1e-6},
+     r"cantilever\.load: must be 'gravity' or 'tip-force' \[-\] for --backend mujoco .*got 'end-moment'"),
+    ("mujoco", "cantilever", {"cantilever.load": "tip-force"},
+     r"cantilever\.tip_force: must be nonzero for cantilever\.load = 'tip-force' \[N\], got 0\.0"),
+    ("mujoco", "belt-meander", {"run.quasi_static": True}, r"run\.quasi_static: only --backend der implements it"),
+    ("mujoco-cable", "belt-static-curved", {}, r"rod\.kappa_n: must be 0 \[1/m\] for --backend mujoco-cable"),
+    ("mujoco-cable", "cantilever", {"cantilever.load": "tip-force", "cantilever.tip_force": 1e-4},
+     r"cantilever\.load: must be 'gravity' \[-\] for --backend mujoco-cable, got 'tip-force'"),
+])
+def test_the_edge_refuses_what_the_backend_does_not_model(backend, preset, over, match):
+    from coilbench.mujoco.settings import check_scene
+    with pytest.raises(ConfigError, match=match):
+        check_scene(load_scene(preset, over), backend)

@@ -13,6 +13,7 @@ pytestmark = pytest.mark.cable
 
 import mujoco  # noqa: E402  (tests/conftest.py collects this file only with the matching MuJoCo major)
 
+from coilbench.mujoco.settings import derive_settings  # noqa: E402
 from coilbench.scene import load_scene  # noqa: E402
 from coilbench.schema import ConfigError  # noqa: E402
 
@@ -40,7 +41,7 @@ def test_cable_cantilever_converges_to_the_elastica():
     for dl in (16e-3, 8e-3):
         sc = load_scene("cantilever", {"rod.length": 0.16, "numerics.dl": dl, "numerics.dt": 1e-2,
                                        "run.duration": 20.0})
-        r = run_cable(sc)
+        r = run_cable(derive_settings(sc))
         assert r.status.value == "ok" and r.metrics["settled"]
         q = sc["rod.density"] * math.pi * sc["rod.radius"] ** 2 * 9.81
         EI = sc["rod.young"] * math.pi * sc["rod.radius"] ** 4 / 4
@@ -54,7 +55,7 @@ def test_cable_cantilever_converges_to_the_elastica():
 def test_lying_cable_is_carried_at_belt_speed_without_rolling(direction):
     from coilbench.mujoco.cable import CableRod, cable_lying_xml
     sc = load_scene("belt-meander", SMALL_BELT)
-    xml, info = cable_lying_xml(sc, direction=direction, length=0.04)
+    xml, info = cable_lying_xml(derive_settings(sc), direction=direction, length=0.04)
     m = mujoco.MjModel.from_xml_string(xml)
     d = mujoco.MjData(m)
     rod = CableRod(m, info["n_nodes"], info["dl"])
@@ -72,7 +73,7 @@ def test_lying_cable_is_carried_at_belt_speed_without_rolling(direction):
 def test_cable_injector_feeds_v_t_within_one_segment():
     from coilbench.mujoco.cable import run_cable
     sc = load_scene("belt-meander", SMALL_BELT)
-    r = run_cable(sc)
+    r = run_cable(derive_settings(sc))
     assert r.status.value == "ok", r.message
     assert r.metrics["fed_length_error_max_m"] <= sc["numerics.dl"]
     assert r.metrics["nozzle_height_error_max_m"] <= 0.5 * sc["numerics.dl"] + sc["deploy.speed"] * r.metrics["timestep_s"]
@@ -99,7 +100,7 @@ def test_cable_starts_from_the_ders_smooth_field_as_the_4x_generator():
     from solvers.der.belt import smooth_lateral_field
     for seed in (0, 7):
         sc = load_scene("belt-meander", {**SMALL_BELT, "run.seed": seed})
-        xml, info = cable_model_xml(sc)
+        xml, info = cable_model_xml(derive_settings(sc))
         m = mujoco.MjModel.from_xml_string(xml)
         d = mujoco.MjData(m)
         rod = CableRod(m, info["n_nodes"], info["dl"])

@@ -8,7 +8,9 @@ import pytest
 
 import mujoco  # noqa: E402  (tests/conftest.py collects this file only with the matching MuJoCo major)
 
+from coilbench.analysis import cantilever_analysis  # noqa: E402
 from coilbench.mujoco.cantilever import run_cantilever  # noqa: E402
+from coilbench.mujoco.settings import derive_settings  # noqa: E402
 from coilbench.scene import load_scene  # noqa: E402
 
 
@@ -33,9 +35,10 @@ def elastica_tip_sag(length, q, EI):
 def test_small_deflection_sag_converges_at_first_order_to_qL4_8EI():
     errs = []
     for n in (10, 20, 40):
-        r = run_cantilever(load_scene("cantilever", {"numerics.dl": 0.01 / n}))
+        sc = load_scene("cantilever", {"numerics.dl": 0.01 / n})
+        r = run_cantilever(derive_settings(sc))
         assert r["settled"] and r["max_strain"] < 1e-3
-        errs.append(r["tip_deflection_m"] / r["closed_form_small_deflection_m"] - 1.0)
+        errs.append(cantilever_analysis(sc, r["tip_deflection_m"])["tip_deflection_rel_error"])
     errs = np.array(errs)
     orders = np.log2(errs[:-1] / errs[1:])
     assert np.all((orders > 0.9) & (orders < 1.2)), (errs, orders)       # measured 1.09, 1.05
@@ -47,7 +50,7 @@ def test_small_deflection_sag_converges_at_first_order_to_qL4_8EI():
 def test_large_deflection_sag_matches_the_elastica():
     sc = load_scene("cantilever", {"rod.length": 0.16, "numerics.dl": 2e-3, "numerics.dt": 1e-2,
                                      "run.duration": 20.0})
-    r = run_cantilever(sc)
+    r = run_cantilever(derive_settings(sc))
     assert r["settled"]
     q = sc["rod.density"] * math.pi * sc["rod.radius"] ** 2 * 9.81
     EI = sc["rod.young"] * math.pi * sc["rod.radius"] ** 4 / 4

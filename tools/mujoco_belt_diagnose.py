@@ -45,7 +45,8 @@ def _slope(t, y):
 
 def diagnose_mujoco(scene, every: float) -> dict:
     from coilbench.mujoco.belt import BeltSim
-    sim = BeltSim.from_scene(scene)
+    from coilbench.mujoco.settings import derive_settings
+    sim = BeltSim.build(derive_settings(scene))
     dt = sim.m.opt.timestep
     n = int(math.ceil(scene["run.duration"] / dt - 1e-9))
     stride = max(1, int(round(every / dt)))

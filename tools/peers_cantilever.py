@@ -92,12 +92,13 @@ def run_pyelastica(n: int, t_end: float, damping: float) -> dict:
 
 def run_mujoco(n: int, t_end: float, damping: float) -> dict:
     from coilbench.mujoco.cantilever import run_cantilever
+    from coilbench.mujoco.settings import derive_settings
     from coilbench.scene import load_scene
     sc = load_scene("cantilever", {"rod.length": L, "rod.radius": R0, "rod.young": E, "rod.density": RHO,
                                    "rod.poisson": NU, "numerics.dl": L / n, "run.duration": t_end,
                                    "run.damping": damping})
     c0, w0 = time.process_time(), time.perf_counter()
-    r = run_cantilever(sc)
+    r = run_cantilever(derive_settings(sc))
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     return {"status": "ok" if r["finite"] else "diverged", "message": f"settled={r['settled']}, {r['steps']} steps",
             "cpu_s": cpu, "wall_s": wall, "tip": [r["tip_x_m"], -r["tip_deflection_m"]]}

@@ -1,8 +1,10 @@
 """Backend 'mujoco': MuJoCo 4.x, the rod as a 1D ``flexcomp`` with ``<elasticity>`` (discrete elastic rods).
 
 Scenes: 'belt' (injector + surface-velocity belt, see :mod:`coilbench.mujoco.belt`) and 'cantilever'
-(:mod:`coilbench.mujoco.cantilever`). Settings are derived from the scene (``[mujoco]`` section,
-:mod:`coilbench.schema.mujoco`). ``save_model(scene, path)`` writes the generated MJCF.
+(:mod:`coilbench.mujoco.cantilever`). :func:`settings` resolves the scene once into a frozen
+:class:`coilbench.mujoco.settings.MujocoSettings` (``[mujoco]`` section, :mod:`coilbench.schema.mujoco`), which is
+all the modules below read. ``save_model(scene, path)`` writes the generated MJCF; a run writes the model it ran
+as ``model.xml``.
 """
 from __future__ import annotations
 
@@ -22,18 +24,23 @@ def available() -> str | None:
     return None
 
 
-def _check_kind(scene) -> None:
-    from ..schema import ConfigError
-    if scene.kind not in SCENE_KINDS:
-        raise ConfigError(f"--backend mujoco: scene kind '{scene.kind}' is not modelled yet (it runs "
-                          f"{', '.join(SCENE_KINDS)} scenes)")
+def check(scene) -> None:
+    """Refusals before any work (:func:`coilbench.mujoco.settings.check_scene`)."""
+    from ..mujoco.settings import check_scene
+    check_scene(scene, "mujoco")
+
+
+def settings(scene):
+    """The scene resolved once for MuJoCo (:func:`coilbench.mujoco.settings.derive_settings`)."""
+    check(scene)
+    from ..mujoco.settings import derive_settings
+    return derive_settings(scene)
 
 
 def model_xml(scene) -> str:
     """The generated MJCF text of ``scene``."""
-    _check_kind(scene)
     from ..mujoco.build import model_xml as _mx
-    return _mx(scene)[0]
+    return _mx(settings(scene))[0]
 
 
 def save_model(scene, path) -> Path:
@@ -43,15 +50,12 @@ def save_model(scene, path) -> Path:
 
 
 def run(scene, out_dir, *, recorder=None, progress=None):
-    _check_kind(scene)
-    from ..schema.core import refuse_der_only
-    refuse_der_only(scene, "mujoco")
     from ..mujoco import run as r
-    if scene.kind == "belt":
-        res = r.run_belt(scene, recorder=recorder, progress=progress)
+    s = settings(scene)
+    if s.kind == "belt":
+        res = r.run_belt(s, recorder=recorder, progress=progress)
     else:
-        res = r.run_cantilever_result(scene, recorder=recorder, progress=progress)
-    if out_dir is not None:
-        p = save_model(scene, Path(out_dir) / "model.xml")
-        res.files["model"] = str(p)
+        res = r.run_cantilever_result(s, recorder=recorder, progress=progress)
+    from ..mujoco.build import keep_run_model
+    keep_run_model(res, out_dir)
     return res

@@ -24,9 +24,22 @@ def available() -> str | None:
     return None
 
 
+def check(scene) -> None:
+    """Refusals before any work (:func:`coilbench.mujoco.settings.check_scene`)."""
+    from ..mujoco.settings import check_scene
+    check_scene(scene, "mujoco-cable")
+
+
+def settings(scene):
+    """The scene resolved once for MuJoCo (:func:`coilbench.mujoco.settings.derive_settings`)."""
+    check(scene)
+    from ..mujoco.settings import derive_settings
+    return derive_settings(scene)
+
+
 def model_xml(scene) -> str:
     from ..mujoco.cable import cable_model_xml
-    return cable_model_xml(scene)[0]
+    return cable_model_xml(settings(scene))[0]
 
 
 def save_model(scene, path) -> Path:
@@ -36,10 +49,8 @@ def save_model(scene, path) -> Path:
 
 
 def run(scene, out_dir, *, recorder=None, progress=None):
-    from ..schema.core import refuse_der_only
-    refuse_der_only(scene, "mujoco-cable")
     from ..mujoco.cable import run_cable
-    res = run_cable(scene, recorder=recorder, progress=progress)
-    if out_dir is not None:
-        res.files["model"] = str(save_model(scene, Path(out_dir) / "model.xml"))
+    res = run_cable(settings(scene), recorder=recorder, progress=progress)
+    from ..mujoco.build import keep_run_model
+    keep_run_model(res, out_dir)
     return res

@@ -1,6 +1,7 @@
 """MuJoCo scene generation, running and state readout for coilbench.
 
-- :mod:`.settings`: numerical settings derived from a scene's physical parameters (``[mujoco]`` section).
+- :mod:`.settings`: the backends' edge: a scene resolved once (``Scene.for_mujoco()``, the ``[mujoco]`` section's
+  derived settings) into a frozen :class:`~.settings.MujocoSettings`, which is all the modules below read.
 - :mod:`.build`: MJCF generation by templating ``models/*.xml`` (MuJoCo 4.x 1D flexcomp rods).
 - :mod:`.rod`: vertex / twist-joint addresses and readout of a flexcomp rod.
 - :mod:`.belt`, :mod:`.cantilever`: the scenes; :mod:`.run`: RunResult packaging.

@@ -32,7 +32,7 @@ import numpy as np
 
 from .build import belt_model_xml
 from .rod import RodIndex
-from .settings import MujocoSettings, derive_settings
+from .settings import MujocoSettings
 
 CONTACT_TOL = 0.25   # a vertex touches the belt when z < r0 (1 + CONTACT_TOL)
 FREEZE_CHECK_STEPS = 10   # steps between updates of the frozen set
@@ -55,8 +55,7 @@ class BeltState:
 
 @dataclass
 class BeltSim:
-    """A running MuJoCo belt scene. Build with :meth:`from_scene`; advance with :meth:`step`."""
-    scene: object
+    """A running MuJoCo belt scene. Build with :meth:`build` from the resolved settings; advance with :meth:`step`."""
     settings: MujocoSettings
     xml: str
     m: object = None
@@ -70,12 +69,10 @@ class BeltSim:
     info: dict = field(default_factory=dict)
 
     @classmethod
-    def from_scene(cls, scene, settings: MujocoSettings | None = None) -> "BeltSim":
+    def build(cls, s: MujocoSettings) -> "BeltSim":
         import mujoco
-        scene = scene.for_mujoco()
-        s = settings or derive_settings(scene)
-        xml, layout = belt_model_xml(scene, s)
-        sim = cls(scene=scene, settings=s, xml=xml)
+        xml, layout = belt_model_xml(s)
+        sim = cls(settings=s, xml=xml)
         sim.layout = layout
         sim.m = mujoco.MjModel.from_xml_string(xml)
         sim.d = mujoco.MjData(sim.m)
@@ -86,20 +83,20 @@ class BeltSim:
     # ------------------------------------------------------------------ setup
     def _setup(self) -> None:
         import mujoco
-        m, d, p = self.m, self.d, self.scene.params
-        self.H, self.v, self.vb = p["deploy.height"], p["deploy.speed"], p["belt.speed"]
+        m, d, s = self.m, self.d, self.settings
+        self.H, self.v, self.vb = s.height, s.feed_speed, s.belt_speed
         self.dl = self.layout.dl
-        self.r0 = p["rod.radius"]
+        self.r0 = s.radius
         self.release_height = self.H - 0.5 * self.dl
         self.feeder_q = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "feeder_z")]
         self.feeder_v = m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "feeder_z")]
         self.feeder_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "feeder")
-        K = self.settings.held_constrained
+        K = s.held_constrained
         self.hold_eq = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"hold_{k}") for k in range(K)]
         self.twist_eq = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"twist_hold_{k}")
                          for k in range(K + 1)]
         # run.damping c [1/s]: a viscous force -c m v on every vertex, as in the DER
-        c = p.get("run.damping", 0.0)
+        c = s.damping
         if c > 0:
             ok = self.idx.vert_dadr[:, 0] >= 0
             m.dof_damping[self.idx.vert_dadr[ok].ravel()] = c * np.repeat(m.body_mass[self.idx.body[ok]], 3)
@@ -108,8 +105,7 @@ class BeltSim:
         self.n_frozen = 0                                # vertices 0 .. n_frozen-1 are frozen
         self.frozen_xy = np.zeros((self.idx.n_nodes, 2))
         self.frozen_t = np.zeros(self.idx.n_nodes)
-        lgb = self.scene.derived()["Lgb_m"]
-        self.freeze_behind = int(math.ceil(p["belt.alpha"] * lgb / self.dl))   # vertices behind the contact
+        self.freeze_behind = int(math.ceil(s.freeze_distance / self.dl))   # vertices behind the contact
         # held vertices feel no gravity (their support is the feeder); released ones do
         m.body_gravcomp[self.idx.body[self.i_low:]] = 1.0
         m.body_gravcomp[self.feeder_body] = 1.0

@@ -1,8 +1,8 @@
 """Generate MuJoCo 4.x models (MJCF text) from a scene, by templating the files in ``models/``.
 
 The templates are read with ElementTree, ``<include file="scene.xml"/>`` is inlined (so a generated model
-is one self-contained file), and the scene's parameters are written into the option, belt and flexcomp
-elements. Units are SI. The geometry conventions:
+is one self-contained file), and the resolved settings (:class:`~coilbench.mujoco.settings.MujocoSettings`)
+are written into the option, belt and flexcomp elements. Units are SI. The geometry conventions:
 
 - belt scenes: the nozzle is at (0, 0, H); the belt plane z = 0 moves along +x at vb. The rod is built as
   a vertical line: vertex 0 is the free tip, vertex ``i_nozzle`` sits at the nozzle at t = 0, and the
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .settings import MujocoSettings, derive_settings
+from .settings import MujocoSettings
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 CANTILEVER_HEIGHT = 0.3   # [m] height of the cantilever's clamp above the (unused) belt plane
@@ -126,18 +126,17 @@ def perturbed_free_rod(line: np.ndarray, dl: float, amplitude: float, seed: int)
     return start
 
 
-def belt_layout(scene, settings: MujocoSettings) -> RodLayout:
-    p = scene.params
-    H, v, T, dl, r0 = p["deploy.height"], p["deploy.speed"], p["run.duration"], p["numerics.dl"], p["rod.radius"]
+def belt_layout(s: MujocoSettings) -> RodLayout:
+    H, v, T, dl, r0 = s.height, s.feed_speed, s.duration, s.dl, s.radius
     n_free = int(math.floor((H - 2.0 * r0) / dl))          # edges below the nozzle at t = 0
-    n_held = int(math.ceil(v * T / dl)) + settings.held_constrained + 1
+    n_held = int(math.ceil(v * T / dl)) + s.held_constrained + 1
     n_nodes = n_free + n_held + 1
     top = np.array([0.0, 0.0, H + n_held * dl])
     line = np.zeros((n_nodes, 3))
     line[:, 2] = top[2] - dl * np.arange(n_nodes)[::-1]
     start = line.copy()
-    start[: n_free + 1] = perturbed_free_rod(line[: n_free + 1], dl, settings.perturbation, p["run.seed"])
-    kappa = p["rod.kappa_n"]
+    start[: n_free + 1] = perturbed_free_rod(line[: n_free + 1], dl, s.perturbation, s.seed)
+    kappa = s.kappa_n
     if kappa > 0:
         rest = arc_points(n_nodes, dl, kappa) + np.array([0.0, 0.0, line[0, 2]])
     else:
@@ -145,15 +144,14 @@ def belt_layout(scene, settings: MujocoSettings) -> RodLayout:
     return RodLayout(rest_points=rest, start_points=start, dl=dl, i_nozzle=n_free)
 
 
-def cantilever_layout(scene) -> RodLayout:
-    p = scene.params
-    L, dl = p["rod.length"], p["numerics.dl"]
+def cantilever_layout(s: MujocoSettings) -> RodLayout:
+    L, dl = s.length, s.dl
     n_edges = int(round(L / dl))
     dl = L / n_edges
     pts = np.zeros((n_edges + 1, 3))
     pts[:, 0] = dl * np.arange(n_edges + 1)
     pts[:, 2] = CANTILEVER_HEIGHT
-    kappa = p["rod.kappa_n"]
+    kappa = s.kappa_n
     rest = pts.copy()
     if kappa > 0:  # curved at rest in the vertical plane, bending downwards, clamped tangent +x
         a = arc_points(n_edges + 1, dl, kappa)   # rotate: tangent +z -> +x, curvature +x -> -z (downwards)
@@ -161,55 +159,49 @@ def cantilever_layout(scene) -> RodLayout:
     return RodLayout(rest_points=rest, start_points=pts, dl=dl, i_nozzle=-1)
 
 
-def _rod_common(fc: ET.Element, scene, s: MujocoSettings, layout: RodLayout) -> None:
-    p = scene.params
-    r0, rho, E, nu = p["rod.radius"], p["rod.density"], p["rod.young"], p["rod.poisson"]
-    mass = rho * math.pi * r0 ** 2 * layout.dl * layout.n_nodes
-    fc.set("radius", _fmt(r0))
+def _rod_common(fc: ET.Element, s: MujocoSettings, layout: RodLayout) -> None:
+    mass = s.density * math.pi * s.radius ** 2 * layout.dl * layout.n_nodes
+    fc.set("radius", _fmt(s.radius))
     fc.set("mass", _fmt(mass))
     fc.set("point", _vec(layout.rest_points))
     edge = fc.find("edge")
     edge.set("equality", "true")
     edge.set("solref", f"{_fmt(-s.edge_stiffness)} {_fmt(-s.edge_damping)}")
     el = fc.find("elasticity")
-    el.set("young", _fmt(E))
+    el.set("young", _fmt(s.young))
     el.set("poisson", "0")                       # MuJoCo needs nu < 0.5: give G directly
-    shear = E / (2.0 * (1.0 + nu))
-    if not p.get("run.twist", True):
-        shear = E / (2.0 * (1.0 + nu)) * 1e-6     # (twist off: nearly free torsion)
+    shear = s.shear_modulus if s.twist else s.shear_modulus * 1e-6     # (twist off: nearly free torsion)
     el.set("shear", _fmt(shear))
     el.set("damping", _fmt(0.0))
 
 
-def _option(root: ET.Element, scene, s: MujocoSettings) -> None:
+def _option(root: ET.Element, s: MujocoSettings) -> None:
     opt = root.find("option")
     opt.set("timestep", _fmt(s.timestep))
     opt.set("integrator", "discrete")
     opt.set("solver", s.solver)
     opt.set("cone", s.cone)
     opt.set("impratio", _fmt(s.impratio))
-    opt.set("gravity", f"0 0 {_fmt(-(scene.params.get('run.gravity', 9.81)))}")
+    opt.set("gravity", f"0 0 {_fmt(-s.gravity)}")
 
 
-def belt_model_xml(scene, settings: MujocoSettings | None = None) -> tuple[str, RodLayout]:
+def belt_model_xml(s: MujocoSettings) -> tuple[str, RodLayout]:
     """The belt scene's MJCF text and rod layout (nozzle equalities are added at run time as data)."""
-    s = settings or derive_settings(scene)
-    layout = belt_layout(scene, s)
+    layout = belt_layout(s)
     root = _load_template("belt")
-    p = scene.params
-    _option(root, scene, s)
+    _option(root, s)
     wb = root.find("worldbody")
     fric = f"{_fmt(s.friction)} {_fmt(s.torsional_friction)} {_fmt(s.rolling_friction)}"
     belt = wb.find("geom[@name='belt']")
-    belt.set("surfacevel", f"{_fmt(p['belt.speed'])} 0 0 0 0 0")
+    belt.set("surfacevel", f"{_fmt(s.belt_speed)} 0 0 0 0 0")
     belt.set("friction", fric)
-    half = max(2.0, 1.5 * (p["belt.speed"] * p["run.duration"] + p["deploy.height"]))
+    half = max(2.0, 1.5 * (s.belt_speed * s.duration + s.height))
     belt.set("size", f"{_fmt(half)} {_fmt(half)} 0.01")
-    wb.find("site[@name='nozzle']").set("pos", f"0 0 {_fmt(p['deploy.height'])}")
+    wb.find("site[@name='nozzle']").set("pos", f"0 0 {_fmt(s.height)}")
     cam = wb.find("camera[@name='top']")
-    cam.set("pos", f"0 0 {_fmt(max(1.0, 3.0 * p['deploy.height']))}")
+    cam.set("pos", f"0 0 {_fmt(max(1.0, 3.0 * s.height))}")
     fc = wb.find("flexcomp")
-    _rod_common(fc, scene, s, layout)
+    _rod_common(fc, s, layout)
     c = fc.find("contact")
     c.set("condim", "6")
     c.set("friction", fric)
@@ -235,38 +227,35 @@ def belt_model_xml(scene, settings: MujocoSettings | None = None) -> tuple[str, 
     return _tostring(root), layout
 
 
-def cantilever_model_xml(scene, settings: MujocoSettings | None = None) -> tuple[str, RodLayout]:
-    s = settings or derive_settings(scene)
-    layout = cantilever_layout(scene)
+def cantilever_model_xml(s: MujocoSettings) -> tuple[str, RodLayout]:
+    layout = cantilever_layout(s)
     root = _load_template("cantilever")
-    _option(root, scene, s)
+    _option(root, s)
     fc = root.find("worldbody").find("flexcomp")
-    _rod_common(fc, scene, s, layout)
+    _rod_common(fc, s, layout)
     return _tostring(root), layout
 
 
-def lying_rod_xml(scene, *, direction: str, length: float, settings: MujocoSettings | None = None) -> str:
+def lying_rod_xml(s: MujocoSettings, *, direction: str, length: float) -> str:
     """The belt scene's belt and rod settings, with a straight rod of ``length`` [m] lying on the belt along
     ``direction`` ('x', along the belt velocity, or 'y', across it) and no nozzle: used to test the belt."""
     if direction not in ("x", "y"):
         raise ValueError(f"direction: must be 'x' or 'y', got {direction!r}")
-    s = settings or derive_settings(scene)
-    p = scene.params
-    dl = p["numerics.dl"]
+    dl = s.dl
     n = int(round(length / dl)) + 1
     pts = np.zeros((n, 3))
     pts[:, 0 if direction == "x" else 1] = dl * np.arange(n) - 0.5 * dl * (n - 1)
-    pts[:, 2] = p["rod.radius"]
+    pts[:, 2] = s.radius
     layout = RodLayout(rest_points=pts, start_points=pts, dl=dl, i_nozzle=-1)
     root = _load_template("belt")
-    _option(root, scene, s)
+    _option(root, s)
     wb = root.find("worldbody")
     fric = f"{_fmt(s.friction)} {_fmt(s.torsional_friction)} {_fmt(s.rolling_friction)}"
     belt = wb.find("geom[@name='belt']")
-    belt.set("surfacevel", f"{_fmt(p['belt.speed'])} 0 0 0 0 0")
+    belt.set("surfacevel", f"{_fmt(s.belt_speed)} 0 0 0 0 0")
     belt.set("friction", fric)
     fc = wb.find("flexcomp")
-    _rod_common(fc, scene, s, layout)
+    _rod_common(fc, s, layout)
     c = fc.find("contact")
     c.set("friction", fric)
     c.set("solref", f"{_fmt(s.contact_timeconst)} {_fmt(s.contact_dampratio)}")
@@ -299,19 +288,27 @@ def _tostring(root: ET.Element) -> str:
     return ET.tostring(root, encoding="unicode") + "\n"
 
 
-def model_xml(scene, settings: MujocoSettings | None = None) -> tuple[str, RodLayout]:
-    scene = scene.for_mujoco()
-    if scene.kind == "belt":
-        return belt_model_xml(scene, settings)
-    if scene.kind == "cantilever":
-        return cantilever_model_xml(scene, settings)
+def model_xml(s: MujocoSettings) -> tuple[str, RodLayout]:
+    """The MJCF text and rod layout of a resolved belt or cantilever scene."""
+    if s.kind == "belt":
+        return belt_model_xml(s)
+    if s.kind == "cantilever":
+        return cantilever_model_xml(s)
     from ..schema import ConfigError
-    raise ConfigError(f"scene.kind: the MuJoCo backend generates 'belt' and 'cantilever' scenes, got {scene.kind!r}")
+    raise ConfigError(f"scene.kind: the MuJoCo backend generates 'belt' and 'cantilever' scenes, got {s.kind!r}")
 
 
 def write_model(xml_text: str, path) -> Path:
-    """Write MJCF text to ``path`` (parents created); returns the path."""
+    """Write MJCF text to ``path`` atomically (parents created); returns the path."""
+    from ..paths import write_text
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(xml_text)
-    return path
+    return write_text(path, xml_text)
+
+
+def keep_run_model(result, out_dir) -> None:
+    """Move the MJCF text a run generated (``result.extra["model_xml"]``) into ``out_dir/model.xml`` (when
+    out_dir is given), listed as the result's file 'model'."""
+    xml = result.extra.pop("model_xml", None)
+    if out_dir is not None and xml is not None:
+        result.files["model"] = str(write_model(xml, Path(out_dir) / "model.xml"))

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..result import RunResult, Status
 from .build import _fmt, _tostring, _vec, perturbed_free_rod
-from .settings import derive_settings, physical_time
+from .settings import MujocoSettings
 
 CANTILEVER_HEIGHT = 0.3
 #: Belt joint damping, in bending times of one segment: c = CABLE_DAMPING_STEPS * (E I / dl) * timestep.
@@ -42,16 +42,10 @@ CANTILEVER_HEIGHT = 0.3
 CABLE_DAMPING_STEPS = 10.0
 
 
-def cable_timestep(scene, settings) -> float:
-    p = scene.params
-    r, E, rho, dl = p["rod.radius"], p["rod.young"], p["rod.density"], p["numerics.dl"]
-    EI, rhoA = E * math.pi * r ** 4 / 4.0, rho * math.pi * r ** 2
-    return min(settings.timestep, dl ** 2 * math.sqrt(rhoA / EI))
-
-
-def _bend_stiffness(scene) -> float:
-    p = scene.params
-    return p["rod.young"] * math.pi * p["rod.radius"] ** 4 / 4.0 / p["numerics.dl"]
+def cable_timestep(s: MujocoSettings) -> float:
+    """min(s.timestep, dl^2 sqrt(rho A / (E I))) [s]: the step resolves one segment's bending time."""
+    rhoA = s.density * math.pi * s.radius ** 2
+    return min(s.timestep, s.dl ** 2 * math.sqrt(rhoA / s.bending_stiffness))
 
 
 def _load(name: str) -> ET.Element:
@@ -59,39 +53,26 @@ def _load(name: str) -> ET.Element:
     return _load_template(name)
 
 
-def cable_model_xml(scene, settings=None) -> tuple[str, dict]:
+def cable_model_xml(s: MujocoSettings) -> tuple[str, dict]:
     """MJCF text for MuJoCo 3.x and layout info {n_nodes, dl, i_nozzle (top-first index), damping, timestep}."""
-    from ..schema import ConfigError
-    scene = scene.for_mujoco()
-    s = settings or derive_settings(scene)
-    p = scene.params
-    if p["rod.kappa_n"] > 0:
-        raise ConfigError(f"rod.kappa_n: must be 0 [1/m] for --backend mujoco-cable (natural curvature is not "
-                          f"implemented there; use --backend mujoco), got {p['rod.kappa_n']!r}")
-    dt = cable_timestep(scene, s)
-    kb = _bend_stiffness(scene)
-    r0, dl = p["rod.radius"], p["numerics.dl"]
-    G = p["rod.young"] / (2.0 * (1.0 + p["rod.poisson"]))
-    if scene.kind == "cantilever":
-        from .cantilever import check_load
-        check_load(scene, "mujoco-cable")
-        if p["cantilever.load"] != "gravity":
-            raise ConfigError("cantilever.load: must be 'gravity' [-] for --backend mujoco-cable, got "
-                              f"{p['cantilever.load']!r}")
+    dt = cable_timestep(s)
+    kb = s.bending_stiffness / s.dl           # the per-joint bending stiffness E I / dl [N m]
+    r0, dl = s.radius, s.dl
+    if s.kind == "cantilever":
         root = _load("cable_cantilever")
-        L = p["rod.length"]
+        L = s.length
         n_edges = int(round(L / dl))
         dl = L / n_edges
         pts = np.zeros((n_edges + 1, 3))
         pts[:, 0] = dl * np.arange(n_edges + 1)
         pts[:, 2] = CANTILEVER_HEIGHT
-        omega1 = 2.0 * math.pi / physical_time(scene)
+        omega1 = 2.0 * math.pi / s.physical_time
         damping = 2.0 * kb / omega1
         parent = root.find("worldbody").find("body[@name='clamp']")
         info = {"i_nozzle": -1}
-    elif scene.kind == "belt":
+    else:
         root = _load("cable_belt")
-        H, v, T = p["deploy.height"], p["deploy.speed"], p["run.duration"]
+        H, v, T = s.height, s.feed_speed, s.duration
         n_free = int(math.floor((H - 2.0 * r0) / dl))
         n_held = int(math.ceil(v * T / dl)) + 2
         n = n_free + n_held + 1
@@ -100,37 +81,35 @@ def cable_model_xml(scene, settings=None) -> tuple[str, dict]:
         # the start pose: the DER's smooth seeded lateral field on the free part, exactly as the 4.x generator
         # (build.perturbed_free_rod, tip first there; top first here); set as ball-joint angles at run time
         start = pts.copy()
-        start[n_held:] = perturbed_free_rod(pts[n_held:][::-1], dl, s.perturbation, p["run.seed"])[::-1]
+        start[n_held:] = perturbed_free_rod(pts[n_held:][::-1], dl, s.perturbation, s.seed)[::-1]
         damping = CABLE_DAMPING_STEPS * kb * dt
         wb = root.find("worldbody")
         belt = wb.find("geom[@name='belt']")
         fric = f"{_fmt(s.friction)} {_fmt(s.torsional_friction)} {_fmt(s.rolling_friction)}"
-        belt.set("surfacevel", f"{_fmt(p['belt.speed'])} 0 0 0 0 0")
+        belt.set("surfacevel", f"{_fmt(s.belt_speed)} 0 0 0 0 0")
         belt.set("friction", fric)
-        half = max(2.0, 1.5 * (p["belt.speed"] * T + H))
+        half = max(2.0, 1.5 * (s.belt_speed * T + H))
         belt.set("size", f"{_fmt(half)} {_fmt(half)} 0.01")
         parent = wb.find("body[@name='feeder']")
         info = {"i_nozzle": n_held, "start_points": start, "n_free0": n_free}
-    else:
-        raise ConfigError(f"--backend mujoco-cable runs 'belt' and 'cantilever' scenes, got kind {scene.kind!r}")
     opt = root.find("option")
     opt.set("timestep", _fmt(dt))
     opt.set("integrator", "implicitfast")
     opt.set("solver", s.solver)
-    opt.set("gravity", f"0 0 {_fmt(-p.get('run.gravity', 9.81))}")
+    opt.set("gravity", f"0 0 {_fmt(-s.gravity)}")
     comp = parent.find("composite")
     comp.set("vertex", _vec(pts - np.array(parent.get("pos", "0 0 0").split(), dtype=float)))
     plug = comp.find("plugin")
     for c in plug.findall("config"):
         if c.get("key") == "bend":
-            c.set("value", _fmt(p["rod.young"]))
+            c.set("value", _fmt(s.young))
         elif c.get("key") == "twist":
-            c.set("value", _fmt(G))
+            c.set("value", _fmt(s.shear_modulus))
     comp.find("joint").set("damping", _fmt(damping))
     g = comp.find("geom")
     g.set("size", _fmt(r0))
-    g.set("mass", _fmt(p["rod.density"] * math.pi * r0 ** 2 * dl))
-    if scene.kind == "belt":
+    g.set("mass", _fmt(s.density * math.pi * r0 ** 2 * dl))
+    if s.kind == "belt":
         g.set("condim", "6")
         g.set("friction", f"{_fmt(s.friction)} {_fmt(s.torsional_friction)} {_fmt(s.rolling_friction)}")
         g.set("solref", f"{_fmt(2.0 * dt)} 1")
@@ -138,22 +117,21 @@ def cable_model_xml(scene, settings=None) -> tuple[str, dict]:
     return _tostring(root), info
 
 
-def cable_lying_xml(scene, *, direction: str, length: float) -> tuple[str, dict]:
+def cable_lying_xml(s: MujocoSettings, *, direction: str, length: float) -> tuple[str, dict]:
     """A free cable of ``length`` [m] lying on the belt along 'x' or 'y', with the belt scene's settings."""
     if direction not in ("x", "y"):
         raise ValueError(f"direction: must be 'x' or 'y', got {direction!r}")
-    xml, info = cable_model_xml(scene)
+    xml, info = cable_model_xml(s)
     root = ET.fromstring(xml)
     wb = root.find("worldbody")
     feeder = wb.find("body[@name='feeder']")
     comp = feeder.find("composite")
     feeder.remove(comp)
-    p = scene.params
     dl = info["dl"]
     n = int(round(length / dl)) + 1
     pts = np.zeros((n, 3))
     pts[:, 0 if direction == "x" else 1] = dl * np.arange(n) - 0.5 * dl * (n - 1)
-    pts[:, 2] = p["rod.radius"]
+    pts[:, 2] = s.radius
     comp.set("vertex", _vec(pts))
     comp.set("initial", "free")
     wb.append(comp)
@@ -229,19 +207,18 @@ def set_cable_start_pose(m, d, rod: "CableRod", points: np.ndarray, i_clamp: int
     mujoco.mj_kinematics(m, d)
 
 
-def run_cable(scene, *, recorder=None, progress=None) -> RunResult:
+def run_cable(s: MujocoSettings, *, recorder=None, progress=None) -> RunResult:
+    """Run a resolved belt or cantilever scene. extra["model_xml"] holds the generated model's MJCF text."""
     import mujoco
-    scene = scene.for_mujoco()
-    s = derive_settings(scene)
-    xml, info = cable_model_xml(scene, s)
+    xml, info = cable_model_xml(s)
     m = mujoco.MjModel.from_xml_string(xml)
     d = mujoco.MjData(m)
     rod = CableRod(m, info["n_nodes"], info["dl"])
     dt = info["timestep"]
-    n_steps = int(math.ceil(scene["run.duration"] / dt - 1e-9))
+    n_steps = int(math.ceil(s.duration / dt - 1e-9))
     wall = 0.0
-    if scene.kind == "cantilever":
-        still, need, prev = 0, max(1, int(math.ceil(physical_time(scene) / dt))), None
+    if s.kind == "cantilever":
+        still, need, prev = 0, max(1, int(math.ceil(s.physical_time / dt))), None
         k = 0
         for k in range(1, n_steps + 1):
             t0 = time.perf_counter()
@@ -249,7 +226,8 @@ def run_cable(scene, *, recorder=None, progress=None) -> RunResult:
             wall += time.perf_counter() - t0
             if not np.all(np.isfinite(d.qpos)) or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
                 return RunResult(status=Status.DIVERGED, message=f"MuJoCo reported an unstable state at step {k}; "
-                                 "reduce mujoco.timestep", steps=k, sim_time_s=float(k * dt))
+                                 "reduce mujoco.timestep", steps=k, sim_time_s=float(k * dt),
+                                 extra={"model_xml": xml})
             tip = rod.positions_top_first(d)[-1]
             if prev is not None:
                 still = still + 1 if np.linalg.norm(tip - prev) / dt < 1e-7 else 0
@@ -259,23 +237,22 @@ def run_cable(scene, *, recorder=None, progress=None) -> RunResult:
             if still >= need:
                 break
         x = rod.positions_top_first(d)
-        from .cantilever import cantilever_closed_form
-        cf = cantilever_closed_form(scene)
         metrics = {"tip_deflection_m": float(CANTILEVER_HEIGHT - x[-1, 2]), "tip_x_m": float(x[-1, 0]),
-                   "closed_form_small_deflection_m": cf, "settled": still >= need, "n_nodes": len(x),
+                   "settled": still >= need, "n_nodes": len(x),
                    "timestep_s": dt, "dl_m": info["dl"], "joint_damping_Nms": info["damping"],
                    "step_cost_ms": 1e3 * wall / max(k, 1), "cost_per_sim_second_s": wall / max(d.time, 1e-12)}
-        metrics["tip_deflection_rel_error_vs_small_deflection"] = metrics["tip_deflection_m"] / cf - 1.0
         msg = f"static sag reached at t = {d.time:.4g} s" if still >= need else "not settled within run.duration"
         return RunResult(status=Status.OK, message=msg, metrics=metrics, sim_time_s=float(d.time), steps=k,
-                         positions=x, twist=np.concatenate([[0.0], rod.joint_twist_top_first(d)]))
-    return _run_cable_belt(scene, m, d, rod, info, s, recorder=recorder, progress=progress, n_steps=n_steps)
+                         positions=x, twist=np.concatenate([[0.0], rod.joint_twist_top_first(d)]),
+                         extra={"model_xml": xml})
+    res = _run_cable_belt(m, d, rod, info, s, recorder=recorder, progress=progress, n_steps=n_steps)
+    res.extra["model_xml"] = xml
+    return res
 
 
-def _run_cable_belt(scene, m, d, rod, info, s, *, recorder, progress, n_steps) -> RunResult:
+def _run_cable_belt(m, d, rod, info, s, *, recorder, progress, n_steps) -> RunResult:
     import mujoco
-    p = scene.params
-    H, v, vb, dl, r0 = p["deploy.height"], p["deploy.speed"], p["belt.speed"], info["dl"], p["rod.radius"]
+    H, v, vb, dl, r0 = s.height, s.feed_speed, s.belt_speed, info["dl"], s.radius
     fq = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "feeder_z")]
     fv = m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "feeder_z")]
     z0 = info["points"][:, 2]
@@ -295,7 +272,7 @@ def _run_cable_belt(scene, m, d, rod, info, s, *, recorder, progress, n_steps) -
             d.qvel[b:b + 3] = 0.0
 
     wall, ser_t, ser_fed, ser_clamp = 0.0, [], [], []
-    status, message = Status.OK, f"ran {p['run.duration']:g} s of simulated time"
+    status, message = Status.OK, f"ran {s.duration:g} s of simulated time"
     k = 0
     t_prev = 0.0
     hold()
@@ -337,9 +314,8 @@ def _run_cable_belt(scene, m, d, rod, info, s, *, recorder, progress, n_steps) -
     heel_tw = float(np.sum(tw[max(ic, 0): i_low_tip])) if ic >= 0 else 0.0
     fed = np.asarray(ser_fed)
     tt = np.asarray(ser_t)
-    lgb = scene.derived()["Lgb_m"]
     metrics = {"n_nodes": len(x), "timestep_s": dt, "dl_m": info["dl"], "joint_damping_Nms": info["damping"],
-               "heel_damping_ratio": 0.5 * CABLE_DAMPING_STEPS * dt * math.sqrt(p.get("run.gravity", 9.81) / lgb),
+               "heel_damping_ratio": 0.5 * CABLE_DAMPING_STEPS * dt * math.sqrt(s.gravity / s.lgb),
                "step_cost_ms": 1e3 * wall / max(k, 1), "cost_per_sim_second_s": wall / max(d.time, 1e-12),
                "heel_twist_final_rad": heel_tw,
                "fed_length_error_max_m": float(np.max(np.abs(fed - info["n_free0"] * dl - v * tt))) if len(fed) else None,

@@ -14,66 +14,38 @@ import numpy as np
 
 from .build import CANTILEVER_HEIGHT, cantilever_model_xml
 from .rod import RodIndex
-from .settings import derive_settings, physical_time
+from .settings import MujocoSettings
 
 STILL_SPEED = 1e-7   # [m/s] tip speed below which the rod counts as at rest
 
 
-def check_load(scene, backend: str = "mujoco") -> None:
-    """The MuJoCo cantilevers model cantilever.load = 'gravity' and 'tip-force' (no end moment)."""
-    from ..schema import ConfigError
-    p = scene.params
-    if p.get("cantilever.load", "gravity") == "end-moment":
-        raise ConfigError(f"cantilever.load: must be 'gravity' or 'tip-force' [-] for --backend {backend} "
-                          "(an end moment is not modelled there), got 'end-moment'")
-    if p.get("cantilever.load") == "tip-force" and p["cantilever.tip_force"] == 0:
-        raise ConfigError("cantilever.tip_force: must be nonzero for cantilever.load = 'tip-force' [N], got 0.0")
-
-
-def cantilever_closed_form(scene) -> float:
-    """Small-deflection tip sag [m]: q L^4 / (8 EI) under its own weight, P L^3 / (3 EI) under a tip force P
-    (gravity off, as in the DER backend)."""
-    p = scene.params
-    r, E, rho, L = p["rod.radius"], p["rod.young"], p["rod.density"], p["rod.length"]
-    EI = E * math.pi * r ** 4 / 4.0
-    if p.get("cantilever.load", "gravity") == "tip-force":
-        return p["cantilever.tip_force"] * L ** 3 / (3.0 * EI)
-    q = rho * math.pi * r ** 2 * (p.get("run.gravity", 9.81) or 0.0)
-    return q * L ** 4 / (8.0 * EI)
-
-
-def build(scene, settings=None):
+def build(s: MujocoSettings):
     import mujoco
-    check_load(scene)
-    s = settings or derive_settings(scene)
-    xml, layout = cantilever_model_xml(scene, s)
-    spec = mujoco.MjSpec.from_string(xml)
-    m = spec.compile()
-    if scene.params.get("cantilever.load") == "tip-force":
+    xml, layout = cantilever_model_xml(s)
+    m = mujoco.MjSpec.from_string(xml).compile()
+    if s.load == "tip-force":
         m.opt.gravity[:] = 0.0
-    period = physical_time(scene)
-    omega1 = 2.0 * math.pi / period
+    omega1 = 2.0 * math.pi / s.physical_time
     # Rayleigh bending damping of the flex (time units): critical for the first mode
     m.flex_damping[:] = 2.0 / omega1
     idx = RodIndex(m)
-    mv = scene["rod.density"] * math.pi * scene["rod.radius"] ** 2 * layout.dl
+    mv = s.density * math.pi * s.radius ** 2 * layout.dl
     for i in range(idx.n_nodes):
         if idx.vert_dadr[i, 0] >= 0:
-            m.dof_damping[idx.vert_dadr[i]] = scene["run.damping"] * mv
-    return m, idx, layout, s, xml
+            m.dof_damping[idx.vert_dadr[i]] = s.damping * mv
+    return m, idx, layout, xml
 
 
-def run_cantilever(scene, *, recorder=None, progress=None):
-    """Relax to the static sag. Returns a dict with positions, twist, tip metrics, timings."""
+def run_cantilever(s: MujocoSettings, *, recorder=None, progress=None):
+    """Relax to the static sag. Returns a dict with positions, twist, tip metrics, timings and the MJCF text."""
     import mujoco
-    m, idx, layout, s, xml = build(scene)
+    m, idx, layout, xml = build(s)
     d = mujoco.MjData(m)
-    if scene.params.get("cantilever.load") == "tip-force":
-        d.xfrc_applied[idx.body[-1], 2] = -scene["cantilever.tip_force"]   # downward for a positive force
+    if s.load == "tip-force":
+        d.xfrc_applied[idx.body[-1], 2] = -s.tip_force   # downward for a positive force
     mujoco.mj_forward(m, d)
-    period = physical_time(scene)
-    n_max = int(math.ceil(scene["run.duration"] / s.timestep))
-    still_needed = max(1, int(math.ceil(period / s.timestep)))
+    n_max = int(math.ceil(s.duration / s.timestep))
+    still_needed = max(1, int(math.ceil(s.physical_time / s.timestep)))
     still = 0
     wall = 0.0
     prev_tip = idx.positions(d)[-1].copy()
@@ -106,7 +78,6 @@ def run_cantilever(scene, *, recorder=None, progress=None):
         "positions": x, "twist": idx.twist(d), "steps": step, "t": float(d.time), "wall_step_s": wall,
         "settled": still >= still_needed, "finite": bool(np.all(np.isfinite(x))),
         "tip_deflection_m": float(CANTILEVER_HEIGHT - x[-1, 2]), "tip_x_m": float(x[-1, 0]),
-        "closed_form_small_deflection_m": cantilever_closed_form(scene),
         "max_strain": float(np.max(np.abs(le / layout.dl - 1.0))), "n_nodes": idx.n_nodes, "xml": xml,
-        "series": {"t": np.array(series_t), "tip_deflection": np.array(series_tip)}, "settings": s,
+        "series": {"t": np.array(series_t), "tip_deflection": np.array(series_tip)},
     }

@@ -1,4 +1,5 @@
-"""Run a scene in MuJoCo 4.x and package the outcome as a :class:`coilbench.result.RunResult`."""
+"""Run a resolved scene (:class:`~coilbench.mujoco.settings.MujocoSettings`) in MuJoCo 4.x and package the outcome
+as a :class:`coilbench.result.RunResult`."""
 from __future__ import annotations
 
 import math
@@ -7,20 +8,18 @@ import numpy as np
 
 from ..result import RunResult, Status
 from ..patterns.metrics import resample_polyline
-from .settings import derive_settings
+from .settings import MujocoSettings
 
 HEEL_SAMPLES = 50          # points per heel snapshot (resampled by arclength)
 DIVERGED_STRAIN = 0.2      # an edge strain above this means the constraints have failed
 
 
-def run_belt(scene, *, recorder=None, progress=None) -> RunResult:
+def run_belt(s: MujocoSettings, *, recorder=None, progress=None) -> RunResult:
+    """Run the belt scene. extra["model_xml"] holds the generated model's MJCF text."""
     from .belt import BeltSim
-    scene = scene.for_mujoco()
-    s = derive_settings(scene)
-    sim = BeltSim.from_scene(scene, s)
-    T = scene["run.duration"]
+    sim = BeltSim.build(s)
+    T = s.duration
     n_steps = int(math.ceil(T / s.timestep - 1e-9))
-    lgb = scene.derived()["Lgb_m"]
     stride = s.record_stride
     snap_every = max(1, int(round(1.0 / s.timestep)))     # heel snapshots once per simulated second
     ser = {k: [] for k in ("t", "contact_x", "contact_y", "contact_arclength", "heel_twist", "clamp_height",
@@ -88,11 +87,11 @@ def run_belt(scene, *, recorder=None, progress=None) -> RunResult:
     cx = np.asarray(ser["contact_x"], dtype=float)
     cy = np.asarray(ser["contact_y"], dtype=float)
     ok = late & np.isfinite(cx)
-    fed_err = np.asarray(ser["fed_length"]) - (sim.layout.i_nozzle * sim.dl + scene["deploy.speed"] * tt)
+    fed_err = np.asarray(ser["fed_length"]) - (sim.layout.i_nozzle * sim.dl + s.feed_speed * tt)
     clamp = np.asarray(ser["clamp_height"]) - sim.H
     metrics = {
         "n_nodes": sim.idx.n_nodes, "n_free_final": sim.i_low, "n_frozen_final": sim.n_frozen,
-        "timestep_s": s.timestep, "dl_m": scene["numerics.dl"], "contacts_final": int(sim.d.ncon), "constraint_rows_final": int(sim.d.nefc),
+        "timestep_s": s.timestep, "dl_m": s.dl, "contacts_final": int(sim.d.ncon), "constraint_rows_final": int(sim.d.nefc),
         "step_cost_ms": 1e3 * sim.wall_step_s / max(sim.steps, 1),
         "cost_per_sim_second_s": sim.wall_step_s / max(sim.t, 1e-12),
         "max_strain": worst_strain,
@@ -105,33 +104,30 @@ def run_belt(scene, *, recorder=None, progress=None) -> RunResult:
         "fed_length_error_max_m": float(np.max(np.abs(fed_err))) if len(fed_err) else None,
         "nozzle_height_error_max_m": float(np.max(np.abs(clamp))) if len(clamp) else None,
         "nozzle_height_error_mean_m": float(np.mean(clamp)) if len(clamp) else None,
-        "friction_model": f"coulomb mu={s.friction:g} (the DER's belt.friction={scene['belt.friction']!r} has no "
-                          "MuJoCo equivalent)" if scene["belt.friction"] == "none" else f"coulomb mu={s.friction:g}",
+        "friction_model": f"coulomb mu={s.friction:g} (the DER's belt.friction={s.der_friction!r} has no "
+                          "MuJoCo equivalent)" if s.der_friction == "none" else f"coulomb mu={s.friction:g}",
         "trace_points": 0 if trace is None else len(trace),
     }
     return RunResult(status=status, message=message, metrics=metrics, sim_time_s=sim.t, steps=sim.steps,
                      positions=x, twist=sim.idx.twist(sim.d) if x is not None else None, trace=trace,
-                     series=series, extra={"settings": s.describe()})
+                     series=series, extra={"settings": s.describe(), "model_xml": sim.xml})
 
 
-def run_cantilever_result(scene, *, recorder=None, progress=None) -> RunResult:
+def run_cantilever_result(s: MujocoSettings, *, recorder=None, progress=None) -> RunResult:
+    """Relax the cantilever to its static sag; the closed form and its error are added by the analysis step
+    (:func:`coilbench.analysis.cantilever_analysis`)."""
     from .cantilever import run_cantilever
-    scene = scene.for_mujoco()
-    r = run_cantilever(scene, recorder=recorder, progress=progress)
+    r = run_cantilever(s, recorder=recorder, progress=progress)
     if not r["finite"]:
         return RunResult(status=Status.DIVERGED, message=f"non-finite state after {r['steps']} steps; reduce "
                          "mujoco.timestep", steps=r["steps"], sim_time_s=r["t"])
-    status = Status.OK
     msg = (f"static sag reached at t = {r['t']:.4g} s" if r["settled"] else
-           f"not settled within run.duration = {scene['run.duration']:g} s (tip still moving)")
-    metrics = {k: r[k] for k in ("tip_deflection_m", "tip_x_m", "closed_form_small_deflection_m", "max_strain",
-                                 "n_nodes", "settled")}
-    metrics["tip_deflection_rel_error_vs_small_deflection"] = (
-        r["tip_deflection_m"] / r["closed_form_small_deflection_m"] - 1.0 if r["closed_form_small_deflection_m"] else None)
-    metrics["timestep_s"] = r["settings"].timestep
-    metrics["dl_m"] = scene["numerics.dl"]
+           f"not settled within run.duration = {s.duration:g} s (tip still moving)")
+    metrics = {k: r[k] for k in ("tip_deflection_m", "tip_x_m", "max_strain", "n_nodes", "settled")}
+    metrics["timestep_s"] = s.timestep
+    metrics["dl_m"] = s.dl
     metrics["step_cost_ms"] = 1e3 * r["wall_step_s"] / max(r["steps"], 1)
     metrics["cost_per_sim_second_s"] = r["wall_step_s"] / max(r["t"], 1e-12)
-    return RunResult(status=status, message=msg, metrics=metrics, sim_time_s=r["t"], steps=r["steps"],
+    return RunResult(status=Status.OK, message=msg, metrics=metrics, sim_time_s=r["t"], steps=r["steps"],
                      positions=r["positions"], twist=r["twist"], series=r["series"],
-                     extra={"settings": r["settings"].describe()})
+                     extra={"settings": s.describe(), "model_xml": r["xml"]})

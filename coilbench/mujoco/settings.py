@@ -1,13 +1,17 @@
-"""MuJoCo settings derived from a scene's physical parameters (no numbers tuned to one scene).
+"""The MuJoCo backends' edge: a scene resolved once into a frozen :class:`MujocoSettings`.
 
-:func:`derive_settings` turns a :class:`coilbench.scene.Scene` into a frozen :class:`MujocoSettings`.
-A ``mujoco.*`` key left at 0 is derived by the rule written next to each field; a positive value
+:func:`derive_settings` is the one place a scene's parameters enter the MuJoCo modules: it applies
+``Scene.for_mujoco()`` (MuJoCo's own edge length ``mujoco.dl``) and derives every numerical setting. The modules
+below it (:mod:`.build`, :mod:`.belt`, :mod:`.cantilever`, :mod:`.cable`, :mod:`.run`) read only the settings
+object. A ``mujoco.*`` key left at 0 is derived by the rule written next to each field; a positive value
 overrides it. Units are SI throughout.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+
+from solvers.scales import G_STANDARD
 
 #: Steps per fastest physical time of the scene (gravito-bending time or first bending period).
 STEPS_PER_PHYSICAL_TIME = 20
@@ -15,22 +19,59 @@ STEPS_PER_PHYSICAL_TIME = 20
 
 @dataclass(frozen=True, kw_only=True)
 class MujocoSettings:
-    """Numerical settings of a generated MuJoCo rod model.
+    """A scene as the MuJoCo backends run it (SI units).
 
-    timestep [s]: MuJoCo time step.
-    edge_stiffness [1/s^2]: k of the edge-equality solref (-k, -edge_damping).
-    edge_damping [1/s]: 2 sqrt(k) (critical damping of the constraint's reference dynamics).
-    contact_timeconst [s], contact_dampratio [-]: belt-contact solref.
-    friction [-], rolling_friction [m], torsional_friction [m]: belt-contact friction (condim 6).
-    solver: 'Newton' or 'CG'.  cone, impratio: friction cone and impedance ratio (creep of static friction).
-    held_constrained: held vertices tied to the feeder by equalities.
-    perturbation [m]: peak of the DER's smooth seeded lateral field on the free part at t = 0 (run.perturbation).
-    record_stride: steps between recorded frames.
-    freeze: freeze the rod lying more than belt.alpha * L_gb behind the contact point; freeze_lift [r0]:
-    how far frozen vertices are lifted clear of the belt (so they make no contacts).
-    startup_substeps, startup_time [s]: belt scenes take each step of the first startup_time as
-    startup_substeps MuJoCo steps (see :func:`startup_substeps`).
+    The scene
+        kind: 'belt' or 'cantilever'. dl [m]: MuJoCo's edge length (``mujoco.dl``, else ``numerics.dl``).
+        radius [m], density [kg/m^3], young [Pa], shear_modulus [Pa] (G = E / (2 (1 + nu))), kappa_n [1/m]:
+        the rod. twist: run.twist (false: torsion made nearly free). gravity [m/s^2] (run.gravity, along -z).
+        damping [1/s]: run.damping (a viscous force -c m v per vertex). duration [s]: run.duration.
+        seed: run.seed. perturbation [m]: peak of the DER's smooth seeded lateral field on the free part at
+        t = 0 (``mujoco.perturbation``, else run.perturbation).
+        physical_time [s]: the fastest physical time the step resolves (:func:`physical_time`).
+    Belt scenes (0 for a cantilever)
+        height [m]: nozzle height H. feed_speed [m/s]: v. belt_speed [m/s]: vb. lgb [m]: L_gb.
+        der_friction: belt.friction (the DER's contact model, reported beside MuJoCo's Coulomb friction).
+        freeze_distance [m]: belt.alpha * L_gb, how far behind the contact point lying rod may be frozen.
+    Cantilever scenes
+        length [m]: rod.length. load: cantilever.load. tip_force [N]: cantilever.tip_force (downward).
+    Numerics
+        timestep [s]: MuJoCo time step.
+        edge_stiffness [1/s^2]: k of the edge-equality solref (-k, -edge_damping).
+        edge_damping [1/s]: 2 sqrt(k) (critical damping of the constraint's reference dynamics).
+        contact_timeconst [s], contact_dampratio [-]: belt-contact solref.
+        friction [-], rolling_friction [m], torsional_friction [m]: belt-contact friction (condim 6).
+        solver: 'Newton' or 'CG'. cone, impratio: friction cone and impedance ratio (creep of static friction).
+        held_constrained: held vertices tied to the feeder by equalities.
+        record_stride: steps between recorded frames.
+        freeze: freeze the rod lying more than freeze_distance behind the contact point; freeze_lift [r0]:
+        how far frozen vertices are lifted clear of the belt (so they make no contacts).
+        startup_substeps, startup_time [s]: belt scenes take each step of the first startup_time as
+        startup_substeps MuJoCo steps (see :func:`startup_substeps`).
     """
+    kind: str
+    dl: float
+    radius: float
+    density: float
+    young: float
+    shear_modulus: float
+    kappa_n: float
+    twist: bool
+    gravity: float
+    damping: float
+    duration: float
+    seed: int
+    perturbation: float
+    physical_time: float
+    height: float = 0.0
+    feed_speed: float = 0.0
+    belt_speed: float = 0.0
+    lgb: float = 0.0
+    der_friction: str = ""
+    freeze_distance: float = 0.0
+    length: float = 0.0
+    load: str = "gravity"
+    tip_force: float = 0.0
     timestep: float
     edge_stiffness: float
     edge_damping: float
@@ -41,7 +82,6 @@ class MujocoSettings:
     torsional_friction: float
     solver: str
     held_constrained: int
-    perturbation: float
     record_stride: int
     freeze: bool = False
     freeze_lift: float = 0.01
@@ -50,8 +90,19 @@ class MujocoSettings:
     cone: str = "elliptic"
     impratio: float = 10.0
 
+    @property
+    def bending_stiffness(self) -> float:
+        """EI = E pi r0^4 / 4 [N m^2]."""
+        return self.young * math.pi * self.radius ** 4 / 4.0
+
     def describe(self) -> dict:
-        return dict(self.__dict__)
+        return asdict(self)
+
+
+def _time_gravity(p) -> float:
+    """g [m/s^2] for the time scales: run.gravity, or standard gravity when it is switched off (a scene without
+    gravity still has the L_gb of its rod, :meth:`coilbench.scene.Scene.derived`)."""
+    return p["run.gravity"] or G_STANDARD
 
 
 def physical_time(scene) -> float:
@@ -61,7 +112,6 @@ def physical_time(scene) -> float:
     cantilever: the first bending period 2 pi / omega_1, omega_1 = 3.516 sqrt(EI / (rho A L^4)).
     """
     p = scene.params
-    g = p.get("run.gravity", 9.81) or 9.81
     if scene.kind == "cantilever":
         r, E, rho, L = p["rod.radius"], p["rod.young"], p["rod.density"], p["rod.length"]
         EI = E * math.pi * r ** 4 / 4.0
@@ -69,7 +119,7 @@ def physical_time(scene) -> float:
         omega1 = 1.875104 ** 2 * math.sqrt(EI / (rhoA * L ** 4))
         return 2.0 * math.pi / omega1
     lgb = scene.derived()["Lgb_m"]
-    return math.sqrt(lgb / g)
+    return math.sqrt(lgb / _time_gravity(p))
 
 
 def tension_wave_time(scene) -> float:
@@ -87,8 +137,7 @@ def tension_wave_time(scene) -> float:
     if scene.kind != "belt":
         return math.inf
     p = scene.params
-    g = p.get("run.gravity", 9.81) or 9.81
-    return p["numerics.dl"] / math.sqrt(g * p["deploy.height"])
+    return p["numerics.dl"] / math.sqrt(_time_gravity(p) * p["deploy.height"])
 
 
 def suspended_length(scene) -> float:
@@ -126,26 +175,65 @@ def startup_substeps(scene, timestep: float) -> tuple[int, float]:
     return n, physical_time(scene)
 
 
+def check_scene(scene, backend: str) -> None:
+    """What ``backend`` ('mujoco' or 'mujoco-cable') refuses before any work, as a ConfigError: scene kinds it
+    does not model, keys only the DER implements, a cantilever end moment (and for the cable, any load but the
+    rod's weight), a curved rest shape in the cable."""
+    from ..schema import ConfigError
+    from ..schema.core import refuse_der_only
+    p = scene.params
+    if scene.kind not in ("belt", "cantilever"):
+        raise ConfigError(f"--backend {backend}: scene kind '{scene.kind}' is not modelled yet (it runs belt, "
+                          "cantilever scenes)")
+    refuse_der_only(scene, backend)
+    if scene.kind == "cantilever":
+        if p["cantilever.load"] == "end-moment":
+            raise ConfigError(f"cantilever.load: must be 'gravity' or 'tip-force' [-] for --backend {backend} "
+                              "(an end moment is not modelled there), got 'end-moment'")
+        if p["cantilever.load"] == "tip-force" and p["cantilever.tip_force"] == 0:
+            raise ConfigError("cantilever.tip_force: must be nonzero for cantilever.load = 'tip-force' [N], got 0.0")
+    if backend != "mujoco-cable":
+        return
+    if p["rod.kappa_n"] > 0:
+        raise ConfigError(f"rod.kappa_n: must be 0 [1/m] for --backend mujoco-cable (natural curvature is not "
+                          f"implemented there; use --backend mujoco), got {p['rod.kappa_n']!r}")
+    if scene.kind == "cantilever" and p["cantilever.load"] != "gravity":
+        raise ConfigError("cantilever.load: must be 'gravity' [-] for --backend mujoco-cable, got "
+                          f"{p['cantilever.load']!r}")
+
+
 def derive_settings(scene) -> MujocoSettings:
-    """The settings for ``scene`` (at MuJoCo's edge, ``scene.for_mujoco()``); each ``mujoco.*`` key at 0 is
-    derived as documented in the schema."""
+    """``scene`` resolved for the MuJoCo backends: ``scene.for_mujoco()`` applied, every ``mujoco.*`` key at 0
+    derived as documented in the schema (:mod:`coilbench.schema.mujoco`). A backend calls this once per run."""
     scene = scene.for_mujoco()
     p = scene.params
-    g = p.get("run.gravity", 9.81) or 9.81
+    g = _time_gravity(p)
     dl = p["numerics.dl"]
-    dt = p["mujoco.timestep"] or min(p["numerics.dt"], physical_time(scene) / STEPS_PER_PHYSICAL_TIME,
-                                     tension_wave_time(scene))
+    t_phys = physical_time(scene)
+    dt = p["mujoco.timestep"] or min(p["numerics.dt"], t_phys / STEPS_PER_PHYSICAL_TIME, tension_wave_time(scene))
     k = p["mujoco.edge_stiffness"] or max(g, 1.0) * suspended_length(scene) / (p["mujoco.max_stretch"] * dl ** 2)
-    mu = p["mujoco.friction"] or p.get("belt.mu", 0.5)
+    mu = p["mujoco.friction"] or (p["belt.mu"] if scene.kind == "belt" else 0.0)   # (no contact in a cantilever)
     r0 = p["rod.radius"]
     stride = p["mujoco.record_stride"] or max(1, int(round(0.05 / dt)))
+    n_sub, t_sub = startup_substeps(scene, dt)
+    kind = {}
+    if scene.kind == "belt":
+        lgb = scene.derived()["Lgb_m"]
+        kind = dict(height=p["deploy.height"], feed_speed=p["deploy.speed"], belt_speed=p["belt.speed"], lgb=lgb,
+                    der_friction=p["belt.friction"], freeze_distance=p["belt.alpha"] * lgb)
+    elif scene.kind == "cantilever":
+        kind = dict(length=p["rod.length"], load=p["cantilever.load"], tip_force=p["cantilever.tip_force"])
     return MujocoSettings(
+        kind=scene.kind, dl=float(dl), radius=float(r0), density=float(p["rod.density"]),
+        young=float(p["rod.young"]), shear_modulus=float(p["rod.young"] / (2.0 * (1.0 + p["rod.poisson"]))),
+        kappa_n=float(p["rod.kappa_n"]), twist=bool(p["run.twist"]), gravity=float(p["run.gravity"]),
+        damping=float(p["run.damping"]), duration=float(p["run.duration"]), seed=int(p["run.seed"]),
+        perturbation=float(p["mujoco.perturbation"] or p["run.perturbation"]), physical_time=float(t_phys),
+        **kind,
         timestep=float(dt), edge_stiffness=float(k), edge_damping=2.0 * math.sqrt(k),
         contact_timeconst=float(p["mujoco.contact_timeconst"] or 2.0 * dt), contact_dampratio=1.0,
         friction=float(mu), rolling_friction=float(p["mujoco.rolling_friction"] or mu * r0),
         torsional_friction=float(p["mujoco.torsional_friction"] or mu * r0),
-        solver=p["mujoco.solver"], held_constrained=int(p["mujoco.held_constrained"]),
-        perturbation=float(p["mujoco.perturbation"] or p.get("run.perturbation", 0.0)), record_stride=int(stride),
+        solver=p["mujoco.solver"], held_constrained=int(p["mujoco.held_constrained"]), record_stride=int(stride),
         freeze=bool(p["mujoco.freeze"]), freeze_lift=float(p["mujoco.freeze_lift"]),
-        startup_substeps=startup_substeps(scene, dt)[0], startup_time=float(startup_substeps(scene, dt)[1]),
-        cone=p["mujoco.cone"], impratio=float(p["mujoco.impratio"]))
+        startup_substeps=n_sub, startup_time=float(t_sub), cone=p["mujoco.cone"], impratio=float(p["mujoco.impratio"]))
