@@ -29,22 +29,20 @@ runs/der_bench_belt_resolution*_trace.npy, CPU in the matching JSON) are read to
 """
 from __future__ import annotations
 
-import os
+from coilbench.benchmarking import single_thread
 
-for _k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ.setdefault(_k, "1")  # one core (before numpy is imported)
+single_thread()  # one core (before numpy is imported)
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-OUT = ROOT / "runs" / "der_resolution"
+from coilbench.benchmarking import Stopwatch, fmt, repo_root, runs_dir, warmed_belt_simulation  # noqa: E402
+
+ROOT = repo_root()
+OUT = runs_dir("der_resolution")
 
 
 def run_dir(out: Path, preset: str, dl: float, dt: float, tag: str = "") -> Path:
@@ -55,8 +53,6 @@ def run_one(preset: str, overrides: dict, d: Path, *, lgb_dep: float | None = No
             strain_every: int = 10) -> dict:
     """Run preset with overrides to lgb_dep L_gb deposited (the der_bench_belt criterion: deposited nodes x dl)
     or for duration [s]; store trace/series/run.json in d. Reused if d/run.json has the same parameters."""
-    from der_bench_belt import warmed_belt_simulation   # tools/ is on sys.path when a tool runs
-
     f = d / "run.json"
     key = {"preset": preset, "overrides": overrides, "lgb_dep": lgb_dep, "duration": duration}
     if f.is_file():
@@ -68,29 +64,29 @@ def run_one(preset: str, overrides: dict, d: Path, *, lgb_dep: float | None = No
     ser = {k: [] for k in ("t", "heel_twist_bar", "n_active", "contact_x", "contact_y", "deposited_m", "max_strain", "n_sliding")}
     status, msg, max_strain = "ok", "", 0.0
     n_steps = None if duration is None else int(round(duration / bp.dt))
-    w0, c0 = time.perf_counter(), time.process_time()
-    while True:
-        if n_steps is not None and sim.steps >= n_steps:
-            break
-        if lgb_dep is not None and sim.deposited * bp.dl >= lgb_dep * lgb:
-            break
-        ok, why = sim.advance()
-        if not ok:
-            status, msg = "diverged", f"step {sim.steps + 1} at t = {sim.t:.4g} s: {why}; strain {sim.rod.max_strain():.3g}"
-            break
-        if sim.steps % strain_every == 0:
-            ms = sim.rod.max_strain()
-            max_strain = max(max_strain, ms)
-            ic = sim.contact_index()
-            ser["t"].append(sim.t)
-            ser["heel_twist_bar"].append(sim.heel_twist_bar())
-            ser["n_active"].append(sim.rod.n_nodes)
-            ser["contact_x"].append(sim.rod.x[ic, 0] - sim.belt_travel() if ic >= 0 else np.nan)
-            ser["contact_y"].append(sim.rod.x[ic, 1] if ic >= 0 else np.nan)
-            ser["deposited_m"].append(sim.deposited * bp.dl)
-            ser["max_strain"].append(ms)
-            ser["n_sliding"].append(int(np.count_nonzero(sim.state == 1)))  # on the belt, not stuck
-    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    with Stopwatch() as sw:
+        while True:
+            if n_steps is not None and sim.steps >= n_steps:
+                break
+            if lgb_dep is not None and sim.deposited * bp.dl >= lgb_dep * lgb:
+                break
+            ok, why = sim.advance()
+            if not ok:
+                status, msg = "diverged", f"step {sim.steps + 1} at t = {sim.t:.4g} s: {why}; strain {sim.rod.max_strain():.3g}"
+                break
+            if sim.steps % strain_every == 0:
+                ms = sim.rod.max_strain()
+                max_strain = max(max_strain, ms)
+                ic = sim.contact_index()
+                ser["t"].append(sim.t)
+                ser["heel_twist_bar"].append(sim.heel_twist_bar())
+                ser["n_active"].append(sim.rod.n_nodes)
+                ser["contact_x"].append(sim.rod.x[ic, 0] - sim.belt_travel() if ic >= 0 else np.nan)
+                ser["contact_y"].append(sim.rod.x[ic, 1] if ic >= 0 else np.nan)
+                ser["deposited_m"].append(sim.deposited * bp.dl)
+                ser["max_strain"].append(ms)
+                ser["n_sliding"].append(int(np.count_nonzero(sim.state == 1)))  # on the belt, not stuck
+    wall, cpu = sw.wall_s, sw.cpu_s
     d.mkdir(parents=True, exist_ok=True)
     np.save(d / "trace.npy", sim.trace_array())
     np.savez(d / "series.npz", **{k: np.asarray(v, float) for k, v in ser.items()})
@@ -112,7 +108,7 @@ def _arclength(tr):
 
 
 def meander_metrics(tr, lgb, ends=None):
-    from solvers.der.traces import meander_analysis
+    from coilbench.patterns.reproduction import meander_analysis
     m = meander_analysis(tr, lgb, last_bar=40.0)
     s = _arclength(tr) / lgb
     if ends is None:  # 40 L_gb windows ending every 10 L_gb from 80 L_gb
@@ -127,7 +123,7 @@ def meander_metrics(tr, lgb, ends=None):
 
 
 def static_metrics(tr, lgb, ser, win_bar=5.0):
-    from solvers.der.traces import coil_analysis
+    from coilbench.patterns.reproduction import coil_analysis
     c = coil_analysis(tr, lgb, ser)
     out = {"R_C": c["coil_radius_bar"], "inversions": c["inversions"], "inversion_s": c["inversion_s_bar"],
            "L_inv": c["inversion_length_bar"], "deposited": c["deposited_bar"],
@@ -173,6 +169,11 @@ def metrics_for(preset, tr, lgb, ser):
     return pattern_metrics(tr, lgb)
 
 
+def _src(p: Path) -> str:
+    """p relative to the checkout when inside it."""
+    return str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else str(p)
+
+
 def collect(out: Path):
     """Every stored run: {(preset, dl, dt): {"cpu_s", "metrics", "status", "max_strain", ...}}."""
     runs = {}
@@ -182,7 +183,7 @@ def collect(out: Path):
         with np.load(f.parent / "series.npz") as z:
             ser = {k: z[k] for k in z.files}
         r["metrics"] = metrics_for(r["preset"], tr, r["lgb_m"], ser)
-        r["src"] = str(f.parent.relative_to(ROOT))
+        r["src"] = _src(f.parent)
         runs[(r["preset"], r["dl"], r["dt"])] = r
     # tools/der_bench_belt.py resolution runs of belt-meander (100 L_gb)
     for js in sorted((ROOT / "runs").glob("der_bench_belt_resolution*.json")):
@@ -196,7 +197,7 @@ def collect(out: Path):
                 "preset": "belt-meander", "dl": r["dl"], "dt": r["dt"], "cpu_s": r["cpu_s"], "wall_s": r["wall_s"],
                 "status": r["status"], "max_strain": None, "steps": r["steps"], "deposited_lgb": r["deposited_lgb"],
                 "n_active_max": r["n_active_max"], "metrics": meander_metrics(tr, r["lgb_m"]),
-                "src": str(tp.relative_to(ROOT))}
+                "src": _src(tp)}
     return runs
 
 
@@ -218,16 +219,6 @@ def _diff(a, b):
     if a is None or b is None:
         return "n/a"
     return f"{100 * (a / b - 1):+.2f} %"
-
-
-def _fmt(v):
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    if isinstance(v, list):
-        return "[" + ", ".join(_fmt(x) for x in v) + "]"
-    return str(v)
 
 
 def window_diffs(ma, mb):
@@ -275,8 +266,8 @@ def table(out: Path):
             extra = {k: m.get(k) for k in ("windows", "A_halves", "lambda_halves", "R_C_windows", "inversions", "L_inv",
                                              "loop_count", "loop_lengths", "confidence", "rule") if k in m}
             print(f"  dl {dl:g} dt {dt:g}: {r['status']}, CPU {r['cpu_s']:.1f} s, steps {r['steps']}, "
-                  f"{r['deposited_lgb']:.1f} L_gb, max strain {_fmt(r.get('max_strain'))}; "
-                  + ", ".join(f"{k} {_fmt(m.get(k))}" for k in SCALAR.get(p, ())) + f"; {extra}; spread {spread(m)}"
+                  f"{r['deposited_lgb']:.1f} L_gb, max strain {fmt(r.get('max_strain'), 4)}; "
+                  + ", ".join(f"{k} {fmt(m.get(k), 4)}" for k in SCALAR.get(p, ())) + f"; {extra}; spread {spread(m)}"
                   + f"  [{r['src']}]")
         base = runs.get((p, 5e-3, 1e-2))
         for dl, dt in CANDIDATES:

@@ -11,10 +11,12 @@ static solve per step, so a larger numerics.dt). Cases:
   full / planar at the preset dt, quasi-static at several dt: wall and CPU time, contact point distance from
   the nozzle, heel shape RMS against the full run (nodes counted from the nozzle, the suspended part).
 * ``meander``: belt-meander eps = 0.13, dl = 0.01: full at dt = 0.01 against quasi-static at the same dt and at
-  larger dt: amplitude/wavelength (coilbench.patterns, via the backend's metrics), wall and CPU time.
+  larger dt: amplitude/wavelength (coilbench.patterns, via the runner's analysis step), wall and CPU time.
 
 Every run is in this process (numba kernels warmed up first), one after the other, so times are comparable
-within one invocation; CPU (process) time is printed beside wall time because the machine is shared.
+within one invocation; CPU (process) time is printed beside wall time because the machine is shared. The time
+is the backend's solve; the runner's analysis step (coilbench.analysis.analyse: pattern metrics, closed form)
+is applied after it, outside the timing.
 
     nice -n 10 python tools/der_shortcuts.py all                     # ~10 min on an idle core
     nice -n 10 python tools/der_shortcuts.py eps0 --duration 36 --qs-dt 0.1,0.2,0.4
@@ -26,23 +28,21 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(HERE))
+from coilbench.analysis import analyse
+from coilbench.backends import der as B
+from coilbench.benchmarking import runs_dir, timed, warm_numba
+from coilbench.scene import load_scene
 
-from coilbench.backends import der as B  # noqa: E402
-from coilbench.scene import load_scene  # noqa: E402
 
-
-def _timed(fn):
-    w0, c0 = time.perf_counter(), time.process_time()
-    out = fn()
-    return out, time.perf_counter() - w0, time.process_time() - c0
+def _solve(run, sc):
+    """(result with the analysis metrics, wall [s], CPU [s]) of ``run(sc)``, the analysis not timed."""
+    res, cpu, wall = timed(run, sc)
+    res.metrics.update(analyse(sc, res))
+    return res, wall, cpu
 
 
 def cantilever(args):
@@ -52,13 +52,13 @@ def cantilever(args):
     modes = [("full", {}), ("planar", {"run.planar": True}), ("quasi-static", {"run.quasi_static": True}),
              ("planar + quasi-static", {"run.planar": True, "run.quasi_static": True})]
     rows = []
-    B.run_cantilever(load_scene("cantilever"))  # warm-up (numba)
+    warm_numba("der")
     for cname, preset, base in cases:
         for mname, ov in modes:
             sc = load_scene(preset, {**base, **ov})
             times, res = [], None
             for _ in range(args.repeat):
-                res, wall, cpu = _timed(lambda: B.run_cantilever(sc))
+                res, wall, cpu = _solve(B.run_cantilever, sc)
                 times.append((wall, cpu))
             wall, cpu = min(t[0] for t in times), min(t[1] for t in times)
             m = res.metrics
@@ -82,8 +82,7 @@ def cantilever(args):
 
 def _belt(overrides, duration):
     sc = load_scene("belt-meander", {"numerics.dl": 0.01, "run.duration": duration, **overrides})
-    res, wall, cpu = _timed(lambda: B.run_belt(sc))
-    return res, wall, cpu
+    return _solve(B.run_belt, sc)
 
 
 def _heel(res):
@@ -93,14 +92,8 @@ def _heel(res):
     return x[: (low[0] + 1 if low.size else x.shape[0])]
 
 
-def _warm():
-    B.run_belt(load_scene("belt-meander", {"numerics.dl": 0.01, "run.duration": 0.05}))
-    B.run_belt(load_scene("belt-meander", {"numerics.dl": 0.01, "run.duration": 0.2, "run.quasi_static": True,
-                                           "numerics.dt": 0.1}))
-
-
 def eps0(args):
-    _warm()
+    warm_numba("der")
     base = {"belt.speed": 0.023, "run.perturbation": 0.0}
     modes = [("full", {}), ("planar", {"run.planar": True})]
     modes += [(f"full dt={dt:g}", {"numerics.dt": dt}) for dt in args.full_dt]
@@ -139,7 +132,7 @@ def eps0(args):
 
 
 def meander(args):
-    _warm()
+    warm_numba("der")
     traces = {}
     modes = [("full dt=0.01", {})]
     modes += [(f"full dt={dt:g}", {"numerics.dt": dt}) for dt in args.full_dt]
@@ -198,7 +191,7 @@ def main(argv=None):
     ap.add_argument("--full-dt", default=None, help="larger time steps [s] of the full (dynamic) run, comma-separated "
                     "(is the saving the quasi-static mode's, or only the larger dt's?)")
     ap.add_argument("--repeat", type=int, default=5, help="cantilever: best of N")
-    ap.add_argument("--out", default=str(HERE / "runs" / "der_shortcuts.json"))
+    ap.add_argument("--out", default=str(runs_dir("der_shortcuts.json")))
     a = ap.parse_args(argv)
     out = {}
     for case in (("cantilever", "eps0", "meander") if a.case == "all" else (a.case,)):
