@@ -46,7 +46,14 @@ import numpy as np
 
 from coilbench.schema import ConfigError
 
-__all__ = ["Calibration", "stack_columns", "segment", "extract_trace", "track_ridge", "TraceExtraction"]
+__all__ = ["Calibration", "BeltMotion", "stack_columns", "segment", "extract_trace", "track_ridge", "TraceExtraction",
+           "isotropic_width", "check_rod_width", "check_column", "video_size", "MAX_ISO_PIXELS", "MIN_ISO_COLUMNS"]
+
+# Memory budget of the extraction: it holds about 30 bytes per pixel of the isotropic space-time image
+# (measured peak resident memory 27-29 B/px), so at most 6.4e7 pixels keeps it under 2 GB.
+MAX_ISO_PIXELS = 64_000_000
+# The narrowest isotropic image the extractor works on [px] (its median background window is >= 7 px).
+MIN_ISO_COLUMNS = 16
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -81,6 +88,51 @@ class Calibration:
             return self.belt_px_per_frame / self.px_per_m
         return self.belt_speed / self.fps
 
+    @property
+    def px_per_frame(self) -> float:
+        """Belt pixels per frame [px/frame]."""
+        return self.metres_per_frame * self.px_per_m
+
+
+def _g(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def isotropic_width(n_frames: int, height: int, calibration: Calibration) -> int:
+    """Columns of the isotropic space-time image (one column = 1/px_per_m of belt) of ``n_frames`` frames
+    ``height`` px high, or ConfigError before any work if it would be narrower than MIN_ISO_COLUMNS or
+    hold more than MAX_ISO_PIXELS pixels. The message names the belt calibration, its unit, the range
+    this video allows and the value received."""
+    col_px = calibration.px_per_frame
+    n = max(int(n_frames), 1)
+    lo = MIN_ISO_COLUMNS / n
+    hi = MAX_ISO_PIXELS / (max(int(height), 1) * n)
+    n_iso = round(n * col_px) if math.isfinite(n * col_px) else math.inf
+    if lo <= col_px <= hi and MIN_ISO_COLUMNS <= n_iso:
+        return int(n_iso)
+    why = (f"{n} frames {height} px high: the isotropic space-time image must be at least {MIN_ISO_COLUMNS} "
+           f"columns wide and hold at most {MAX_ISO_PIXELS:.2g} pixels, about 2 GB of working memory")
+    if calibration.belt_px_per_frame is not None:
+        raise ConfigError(f"belt_px_per_frame: must be in [{_g(lo)}, {_g(hi)}] [px/frame] for this video ({why}), "
+                          f"got {calibration.belt_px_per_frame!r}")
+    c = calibration
+    raise ConfigError(f"belt_speed * px_per_m / fps: must be in [{_g(lo)}, {_g(hi)}] [px/frame] for this video "
+                      f"({why}), got {_g(col_px)} (belt_speed {c.belt_speed!r} m/s, px_per_m {c.px_per_m!r} px/m, "
+                      f"fps {c.fps!r} 1/s)")
+
+
+def check_rod_width(rod_width_px, height: int) -> float:
+    """The rod width [px] as a float in [0.5, height/4], or ConfigError."""
+    hi = max(int(height), 2) / 4
+    try:
+        w = float(rod_width_px)
+    except (TypeError, ValueError):
+        w = float("nan")
+    if not (math.isfinite(w) and 0.5 <= w <= hi):
+        raise ConfigError(f"rod_width_px: must be a finite number in [0.5, {_g(hi)}] [px] (at most a quarter of the "
+                          f"{height} px image height), got {rod_width_px!r}")
+    return w
+
 
 def _positive(name, value, unit, why=None):
     try:
@@ -107,6 +159,25 @@ def _open_capture(path: Path):
         cap.release()
         raise ConfigError(f"video: must be a video file OpenCV can decode, got {str(path)!r} (no frame could be read)")
     return cap, frame
+
+
+def video_size(path) -> tuple[int, int, int]:
+    """(frame count as the container states it (a hint, >= 1), height [px], width [px]) of a video, from its
+    header and first frame; ConfigError if it cannot be read."""
+    import cv2
+    cap, first = _open_capture(Path(path))
+    n = max(int(cap.get(cv2.CAP_PROP_FRAME_COUNT)), 1)
+    cap.release()
+    return n, int(first.shape[0]), int(first.shape[1])
+
+
+def check_column(column, width: int) -> int:
+    """The scan column as an int in [0, width - 1], or ConfigError."""
+    if isinstance(column, bool) or not isinstance(column, (int, np.integer)):
+        raise ConfigError(f"column: must be an integer pixel index [px], got {column!r}")
+    if not (0 <= column < width):
+        raise ConfigError(f"column: must be an integer in [0, {width - 1}] [px] (the frame is {width} px wide), got {column}")
+    return int(column)
 
 
 def _raw_capture(path: Path, ref_bgr: np.ndarray, backend: str):
@@ -143,7 +214,83 @@ def _raw_capture(path: Path, ref_bgr: np.ndarray, backend: str):
     return cap, raw, float(a), float(b)
 
 
-def stack_columns(source, column: int, *, max_frames: int | None = None, raw: bool = True) -> np.ndarray:
+@dataclass(frozen=True, kw_only=True)
+class BeltMotion:
+    """The apparent motion of the moving content of the frames (the belt), measured by phase correlation.
+
+    dx: along the image rows' direction, i.e. across the scan column (+ = towards increasing column)
+    [px/frame]; dy: along the scan column (+ = towards increasing row) [px/frame]; pairs: the frame
+    triples that gave a clear correlation peak (the medians are over them); sampled: the triples tried.
+    """
+    dx: float
+    dy: float
+    pairs: int
+    sampled: int
+
+    @property
+    def seen(self) -> bool:
+        """At least 3 clear measurements and a motion of at least 0.1 px/frame."""
+        return self.pairs >= 3 and math.hypot(self.dx, self.dy) >= 0.1
+
+    @property
+    def along_column(self) -> bool:
+        """The belt moves mostly along the scan column (a line-scan of it sees no pattern)."""
+        return self.seen and abs(self.dy) > abs(self.dx)
+
+
+class _MotionProbe:
+    """Phase correlation of successive frame differences in a window (at most 256 x 256 px) around the
+    scan column, on every ``stride``-th frame triple: the difference of two frames removes what does not
+    move (lighting, the nozzle, the hanging rod), and the shift between two successive differences is
+    the belt's displacement per frame."""
+
+    def __init__(self, shape, column: int, stride: int, max_samples: int = 48):
+        import cv2
+        h, w = shape[:2]
+        cw, ch = min(w, 256), min(h, 256)
+        self.c0 = min(max(column - cw // 2, 0), w - cw)
+        self.r0 = (h - ch) // 2
+        self.cw, self.ch = cw, ch
+        self.stride = max(int(stride), 3)
+        self.max_samples = max_samples
+        self.win = cv2.createHanningWindow((cw, ch), cv2.CV_32F) if cw >= 8 and ch >= 8 else None
+        self.prev: list[np.ndarray] = []
+        self.shifts: list[tuple[float, float]] = []
+        self.sampled = 0
+
+    def add(self, k: int, frame: np.ndarray) -> None:
+        if self.win is None or self.sampled >= self.max_samples or k % self.stride > 2:
+            return
+        c = frame[self.r0:self.r0 + self.ch, self.c0:self.c0 + self.cw]
+        g = c.astype(np.float32) if c.ndim == 2 else c[..., :3].astype(np.float32) @ _BGR
+        if k % self.stride == 0:
+            self.prev = [g]
+            return
+        if len(self.prev) != k % self.stride:
+            return
+        self.prev.append(g)
+        if len(self.prev) < 3:
+            return
+        import cv2
+        self.sampled += 1
+        d1, d2 = self.prev[1] - self.prev[0], self.prev[2] - self.prev[1]
+        self.prev = []
+        if float(np.abs(d1).max()) < 1e-3 or float(np.abs(d2).max()) < 1e-3:
+            return
+        (dx, dy), resp = cv2.phaseCorrelate(d1, d2, self.win)
+        if resp >= 0.05 and math.isfinite(dx) and math.isfinite(dy):
+            self.shifts.append((float(dx), float(dy)))
+
+    def result(self) -> BeltMotion:
+        if not self.shifts:
+            return BeltMotion(dx=0.0, dy=0.0, pairs=0, sampled=self.sampled)
+        a = np.asarray(self.shifts)
+        return BeltMotion(dx=float(np.median(a[:, 0])), dy=float(np.median(a[:, 1])), pairs=len(a),
+                          sampled=self.sampled)
+
+
+def stack_columns(source, column: int, *, max_frames: int | None = None, raw: bool = True,
+                  motion: bool = False):
     """Space-time image (height, n_frames) float32 [grey level] from a video path or an iterable of frames.
 
     column: image column index [px], 0 <= column < frame width. Colour frames are converted to grey
@@ -152,6 +299,8 @@ def stack_columns(source, column: int, *, max_frames: int | None = None, raw: bo
     no colour conversion of the whole frame) when OpenCV's FFmpeg backend allows it and the first frame
     checks out (see :func:`_raw_capture`); False always decodes to BGR. Decoded frames are read into
     one reused buffer, and only the column is copied.
+    motion: also measure the belt's motion in the frames (:class:`BeltMotion`, on up to 48 frame
+    triples spread over the video) and return ``(spacetime, motion)``.
     Raises ConfigError for an unreadable video, an empty source, or a column outside the frame.
     """
     if isinstance(column, bool) or not isinstance(column, (int, np.integer)):
@@ -159,12 +308,16 @@ def stack_columns(source, column: int, *, max_frames: int | None = None, raw: bo
     column = int(column)
 
     def check(w):
-        if not (0 <= column < w):
-            raise ConfigError(f"column: must be an integer in [0, {w - 1}] [px] (the frame is {w} px wide), got {column}")
+        check_column(column, w)
 
     if max_frames is not None and max_frames < 1:
         raise ConfigError(f"max_frames: must be an integer in [1, inf) [frames], got {max_frames!r}")
     limit = max_frames if max_frames is not None else 1 << 62
+    probe = None
+
+    def done(st):
+        return (st, probe.result() if probe is not None else BeltMotion(dx=0.0, dy=0.0, pairs=0, sampled=0)) \
+            if motion else st
 
     if isinstance(source, (str, Path)):
         cap, first = _open_capture(Path(source))
@@ -178,6 +331,9 @@ def stack_columns(source, column: int, *, max_frames: int | None = None, raw: bo
             cap, buf, a, b = rawcap
         else:
             buf, a, b = first, 1.0, 0.0
+        if motion:
+            probe = _MotionProbe(buf.shape, column, max(n_guess, 1) // 48)
+            probe.add(0, buf)
         nch = 1 if buf.ndim == 2 else buf.shape[2]
         out = np.empty((max(n_guess, 16), h) if nch == 1 else (max(n_guess, 16), h, nch), np.uint8)
         out[0] = buf[:, column]
@@ -193,6 +349,8 @@ def stack_columns(source, column: int, *, max_frames: int | None = None, raw: bo
                 if n == len(out):
                     out = np.concatenate([out, np.empty_like(out)])
                 out[n] = buf[:, column]
+                if probe is not None:
+                    probe.add(n, buf)
                 n += 1
         finally:
             cap.release()
@@ -201,7 +359,7 @@ def stack_columns(source, column: int, *, max_frames: int | None = None, raw: bo
         g = cols.astype(np.float32) if nch == 1 else cols[..., :3] @ _BGR
         if a != 1.0 or b != 0.0:
             g = g * np.float32(a) + np.float32(b)
-        return np.ascontiguousarray(g.T)
+        return done(np.ascontiguousarray(g.T))
 
     cols: list[np.ndarray] = []
     for frame in source:
@@ -209,13 +367,17 @@ def stack_columns(source, column: int, *, max_frames: int | None = None, raw: bo
         if frame.ndim not in (2, 3) or frame.size == 0:
             raise ConfigError(f"frames: must be (h, w) or (h, w, 3) images, got shape {frame.shape}")
         check(frame.shape[1])
+        if motion:
+            if probe is None:
+                probe = _MotionProbe(frame.shape, column, 3)
+            probe.add(len(cols), frame)
         c = frame[:, column]
         cols.append(c.copy() if c.ndim == 1 else c[:, :3] @ _BGR)
         if len(cols) >= limit:
             break
     if not cols:
         raise ConfigError("frames: must contain at least one frame, got none")
-    return np.stack(cols, axis=1).astype(np.float32, copy=False)
+    return done(np.stack(cols, axis=1).astype(np.float32, copy=False))
 
 
 def segment(spacetime: np.ndarray, *, rod_width_px: float = 3.0, k_sigma: float = 5.0,
@@ -231,6 +393,7 @@ def segment(spacetime: np.ndarray, *, rod_width_px: float = 3.0, k_sigma: float 
                           f"got shape {img.shape}")
     if polarity not in ("auto", "dark", "bright"):
         raise ConfigError(f"polarity: must be one of 'auto', 'dark', 'bright' [-], got {polarity!r}")
+    rod_width_px = check_rod_width(rod_width_px, img.shape[0])
     k = int(max(7, round(6 * rod_width_px))) | 1
     # background: median over a window much wider than the rod (uint8 median allows large kernels)
     lo, hi = float(img.min()), float(img.max())
@@ -519,11 +682,15 @@ def _splice_skipped(curve: np.ndarray, mask: np.ndarray, sm: np.ndarray, visited
 
 @dataclass(frozen=True, kw_only=True)
 class TraceExtraction:
-    """trace: (n, 2) [m] in the belt frame, in order along the curve. points_per_column: (n_frames,) int.
-    spacetime: the stacked image (height, n_frames). mask: the rod mask. message: what was done."""
+    """trace: (n, 2) [m] in the belt frame, in order along the curve. points_per_column: (n_iso,) int.
+    spacetime: the stacked image (height, n_frames). isotropic: it resampled along the belt to square
+    pixels (height, n_iso) [grey level]: one column is 1/px_per_m of belt, so it is a top view of the
+    pattern at px_per_m (the material that passed the scan column first on the left). mask: the rod
+    mask (height, n_iso). message: what was done."""
     trace: np.ndarray
     points_per_column: np.ndarray
     spacetime: np.ndarray
+    isotropic: np.ndarray
     mask: np.ndarray
     message: str
 
@@ -538,9 +705,10 @@ def extract_trace(spacetime: np.ndarray, calibration: Calibration, *, rod_width_
     if img.ndim != 2 or img.size == 0:
         raise ConfigError(f"spacetime: must be a non-empty (height, n_frames) image [px], got shape {img.shape}")
     ppm = calibration.px_per_m
+    rod_width_px = check_rod_width(rod_width_px, img.shape[0])
     # resample the time axis to isotropic pixels (one column = 1/px_per_m of belt)
-    col_px = calibration.metres_per_frame * ppm          # belt pixels per frame
-    n_iso = max(int(round(img.shape[1] * col_px)), 3)
+    col_px = calibration.px_per_frame
+    n_iso = isotropic_width(img.shape[1], img.shape[0], calibration)
     iso = cv2.resize(img, (n_iso, img.shape[0]), interpolation=cv2.INTER_AREA if col_px < 1 else cv2.INTER_LINEAR)
     mask, strength = segment(iso, rod_width_px=rod_width_px, k_sigma=k_sigma, polarity=polarity)
     # drop specks: connected components much smaller than a rod segment
@@ -575,4 +743,4 @@ def extract_trace(spacetime: np.ndarray, calibration: Calibration, *, rod_width_
     tr = np.column_stack([x, y])
     msg = (f"{img.shape[1]} frames, {n_iso} isotropic columns ({col_px:.3g} belt px/frame), "
            f"{multi} columns with several crossings of the scan line; {method}, {len(curve)} points")
-    return TraceExtraction(trace=tr, points_per_column=counts, spacetime=img, mask=mask, message=msg)
+    return TraceExtraction(trace=tr, points_per_column=counts, spacetime=img, isotropic=iso, mask=mask, message=msg)
