@@ -8,7 +8,12 @@ loop speed against (4.44), thinning and thickening rods), tapers (Fig. 4.13: sig
 case III), tension (Fig. 4.10: case II max tip speed against the handle tension), swivel (case IV
 against III; angular-momentum drift against N), crack (Figs. 4.14/4.17 at N = 800 through the
 backend's figure code; also case II with the loop started at 3/4 of the rod and 7.6 kN, the set-up
-of Figs. 4.12/4.17). Writes OUT/results.json and PNGs; prints each number beside the thesis value.
+of Figs. 4.12/4.17). Convergence in N of the maximum tip speed, with the tip speed near the maximum:
+tip_loop (the whip-loop preset, N = 40 ... 1280, against its closed form seam_speed_max; also the
+seam-speed history against periodic_loop; 10 s), tip_crack (whip-crack, case III, N = 100 ... 1600 to
+7 ms; 1 min), tip_taper (the same with A = 0.95, to 6 ms; 1 min); each prints the observed order from
+three successive N (log2 |d1/d2|). Writes OUT/results.json and PNGs; prints each number beside the
+thesis value.
 """
 from __future__ import annotations
 
@@ -20,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from solvers.whip import (Numerics, PhysicalUnits, Rod, TravellingLoop, loop_energy, periodic_loop, simulate,
-                          speed_fixed_height, stopping_delta)
+from solvers.whip import (Numerics, PhysicalUnits, Rod, TravellingLoop, loop_energy, periodic_loop, seam_speed_max,
+                          simulate, speed_fixed_height, stopping_delta)
 
 U = PhysicalUnits(radius=0.01)
 L = 400.0
@@ -159,7 +164,7 @@ def part_swivel(out: Path) -> dict:
 
 
 def part_crack(out: Path) -> dict:
-    from coilbench.cli import run_scene
+    from coilbench.runner import run_scene
     from coilbench.scene import load_scene
     res = {}
     for name, sets in (("whip-crack", {}), ("whip-crack-A095", {"whip.taper": 0.95}),
@@ -167,18 +172,81 @@ def part_crack(out: Path) -> dict:
                                               "run.duration": 0.012})):
         sc = load_scene("whip-crack", sets)
         t0 = time.perf_counter()
-        s = run_scene(sc, "whip", out / name, quiet=True)
+        s = run_scene(sc, "whip", out / name, quiet=True).summary
         res[name] = {**s["metrics"], "wall_s": time.perf_counter() - t0, "status": s["status"]}
         print(f"  {name}: sigma {s['metrics']['sigma']:.3f}, max tip {s['metrics']['max_tip_speed_m_s']:.0f} m/s at "
               f"{s['metrics']['time_of_max_tip_speed_s'] * 1e3:.2f} ms, drift {s['metrics']['energy_drift_rel']:.1e}")
     return res
 
 
+def _orders(vals):
+    """log2(|m1 - m0| / |m2 - m1|) for each three successive values (ladder ratio 2)."""
+    return [math.log2(abs(b - a) / abs(c - b)) if c != b and b != a else math.nan
+            for a, b, c in zip(vals, vals[1:], vals[2:])]
+
+
+def part_tip_loop(out: Path) -> dict:
+    Ld, gam, c, s0, T = 80.0, 4.0, 0.5, 40.0, 22.0
+    exact, t_ex = seam_speed_max(T, speed=c, gamma=gam, center=s0, period=Ld)
+    rows = []
+    for N in (40, 80, 160, 320, 640, 1280):
+        r = simulate(rod=Rod(length=Ld), case="I", duration=T, initial=TravellingLoop(speed=c, gamma=gam, center=s0),
+                     numerics=Numerics(n_segments=N), n_frames=0)
+        ex = periodic_loop(np.zeros_like(r["t_half"]), r["t_half"], speed=c, gamma=gam, center=s0, period=Ld)
+        hist = float(np.max(np.abs(r["tip_speed"] - np.hypot(ex["vx"], ex["vy"]))))
+        rows.append({"N": N, "max_tip_speed": r.max_tip_speed, "max_sampled": float(r["tip_speed"].max()),
+                     "t_max": r.time_of_max_tip_speed, "rel_error": abs(r.max_tip_speed - exact) / exact,
+                     "history_error": hist})
+    for i, row in enumerate(rows):
+        row["order"] = math.log2(rows[i - 1]["rel_error"] / row["rel_error"]) if i else math.nan
+        row["history_order"] = math.log2(rows[i - 1]["history_error"] / row["history_error"]) if i else math.nan
+        print(f"  loop N={row['N']:5d}: max tip {row['max_tip_speed']:.7e} (exact {exact:.7e} at t = {t_ex:g}), "
+              f"error {row['rel_error']:.2e}, order {row['order']:.2f}; half-level samples' max "
+              f"{row['max_sampled']:.7e}; history error {row['history_error']:.2e} (order {row['history_order']:.2f})")
+    return {"exact": exact, "t_exact": t_ex, "rows": rows}
+
+
+def _free_tip(taper: float, seconds: float, Ns=(100, 200, 400, 800, 1600)) -> dict:
+    """Case III from the whip-crack loop, run to ``seconds`` (past the maximum), at each N."""
+    rows = []
+    for N in Ns:
+        t0 = time.perf_counter()
+        r = simulate(rod=Rod(length=L, taper=taper), case="III", duration=U.to_scaled_time(seconds),
+                     initial=WHIP_LOOP, numerics=Numerics(n_segments=N), n_frames=0)
+        v, th = r["tip_speed"], r["t_half"]
+        k = int(np.argmax(v))
+        win = slice(max(k - 3, 0), k + 4)
+        rows.append({"N": N, "status": r.status.value, "max_tip_speed": r.max_tip_speed,
+                     "max_tip_m_s": float(U.to_m_s(r.max_tip_speed)), "t_max_ms": float(U.to_seconds(r.time_of_max_tip_speed)) * 1e3,
+                     "energy_drift_rel": r.energy_drift_rel, "wall_s": time.perf_counter() - t0,
+                     "near_max_t": th[win].tolist(), "near_max_v": v[win].tolist(),
+                     # the width of the peak: time the tip speed spends above 90 % of its maximum
+                     "width_90": float(np.sum(v > 0.9 * v.max()) * (th[1] - th[0]))})
+    orders = _orders([r["max_tip_speed"] for r in rows])
+    for i, row in enumerate(rows):
+        row["order"] = orders[i - 2] if i >= 2 else math.nan
+        print(f"  A={taper:g} N={row['N']:5d}: max tip {row['max_tip_speed']:.6f} c0 ({row['max_tip_m_s']:.2f} m/s) at "
+              f"{row['t_max_ms']:.4f} ms, observed order {row['order']:.2f}, peak width (>90 %) {row['width_90']:.2f} "
+              f"time units, drift {row['energy_drift_rel']:.1e}, {row['wall_s']:.1f} s")
+        print("      samples near the max: " + ", ".join(f"{t:.2f}:{x:.5f}" for t, x in zip(row["near_max_t"], row["near_max_v"])))
+    return {"taper": taper, "rows": rows}
+
+
+def part_tip_crack(out: Path) -> dict:
+    return _free_tip(0.0, 0.007)
+
+
+def part_tip_taper(out: Path) -> dict:
+    return _free_tip(0.95, 0.006)
+
+
 PARTS = {"loop": part_loop, "taper": part_taper, "tapers": part_tapers, "tension": part_tension,
-         "swivel": part_swivel, "crack": part_crack}
+         "swivel": part_swivel, "crack": part_crack, "tip_loop": part_tip_loop, "tip_crack": part_tip_crack,
+         "tip_taper": part_tip_taper}
 
 
 def main() -> None:
+    from coilbench.paths import write_text
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="runs/whip-reproduce")
     ap.add_argument("--only", nargs="*", choices=list(PARTS))
@@ -192,7 +260,7 @@ def main() -> None:
         t0 = time.perf_counter()
         results[name] = PARTS[name](out)
         results[name + "_wall_s"] = time.perf_counter() - t0
-        f.write_text(json.dumps(results, indent=2, default=float) + "\n")
+        write_text(f, json.dumps(results, indent=2, default=float) + "\n")
     print(f"written {f}")
 
 
