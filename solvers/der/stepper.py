@@ -35,6 +35,7 @@ class StepReport:
     cuts: int = 0
     residual: float = 0.0
     message: str = ""
+    reactions: "Reactions | None" = None   # set by solve_static when it converged
 
 
 class Constraints:
@@ -80,6 +81,12 @@ class Constraints:
         self.fix_node(rod, 0)
         self.fix_node(rod, 1)
         self.fix_edge(rod, 0)
+
+    def clamp_end(self, rod: Rod) -> None:
+        """Clamp the last edge: nodes n-2, n-1 and theta_{n-2} fixed where they are."""
+        self.fix_node(rod, rod.n_nodes - 2)
+        self.fix_node(rod, rod.n_nodes - 1)
+        self.fix_edge(rod, rod.n_edges - 1)
 
     def release(self, idx) -> None:
         self.fixed[idx] = False
@@ -403,13 +410,18 @@ def solve_static(rod: Rod, *, constraints: Constraints, env: Environment, settin
                  loads: Loads | None = None, load_steps: int = 1, continue_rest_curvature: bool = False) -> StepReport:
     """Static equilibrium grad E = f_ext by Newton with load continuation (load_steps increments of the
     loads and gravity, and of the rest curvatures if continue_rest_curvature) and a backtracking line
-    search on the residual. Velocities are set to zero."""
+    search on the residual. Gravity is env.gravity (Environment's default is 9.81 m/s^2: pass
+    Environment(gravity=0.0) for none). Velocities are set to zero; when converged, StepReport.reactions holds
+    the constraints' :class:`Reactions`."""
     k1_full, k2_full = rod.kappa1_rest.copy(), rod.kappa2_rest.copy()
     try:
-        return _solve_static(rod, constraints, env, settings, loads, load_steps,
-                             (k1_full, k2_full) if continue_rest_curvature else None)
+        rep = _solve_static(rod, constraints, env, settings, loads, load_steps,
+                            (k1_full, k2_full) if continue_rest_curvature else None)
     finally:
         rod.kappa1_rest, rod.kappa2_rest = k1_full, k2_full
+    if rep.status is StepStatus.CONVERGED:
+        rep.reactions = reactions(rod, constraints=constraints, env=env, loads=loads, twist=settings.twist)
+    return rep
 
 
 def _step_cap(dq, free, *, cap_x: float, cap_theta: float) -> float:
@@ -499,6 +511,42 @@ def _solve_static(rod, constraints, env, settings, loads, load_steps, rest_full)
         _evaluate(rod, q, w, GJ, False, loads, lam)
         _commit(rod, q, np.zeros_like(q), w)
     return StepReport(StepStatus.CONVERGED, total, 0, res, "")
+
+
+@dataclass
+class Reactions:
+    """What the constraints exert on the rod at a static equilibrium (grad E = f_ext + reactions).
+
+    force (n_nodes, 3) [N] on each node's constrained components (0 on free ones); torque (n_edges,) [N m] about
+    each edge's tangent where its angle is fixed (0 where free). The rod exerts the opposite on its supports."""
+    force: np.ndarray
+    torque: np.ndarray
+
+    def resultant(self, rod: Rod, nodes, edges, about) -> tuple[np.ndarray, np.ndarray]:
+        """(force (3,) [N], moment (3,) [N m] about the point about (3,) [m]) of the reactions at the nodes
+        and edges given (a clamp: its two nodes and its edge), the edge torques along the edges' tangents."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        edges = np.asarray(edges, dtype=np.int64)
+        f = self.force[nodes]
+        moment = np.cross(rod.x[nodes] - np.asarray(about, dtype=float), f).sum(axis=0)
+        moment = moment + (self.torque[edges, None] * rod.tangent[edges]).sum(axis=0)
+        return f.sum(axis=0), moment
+
+
+def reactions(rod: Rod, *, constraints: Constraints, env: Environment, loads: Loads | None = None,
+              twist: bool = True) -> Reactions:
+    """The reactions of constraints at the rod's present state, taken as a static equilibrium: grad E - f_ext
+    (gravity of env, loads and end moments) on the constrained DOFs. Exact at a converged :func:`solve_static`;
+    for a moving rod the inertial and damping forces are not included."""
+    if constraints.fixed.shape[0] != rod.n_dofs:
+        raise DERParameterError(f"constraints: must cover n_dofs = {rod.n_dofs} DOFs [-], "
+                                f"got {constraints.fixed.shape[0]}")
+    w = _Work(rod, np.ones(rod.n_dofs, dtype=bool))
+    _evaluate(rod, rod.q(), w, rod.material.GJ if twist else 0.0, False, loads, 1.0)
+    r = np.where(constraints.fixed, w.grad - (loads or Loads()).vector(rod, env), 0.0)
+    if not twist:
+        r[3::4] = 0.0   # without twist energy the held angles carry no torque
+    return Reactions(force=np.column_stack([r[0::4], r[1::4], r[2::4]]), torque=r[3::4].copy())
 
 
 def elastic_gradient(rod: Rod, twist: bool = True) -> np.ndarray:
