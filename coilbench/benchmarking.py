@@ -12,11 +12,14 @@ Numba
     warm_numba(*solvers) compile (or load from the cache) the kernels of 'der' and/or 'whip' before timing
     warmed_belt_simulation(preset, overrides)   a DER belt simulation ready to be timed step by step
 Timing (CPU and wall side by side, both in seconds)
-    Stopwatch            ``with Stopwatch() as sw: ...`` then ``sw.cpu_s``, ``sw.wall_s``
+    Stopwatch            ``with Stopwatch() as sw: ...`` then ``sw.cpu_s``, ``sw.wall_s`` (or start()/stop())
     timed(fn, *a, **kw)  (result, cpu_s, wall_s)
 Tables
     fmt(value, nd)       one cell: None -> "-", floats to ``nd`` significant digits, lists in brackets
     markdown_table(header, rows, nd)   a GitHub-markdown table (text, final newline)
+Peer benchmarks (several solvers on one problem at a ladder of resolutions)
+    peer_ladder(runners, levels, error)      every contestant at every level, failures kept as rows
+    peer_cost_summary(rows, accuracies)      the table, and the cheapest level within each accuracy
 
 CPU time is :func:`time.process_time` (every thread of this process), wall time :func:`time.perf_counter`.
 """
@@ -29,7 +32,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 __all__ = ["repo_root", "runs_dir", "cable_python", "single_thread", "warm_numba", "warmed_belt_simulation",
-           "Stopwatch", "timed", "fmt", "markdown_table"]
+           "Stopwatch", "timed", "fmt", "markdown_table", "peer_ladder", "peer_cost_summary"]
 
 _THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
@@ -110,15 +113,24 @@ def warmed_belt_simulation(preset: str, overrides: dict | None = None):
 
 class Stopwatch:
     """CPU and wall time [s] of a block, measured side by side: ``with Stopwatch() as sw: ...``; then
-    ``sw.cpu_s``, ``sw.wall_s`` (while the block runs: the time so far)."""
+    ``sw.cpu_s``, ``sw.wall_s`` (while the block runs: the time so far). Without a block:
+    ``sw = Stopwatch().start()`` ... ``cpu_s, wall_s = sw.stop()``."""
 
-    def __enter__(self) -> "Stopwatch":
+    def start(self) -> "Stopwatch":
         self._c0, self._w0 = time.process_time(), time.perf_counter()
         self._cpu = self._wall = None
         return self
 
-    def __exit__(self, *exc) -> None:
+    def stop(self) -> tuple[float, float]:
+        """(cpu_s, wall_s) since :meth:`start`."""
         self._cpu, self._wall = time.process_time() - self._c0, time.perf_counter() - self._w0
+        return self._cpu, self._wall
+
+    def __enter__(self) -> "Stopwatch":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
 
     @property
     def cpu_s(self) -> float:
@@ -174,3 +186,60 @@ def markdown_table(header: Sequence[str], rows: Iterable[Sequence], nd: int = 3)
             raise ValueError(f"markdown_table: a row has {len(cells)} cells, the header {len(header)}")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------------------------- peer ladders
+
+def peer_ladder(runners: dict[str, Callable[[int], dict]], levels: Sequence[int],
+                error: Callable[[dict], float], *, log: Callable[[str], None] | None = print) -> list[dict]:
+    """Run each contestant (name -> ``runner(n)``) at each resolution ``n`` of ``levels`` (segments), in order.
+
+    A runner returns a dict with status ('ok' or else), message, cpu_s, wall_s [s] and what ``error(row)``
+    needs; its exception becomes a row with status 'failed' (a contestant's failure is a result, not a crash).
+    Each row gets ``peer``, ``n_segments`` and ``tip_error_over_L`` = error(row) for an 'ok' row, else NaN."""
+    import math
+    import traceback
+    rows = []
+    for name, runner in runners.items():
+        for n in levels:
+            try:
+                r = runner(n)
+            except Exception as exc:
+                r = {"status": "failed", "message": f"{type(exc).__name__}: {exc}", "cpu_s": math.nan,
+                     "wall_s": math.nan, "tip": [math.nan] * 2, "traceback": traceback.format_exc()}
+            r["tip_error_over_L"] = float(error(r)) if r["status"] == "ok" else math.nan
+            r.update(peer=name, n_segments=n)
+            rows.append(r)
+            if log:
+                log(f"{name:10s} N={n:4d} {r['status']:8s} cpu {r['cpu_s']:.3g} s wall {r['wall_s']:.3g} s "
+                    f"tip err/L {r['tip_error_over_L']:.3g}  ({r['message'][:120]})")
+    return rows
+
+
+PEER_TABLE_HEADER = ["peer", "N", "status", "CPU [s]", "wall [s]", "tip error / L", "note"]
+
+
+def peer_cost_summary(rows: list[dict], accuracies: Sequence[float], *, reference: str = "der") -> tuple[str, dict]:
+    """The rows of :func:`peer_ladder` as a markdown table, then, for each accuracy target [fraction of L], the
+    cheapest level (CPU) of each peer within it and its CPU ratio to the ``reference`` peer's.
+    Returns (markdown text, {accuracy: {peer: {n, cpu_s} or None}})."""
+    peers = list(dict.fromkeys(r["peer"] for r in rows))
+    text = markdown_table(PEER_TABLE_HEADER, [[r["peer"], r["n_segments"], r["status"], r["cpu_s"], r["wall_s"],
+                                               r["tip_error_over_L"], r["message"][:150]] for r in rows])
+    lines, cost = [], {}
+    for acc in accuracies:
+        lines += ["", f"Cost to reach tip error <= {acc:g} L (cheapest level, CPU):"]
+        best = {}
+        for name in peers:
+            ok = [r for r in rows if r["peer"] == name and r["tip_error_over_L"] <= acc]
+            best[name] = min(ok, key=lambda r: r["cpu_s"]) if ok else None
+        ref = best.get(reference)
+        for name, b in best.items():
+            if b is None:
+                lines.append(f"- {name}: not reached at any level")
+            else:
+                ratio = (f", {b['cpu_s'] / ref['cpu_s']:.3g} x the {reference.upper()}'s CPU time"
+                         if ref is not None and name != reference else "")
+                lines.append(f"- {name}: N = {b['n_segments']}, {b['cpu_s']:.3g} s CPU ({b['wall_s']:.3g} s wall){ratio}")
+        cost[str(acc)] = {k: (None if v is None else {"n": v["n_segments"], "cpu_s": v["cpu_s"]}) for k, v in best.items()}
+    return text + "\n".join(lines) + "\n", cost

@@ -197,3 +197,29 @@ def test_figure_all_bad_input(toy_store, tmp_path, capsys, argv, words):
 def test_figure_out_dir_needs_all(toy_store, tmp_path, capsys):
     rc = main(["figure", "coil-radius", "--store", str(toy_store), "--out-dir", str(tmp_path)])
     assert rc == 2 and "--out-dir: only used with --all" in capsys.readouterr().err
+
+
+def test_peer_ladder_keeps_failures_and_the_cost_summary_picks_the_cheapest_level_within_each_accuracy():
+    import math
+
+    from coilbench.benchmarking import peer_cost_summary, peer_ladder
+    err = {"der": {10: 0.05, 20: 0.004}, "other": {10: 0.2, 20: 0.008}}
+    cpu = {"der": {10: 1.0, 20: 2.0}, "other": {10: 3.0, 20: 10.0}}
+
+    def runner(name):
+        def run(n):
+            if name == "broken":
+                raise RuntimeError("no convergence")
+            return {"status": "ok", "message": "m|n", "cpu_s": cpu[name][n], "wall_s": 2 * cpu[name][n],
+                    "err": err[name][n]}
+        return run
+    rows = peer_ladder({k: runner(k) for k in ("der", "other", "broken")}, [10, 20], lambda r: r["err"], log=None)
+    assert [(r["peer"], r["n_segments"], r["status"]) for r in rows] == [
+        ("der", 10, "ok"), ("der", 20, "ok"), ("other", 10, "ok"), ("other", 20, "ok"),
+        ("broken", 10, "failed"), ("broken", 20, "failed")]
+    assert math.isnan(rows[-1]["tip_error_over_L"]) and "RuntimeError: no convergence" in rows[-1]["message"]
+    text, cost = peer_cost_summary(rows, [0.1, 0.005])
+    assert cost["0.1"] == {"der": {"n": 10, "cpu_s": 1.0}, "other": {"n": 20, "cpu_s": 10.0}, "broken": None}
+    assert cost["0.005"] == {"der": {"n": 20, "cpu_s": 2.0}, "other": None, "broken": None}
+    assert "- other: N = 20, 10 s CPU (20 s wall), 10 x the DER's CPU time" in text
+    assert "| der | 10 | ok | 1 | 2 | 0.05 | m/n |" in text and "- broken: not reached at any level" in text

@@ -28,12 +28,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+from coilbench.benchmarking import Stopwatch, fmt, markdown_table, runs_dir
 
 PAPER = {"meander": "meandering", "stretched": "stretched coiling", "alternating": "alternating loops",
          "translated": "translated coiling"}
@@ -61,7 +60,7 @@ def run_dir(out: Path, point: str, seed: int, dl: float, dt: float) -> Path:
 
 def ensure_run(scene, d: Path, *, allow_run: bool) -> dict | None:
     """The summary of the run in d: reused if it has the same parameters, else run (unless not allowed)."""
-    from coilbench.cli import run_scene
+    from coilbench.runner import run_scene
     f = d / "summary.json"
     if f.is_file():
         s = json.loads(f.read_text())
@@ -70,9 +69,9 @@ def ensure_run(scene, d: Path, *, allow_run: bool) -> dict | None:
             return s
     if not allow_run:
         return None
-    t0 = time.perf_counter()
-    s = run_scene(scene, "der", d, quiet=True)
-    print(f"  ran {d.name}: status {s['status']}, {time.perf_counter() - t0:.0f} s wall", flush=True)
+    with Stopwatch() as sw:
+        s = run_scene(scene, "der", d, quiet=True).summary
+    print(f"  ran {d.name}: status {s['status']}, {sw.wall_s:.0f} s wall, {sw.cpu_s:.0f} s CPU", flush=True)
     return s
 
 
@@ -112,24 +111,18 @@ def analyse(d: Path, *, skip: float, step: float) -> dict:
             "trace": str(d / "trace.csv")}
 
 
-def _fmt(v):
-    if v is None:
-        return "-"
-    return f"{v:.3g}" if isinstance(v, float) else str(v)
+REPORT_FEATURES = ("loop_count", "loop_alternation", "crossings_per_loop", "side_consistency", "straight_gap_bar",
+                   "loop_length_bar", "amplitude_bar", "wavelength_bar", "meander_r2")
 
 
 def write_report(rows: list[dict], out: Path, *, skip: float) -> None:
+    header = ["point", "run", "eps", "trace [L_gb]", "paper", "got", "confidence", "rule", "loops", "alt", "x/loop",
+              "side", "gap", "loop len", "A", "lambda", "R^2"]
+    cells = [[POINT_ID[r["point"]], r["run"], f"{r['epsilon']:.2f}", f"{r['deposited_bar']:.0f}", PAPER[r["point"]],
+              ("**" + r["label"] + "**") if r["label"] != PAPER[r["point"]] else r["label"],
+              f"{r['confidence']:.2f}", r["rule"]] + [r["features"][k] for k in REPORT_FEATURES] for r in rows]
     lines = [f"# Fig. 3B points with the DER: label of the trace after the first {skip:g} L_gb", "",
-             "| point | run | eps | trace [L_gb] | paper | got | confidence | rule | loops | alt | x/loop | side | "
-             "gap | loop len | A | lambda | R^2 |", "|" + "---|" * 17]
-    for r in rows:
-        f = r["features"]
-        lines.append("| " + " | ".join([POINT_ID[r["point"]], r["run"], f"{r['epsilon']:.2f}", f"{r['deposited_bar']:.0f}",
-                                         PAPER[r["point"]], ("**" + r["label"] + "**") if r["label"] != PAPER[r["point"]] else r["label"],
-                                         f"{r['confidence']:.2f}", r["rule"]] +
-                                        [_fmt(f[k]) for k in ("loop_count", "loop_alternation", "crossings_per_loop", "side_consistency",
-                                                              "straight_gap_bar", "loop_length_bar", "amplitude_bar", "wavelength_bar",
-                                                              "meander_r2")]) + " |")
+             markdown_table(header, cells).rstrip("\n")]
     lines += ["", f"Label of the part from {skip:g} L_gb to E L_gb (E: label), and the E from which it stays at the final label:", ""]
     for r in rows:
         lines.append(f"* {r['run']}: " + ", ".join(f"{e:g}: {lab}" for e, lab in r["windows"]) +
@@ -172,7 +165,7 @@ def main() -> None:
                     "(default per point: " + ", ".join(f"{k} {v:g}" for k, v in DEPOSITED.items()) + ")")
     ap.add_argument("--skip", type=float, default=30.0, help="start-up discarded before classifying [L_gb]")
     ap.add_argument("--step", type=float, default=10.0, help="step of the growing-part series [L_gb]")
-    ap.add_argument("--out", type=Path, default=ROOT / "runs" / "fig3b")
+    ap.add_argument("--out", type=Path, default=runs_dir("fig3b"))
     ap.add_argument("--no-run", action="store_true", help="only classify run folders that exist")
     ap.add_argument("--report-dir", type=Path, default=None, help="where report.md/json and the PNG go (default OUT)")
     args = ap.parse_args()
@@ -195,7 +188,7 @@ def main() -> None:
                 f = r["features"]
                 print(f"{POINT_ID[point]:>3} {r['run']:<32} eps {r['epsilon']:.2f}  {r['deposited_bar']:5.1f} L_gb  paper "
                       f"'{PAPER[point]}'  got '{r['label']}' ({r['confidence']:.2f}, rule {r['rule']})", flush=True)
-                print("      " + ", ".join(f"{k} {_fmt(v)}" for k, v in f.items() if v is not None))
+                print("      " + ", ".join(f"{k} {fmt(v)}" for k, v in f.items() if v is not None))
                 print("      growing part: " + ", ".join(f"{e:g}:{lab}" for e, lab in r["windows"]) +
                       f" (settled from {r['label_settled_at_bar']:g} L_gb)")
     if rows:

@@ -21,19 +21,20 @@ Contestants, each at a ladder of resolutions (segments N), cost = process CPU ti
     * MuJoCo 4 (coilbench.backends.mujoco4 on the cantilever scene: dynamic relaxation, settings derived by
       coilbench.mujoco).
 The cost to reach each stated accuracy is the cheapest level whose tip error is within it. Ratios are
-printed against the DER (CPU time; the wall time is reported beside it). The DER's numba kernels are
-loaded by a warm-up solve that is not charged to any level. Writes OUT/peers_cantilever.md and .json.
+printed against the DER (CPU time; the wall time is reported beside it). Each contestant runs once before the
+ladder (numba compilation of the DER and of PyElastica, imports), not charged to any level. Writes
+OUT/peers_cantilever.md and .json.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import math
-import time
-import traceback
 from pathlib import Path
 
 import numpy as np
+
+from coilbench.benchmarking import Stopwatch, peer_cost_summary, peer_ladder
 
 L, E, R0, RHO, NU, G = 1.0, 1.3e6, 1.6e-3, 1180.0, 0.5, 9.81
 A = math.pi * R0 ** 2
@@ -52,9 +53,9 @@ def run_der(n: int) -> dict:
     from coilbench.scene import load_scene
     sc = load_scene("cantilever", {"rod.length": L, "rod.radius": R0, "rod.young": E, "rod.density": RHO,
                                    "rod.poisson": NU, "numerics.dl": L / (n - 0.5)})
-    c0, w0 = time.process_time(), time.perf_counter()
+    sw = Stopwatch().start()
     r = run_cantilever(sc)
-    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    cpu, wall = sw.stop()
     tip = r.positions[-1]
     return {"status": r.status.value, "message": r.message, "cpu_s": cpu, "wall_s": wall,
             "tip": [float(tip[0]), float(tip[2])]}
@@ -81,9 +82,9 @@ def run_pyelastica(n: int, t_end: float, damping: float) -> dict:
     sim.dampen(rod).using(ea.AnalyticalLinearDamper, uniform_damping_constant=damping, time_step=dt)
     sim.finalize()
     steps = int(math.ceil(t_end / dt))
-    c0, w0 = time.process_time(), time.perf_counter()
+    sw = Stopwatch().start()
     ea.integrate(ea.PositionVerlet(), sim, t_end, steps, progress_bar=False)
-    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    cpu, wall = sw.stop()
     tip = rod.position_collection[:, -1]
     ok = bool(np.all(np.isfinite(rod.position_collection)))
     return {"status": "ok" if ok else "diverged", "message": f"{steps} steps of {dt:.3g} s", "cpu_s": cpu,
@@ -97,37 +98,13 @@ def run_mujoco(n: int, t_end: float, damping: float) -> dict:
     sc = load_scene("cantilever", {"rod.length": L, "rod.radius": R0, "rod.young": E, "rod.density": RHO,
                                    "rod.poisson": NU, "numerics.dl": L / n, "run.duration": t_end,
                                    "run.damping": damping})
-    c0, w0 = time.process_time(), time.perf_counter()
+    sw = Stopwatch().start()
     r = run_cantilever(derive_settings(sc))
-    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    cpu, wall = sw.stop()
     return {"status": "ok" if r["finite"] else "diverged", "message": f"settled={r['settled']}, {r['steps']} steps",
             "cpu_s": cpu, "wall_s": wall, "tip": [r["tip_x_m"], -r["tip_deflection_m"]]}
 
 
-
-def cost_summary(rows: list[dict], peers, accs, lines: list[str]) -> dict:
-    """Append the per-level table and, for each accuracy target acc [fraction of L], the cheapest level (CPU)
-    of each peer that reaches it, with its ratio to the DER's, to ``lines``; return {acc: {peer: {n, cpu_s}}}.
-    Shared by peers_cantilever.py and peers_floor.py."""
-    for r in rows:
-        lines.append(f"| {r['peer']} | {r['n_segments']} | {r['status']} | {r['cpu_s']:.3g} | {r['wall_s']:.3g} | "
-                     f"{r['tip_error_over_L']:.3g} | {r['message'][:150].replace('|', '/')} |")
-    cost = {}
-    for acc in accs:
-        lines += ["", f"Cost to reach tip error <= {acc:g} L (cheapest level, CPU):"]
-        best = {}
-        for name in peers:
-            ok = [r for r in rows if r["peer"] == name and r["tip_error_over_L"] <= acc]
-            best[name] = min(ok, key=lambda r: r["cpu_s"]) if ok else None
-        d = best.get("der")
-        for name, b in best.items():
-            if b is None:
-                lines.append(f"- {name}: not reached at any level")
-            else:
-                ratio = f", {b['cpu_s'] / d['cpu_s']:.3g} x the DER's CPU time" if d is not None and name != "der" else ""
-                lines.append(f"- {name}: N = {b['n_segments']}, {b['cpu_s']:.3g} s CPU ({b['wall_s']:.3g} s wall){ratio}")
-        cost[str(acc)] = {k: (None if v is None else {"n": v["n_segments"], "cpu_s": v["cpu_s"]}) for k, v in best.items()}
-    return cost
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -152,35 +129,25 @@ def main() -> int:
     t_relax = 0.5 * a.t_relax if a.quick else a.t_relax
     ref = reference_tip()
     print(f"reference tip (extensible elastica BVP): x = {ref[0]:.6f} m, z = {ref[1]:.6f} m")
-    rows = []
     fns = {"der": run_der, "pyelastica": lambda n: run_pyelastica(n, t_relax, a.damping),
            "mujoco4": lambda n: run_mujoco(n, t_relax, a.damping)}
-    if "der" in peers:
-        run_der(10)   # numba kernels: compile / load the cache, not charged to any level
-    for name in peers:
-        fn = fns[name]
-        for n in ns:
-            try:
-                r = fn(n)
-            except Exception as exc:  # a contestant's failure is a result, not a crash of the benchmark
-                r = {"status": "failed", "message": f"{type(exc).__name__}: {exc}", "cpu_s": float("nan"),
-                     "wall_s": float("nan"), "tip": [float("nan")] * 2, "traceback": traceback.format_exc()}
-            tip = np.array(r["tip"])
-            r["tip_error_over_L"] = float(np.linalg.norm(tip - ref) / L) if r["status"] == "ok" else float("nan")
-            r.update(peer=name, n_segments=n)
-            rows.append(r)
-            print(f"{name:10s} N={n:4d} {r['status']:8s} cpu {r['cpu_s']:.3g} s wall {r['wall_s']:.3g} s tip err/L {r['tip_error_over_L']:.3g}"
-                  f"  ({r['message'][:120]})", flush=True)
-    lines = [f"# Peers: hanging cantilever (1 m, E = 1.3 MPa, r0 = 1.6 mm, rho = 1180 kg/m^3)", "",
-             f"Reference tip (extensible elastica BVP): ({ref[0]:.6f}, {ref[1]:.6f}) m. "
-             f"Dynamic relaxation: {t_relax:g} s at damping {a.damping:g} 1/s.", "",
-             "| peer | N | status | CPU [s] | wall [s] | tip error / L | note |", "|---|---|---|---|---|---|---|"]
-    cost = cost_summary(rows, peers, accs, lines)
+    # each contestant's own solve once, small: numba compilation (the DER's and PyElastica's: kernel
+    # specialisations depend on the constraints used) and imports are not charged to any level
+    warm = {"der": lambda: run_der(10), "pyelastica": lambda: run_pyelastica(10, 1e-4, a.damping),
+            "mujoco4": lambda: run_mujoco(10, 1e-3, a.damping)}
+    for p in peers:
+        warm[p]()
+    rows = peer_ladder({p: fns[p] for p in peers}, ns, lambda r: np.linalg.norm(np.array(r["tip"]) - ref) / L,
+                       log=lambda line: print(line, flush=True))
+    table, cost = peer_cost_summary(rows, accs)
+    text = (f"# Peers: hanging cantilever (1 m, E = 1.3 MPa, r0 = 1.6 mm, rho = 1180 kg/m^3)\n\n"
+            f"Reference tip (extensible elastica BVP): ({ref[0]:.6f}, {ref[1]:.6f}) m. "
+            f"Dynamic relaxation: {t_relax:g} s at damping {a.damping:g} 1/s.\n\n" + table)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "peers_cantilever.md").write_text("\n".join(lines) + "\n")
+    (out / "peers_cantilever.md").write_text(text)
     (out / "peers_cantilever.json").write_text(json.dumps({"reference_tip": ref.tolist(), "rows": rows, "cost": cost}, indent=2))
-    print("\n".join(lines))
+    print(text, end="")
     return 0
 
 

@@ -37,20 +37,19 @@ wall time, on a shared machine less steady):
       edge pinned, a plane with condim 1 (frictionless), slide-joint damping at the same uniform rate,
       dynamic relaxation for --t-relax seconds at the timestep T_gb / 20 (coilbench's rule for belt scenes).
 The cost to reach an accuracy is that of the cheapest level within it. Ratios are printed against the
-DER. Writes OUT/peers_floor.md and .json.
+DER. Each contestant runs once before the ladder (numba compilation, imports), not charged to any level.
+Writes OUT/peers_floor.md and .json.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import math
-import time
-import traceback
 from pathlib import Path
 
 import numpy as np
 
-from peers_cantilever import cost_summary  # tools/ is on sys.path when run as a script
+from coilbench.benchmarking import Stopwatch, peer_cost_summary, peer_ladder
 
 L, E, R0, RHO, NU, G = 1.0, 1.3e6, 1.6e-3, 1180.0, 0.5, 9.81
 H = 0.3
@@ -131,7 +130,7 @@ def run_der(n: int, max_rounds: int = 40) -> dict:
     mat = RodMaterial(radius=R0, density=RHO, young=E, poisson=NU)
     dl = L / (n - 0.5)                               # clamp edge straddles the clamp point (as the cantilever)
     s = (np.arange(n + 1) - 0.5) * dl
-    c0, w0 = time.process_time(), time.perf_counter()
+    sw = Stopwatch().start()
     rod = Rod(initial_curve(s), material=mat, d1=np.tile([0.0, 1.0, 0.0], (n, 1)), l_rest=np.full(n, dl))
     env = Environment(gravity=G)
     loads = Loads()
@@ -161,7 +160,7 @@ def run_der(n: int, max_rounds: int = 40) -> dict:
         on_floor.update(below)
     else:
         status, msg = "diverged", f"active set not settled in {max_rounds} rounds"
-    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    cpu, wall = sw.stop()
     return {"status": status, "message": msg or f"{rounds} active-set rounds, {iters} Newton iterations, "
             f"{len(on_floor)} nodes on the floor", "cpu_s": cpu, "wall_s": wall,
             "tip": tip_in_plane(rod.x[-1]).tolist()}
@@ -182,7 +181,7 @@ def run_pyelastica(n: int, t_end: float, damping: float) -> dict:
     class Sim(ea.BaseSystemCollection, ea.Constraints, ea.Forcing, ea.Damping, ea.Contact):
         pass
 
-    c0, w0 = time.process_time(), time.perf_counter()
+    sw = Stopwatch().start()
     dl = L / n
     pts = initial_curve(np.arange(n + 1) * dl)
     sim = Sim()
@@ -204,7 +203,7 @@ def run_pyelastica(n: int, t_end: float, damping: float) -> dict:
     sim.finalize()
     steps = int(math.ceil(t_end / dt))
     ea.integrate(ea.PositionVerlet(), sim, t_end, steps, progress_bar=False)
-    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    cpu, wall = sw.stop()
     x = rod.position_collection
     ok = bool(np.all(np.isfinite(x)))
     speed = float(np.max(np.linalg.norm(rod.velocity_collection, axis=0)))
@@ -241,7 +240,7 @@ def mujoco_xml(n: int, timestep: float) -> tuple[str, float]:
 def run_mujoco(n: int, t_end: float, damping: float) -> dict:
     import mujoco
     from coilbench.mujoco.rod import RodIndex
-    c0, w0 = time.process_time(), time.perf_counter()
+    sw = Stopwatch().start()
     dt = math.sqrt(LGB / G) / 20.0
     xml, dl = mujoco_xml(n, dt)
     m = mujoco.MjModel.from_xml_string(xml)
@@ -257,7 +256,7 @@ def run_mujoco(n: int, t_end: float, damping: float) -> dict:
     mujoco.mj_forward(m, d)
     steps = int(math.ceil(t_end / dt))
     mujoco.mj_step(m, d, steps)
-    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    cpu, wall = sw.stop()
     x = idx.positions(d)
     ok = bool(np.all(np.isfinite(x)))
     le = np.linalg.norm(np.diff(x, axis=0), axis=1)
@@ -299,36 +298,28 @@ def main(argv=None) -> int:
           f"(L_gb = {LGB:.4f} m)", flush=True)
     fns = {"der": run_der, "pyelastica": lambda n: run_pyelastica(n, a.t_relax, a.damping),
            "mujoco4": lambda n: run_mujoco(n, a.t_relax, a.damping)}
-    rows = []
-    if "der" in peers:
-        run_der(10)   # numba compile / cache load, not charged to any level
-    for name in peers:
-        for n in ns:
-            try:
-                r = fns[name](n)
-            except Exception as exc:  # a contestant's failure is a result, not a crash of the benchmark
-                r = {"status": "failed", "message": f"{type(exc).__name__}: {exc}", "cpu_s": float("nan"),
-                     "wall_s": float("nan"), "tip": [float("nan")] * 2, "traceback": traceback.format_exc()}
-            r["tip_error_over_L"] = (float(np.linalg.norm(np.array(r["tip"]) - ref["tip"]) / L)
-                                     if r["status"] == "ok" else float("nan"))
-            r.update(peer=name, n_segments=n)
-            rows.append(r)
-            print(f"{name:10s} N={n:4d} {r['status']:8s} cpu {r['cpu_s']:.3g} s wall {r['wall_s']:.3g} s "
-                  f"tip err/L {r['tip_error_over_L']:.3g}  ({r['message'][:120]})", flush=True)
-    lines = [f"# Peers: clamped rod on a frictionless floor (L = 1 m, E = 1.3 MPa, r0 = 1.6 mm, "
-             f"rho = 1180 kg/m^3, clamp at h = {H} m)", "",
-             f"Reference tip (extensible elastica BVP, free touchdown): ({ref['tip'][0]:.6f}, {ref['tip'][1]:.6f}) m, "
-             f"touchdown at s* = {ref['s_star']:.5f} m; the inextensible elastica's tip is "
-             f"{ref['inextensible_tip_shift_over_L']:.3g} L away from it. Dynamic relaxation: {a.t_relax:g} s at damping "
-             f"{a.damping:g} 1/s.", "",
-             "| peer | N | status | CPU [s] | wall [s] | tip error / L | note |", "|---|---|---|---|---|---|---|"]
-    summary = cost_summary(rows, peers, accs, lines)
+    # each contestant's own solve once, small: numba compilation (the DER's and PyElastica's: kernel
+    # specialisations depend on the constraints used) and imports are not charged to any level
+    warm = {"der": lambda: run_der(10), "pyelastica": lambda: run_pyelastica(10, 1e-4, a.damping),
+            "mujoco4": lambda: run_mujoco(10, 1e-3, a.damping)}
+    for p in peers:
+        warm[p]()
+    rows = peer_ladder({p: fns[p] for p in peers}, ns,
+                       lambda r: np.linalg.norm(np.array(r["tip"]) - ref["tip"]) / L,
+                       log=lambda line: print(line, flush=True))
+    table, summary = peer_cost_summary(rows, accs)
+    text = (f"# Peers: clamped rod on a frictionless floor (L = 1 m, E = 1.3 MPa, r0 = 1.6 mm, "
+            f"rho = 1180 kg/m^3, clamp at h = {H} m)\n\n"
+            f"Reference tip (extensible elastica BVP, free touchdown): ({ref['tip'][0]:.6f}, {ref['tip'][1]:.6f}) m, "
+            f"touchdown at s* = {ref['s_star']:.5f} m; the inextensible elastica's tip is "
+            f"{ref['inextensible_tip_shift_over_L']:.3g} L away from it. Dynamic relaxation: {a.t_relax:g} s at damping "
+            f"{a.damping:g} 1/s.\n\n" + table)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "peers_floor.md").write_text("\n".join(lines) + "\n")
+    (out / "peers_floor.md").write_text(text)
     (out / "peers_floor.json").write_text(json.dumps({"reference": {**ref, "tip": ref["tip"].tolist()},
                                                       "rows": rows, "cost": summary}, indent=2))
-    print("\n".join(lines))
+    print(text, end="")
     return 0
 
 

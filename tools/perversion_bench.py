@@ -11,13 +11,11 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from solvers.perversion import ContinuationOptions, RodParams, continue_family  # noqa: E402
+from coilbench.benchmarking import timed
+from solvers.perversion import ContinuationOptions, RodParams, continue_family
 
 
 def main(argv=None) -> int:
@@ -29,9 +27,7 @@ def main(argv=None) -> int:
     p = RodParams(kappa_hat=1.0, A=1.0, Gamma=0.75)
     opt = ContinuationOptions(T_start_fraction=0.999, T_stop_fraction=a.t_stop, n_orbits=a.n_orbits)
     for r in range(a.repeat):
-        w0, c0 = time.perf_counter(), time.process_time()
-        fam = continue_family(p, opt)
-        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        fam, cpu, wall = timed(continue_family, p, opt)
         nodes = np.array([o.n_nodes for o in fam.orbits])
         print(f"run {r + 1}: {fam.status.value}: {fam.message}")
         print(f"  {len(fam.orbits)} orbits, T/T_c {fam.T[0] / p.T_c:.4f} .. {fam.T[-1] / p.T_c:.4f}, "

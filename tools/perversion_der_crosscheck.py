@@ -31,19 +31,16 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from coilbench.studies.perversion_der import (CrossCheckParams, Status, bvp_orbit, der_profiles, from_orbit,  # noqa: E402
-                                      der_mode_onsets, lower_statically, make_straight, measure, mode_onsets,
-                                      nucleate_single, run_schedule, sign_changes)
+from coilbench.benchmarking import runs_dir
+from coilbench.studies.perversion_der import (CrossCheckParams, Status, bvp_orbit, der_profiles, from_orbit,
+                                              der_mode_onsets, lower_statically, make_straight, measure, mode_onsets,
+                                              nucleate_single, run_schedule, sign_changes)
 
 QUANTITIES = ("kappa_mat", "tau_mat", "kappa_fit", "tau_fit")
 
@@ -446,7 +443,7 @@ def main(argv=None):
     ap.add_argument("--no-nucleation", action="store_true", help="part 1 only")
     ap.add_argument("--table-lengths", default="20,40,60", help="rod lengths [m] of the nucleation table ('' skips)")
     ap.add_argument("--table-ramps", default="20,2000", help="ramp times [s] 1.02 -> 0.8 T_c of the table")
-    ap.add_argument("--out", default=str(ROOT / "runs" / "perversion-der"))
+    ap.add_argument("--out", default=str(runs_dir("perversion-der")))
     a = ap.parse_args(argv)
     tensions, dls = _floats(a.tensions), sorted(_floats(a.dl), reverse=True)
     for f in tensions:

@@ -13,7 +13,9 @@
   (default 12 s: ~5-7 s of CPU per run on an idle core), differing only in run.seed: real belt work, the case a
   sweep actually runs. Their CPU cost is the DER's, so --cpu is not used.
 Prints one table; timings are ratios measured side by side in one invocation (the machine may be shared:
-the load average is printed with the result).
+the load average is printed with the result). The sweep-toy backend is the test suite's (tests/sweep_toy.py):
+the script runs itself again with it registered (COILBENCH_BACKENDS, tests/ on PYTHONPATH, which the Dask
+workers inherit).
 """
 from __future__ import annotations
 
@@ -25,10 +27,23 @@ import tempfile
 import time
 from pathlib import Path
 
+TOY = "sweep-toy=sweep_toy"
+
+
+def _with_toy_backend() -> None:
+    """Run this script again with the sweep-toy test backend registered, unless it is."""
+    if TOY in os.environ.get("COILBENCH_BACKENDS", "").split(","):
+        return
+    from coilbench.benchmarking import repo_root
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(repo_root() / "tests"), env.get("PYTHONPATH")]))
+    env["COILBENCH_BACKENDS"] = ",".join(filter(None, [env.get("COILBENCH_BACKENDS"), TOY]))
+    os.execve(sys.executable, [sys.executable, str(Path(__file__).resolve()), *sys.argv[1:]], env)
+
 
 def _spec(name, n, cpu_s, backend):
     from coilbench.sweep import parse_spec
-    from coilbench.sweep.testing import CPU_S_PER_SIM_S
+    from sweep_toy import CPU_S_PER_SIM_S
     if backend == "der-belt":
         seeds = ", ".join(str(i) for i in range(n))
         return parse_spec(f'[sweep]\nname = "{name}"\nscene = "belt-meander"\nbackend = "der"\n'
@@ -158,4 +173,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
+    _with_toy_backend()
     sys.exit(main())
