@@ -1,8 +1,11 @@
-"""Reference Newton loop of the DER implicit-Euler step, for the equivalence tests (not used by the solver).
+"""Reference of the DER's compiled Newton solve (solvers.der._newton.newton_solve), for the equivalence tests.
 
-The straightforward form of one step: the NumPy residual, a Hessian at every iterate, scipy's banded LU
-(``scipy.linalg.solve_banded``) and the displacement cap of :func:`solvers.der.stepper._step_cap`. Same
-signature and return value as ``solvers.der.stepper._newton_dynamic``, so a test can swap it in.
+The same iteration written with NumPy: the kernels' assembly (checked against solvers.der.reference in
+tests/test_der_kernels.py), end moments by solvers.der.reference.end_moment, scipy's banded LU
+(``scipy.linalg.solve_banded``) in place of the banded LDL^T, the displacement cap and the backtracking line
+search in NumPy, the Hessian assembled at every evaluation; chord steps (the solve's last Newton matrix
+reused below chord_ratio tol) as the kernel takes them. Same signature and return value as
+``solvers.der.stepper.newton``, so a test can swap it in.
 """
 from __future__ import annotations
 
@@ -10,83 +13,90 @@ import numpy as np
 from scipy.linalg import solve_banded
 
 from solvers.der import _kernels as K
+from solvers.der import _newton as N
+from solvers.der import reference as R
 from solvers.der import stepper as S
 from solvers.der.rod import Rod
 
 
-class _Work:
-    """Scratch arrays of one step (allocated per call)."""
-
-    def __init__(self, rod: Rod, fixed: np.ndarray):
-        ne = rod.n_edges
-        self.d1 = np.empty((ne, 3))
-        self.d2 = np.empty((ne, 3))
-        self.t = np.empty((ne, 3))
-        self.rt = np.empty(rod.n_nodes)
-        self.grad = np.empty(rod.n_dofs)
-        self.en = np.empty(3)
-        self.pos = S._positions_map(fixed)
-        self.free = np.flatnonzero(~fixed)
-        self.ab = np.empty((2 * K.BAND + 1, self.free.size))
-        self.scale = np.ones(rod.n_dofs)
-        self.scale[3::4] = 1.0 / float(np.mean(rod.l_rest))  # torques -> forces for the convergence test
-
-
-def _evaluate(rod: Rod, q, w: _Work, GJ: float, want_hessian: bool, loads, scale):
+def _evaluate(rod, q, w, GJ, loads, scale):
     x, theta = Rod.split(q)
     K.update_frames(x, rod.d1, rod.tangent, rod.ref_twist, w.d1, w.d2, w.t, w.rt)
     m = rod.material
     K.assemble(x, theta, w.d1, w.d2, w.rt, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
-               rod.twist_rest, m.EA, m.EI, GJ, w.pos, w.grad, w.ab, w.en, want_hessian)
-    if loads is not None and loads.moments:
-        blocks = []
-        for mo in loads.moments:
-            mo.add(x, w.grad, blocks, scale)
-        if want_hessian:
-            for i0, Hl in blocks:
-                K._add_banded(w.ab, w.pos, i0, Hl, Hl.shape[0])
-    return x, theta
+               rod.twist_rest, m.EA, m.EI, GJ, w.pos, w.grad, w.ab, w.en, True)
+    for mo in (loads.moments if loads is not None else []):
+        g, H = R.end_moment(x, mo.edge, mo.axis, mo.moment * scale)
+        w.grad += g
+        Hf = H[np.ix_(w.free, w.free)]
+        for d in range(-K.BAND, 1):  # the lower band, as the kernels write it
+            idx = np.arange(max(0, -d), min(w.free.size, w.free.size - d))
+            w.ab[K.BAND - d, idx + d] += Hf[idx, idx + d]
 
 
-def newton_dynamic(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
-    """One implicit-Euler step from (q0, u0) without cutting. Returns (ok, q, iters, residual, info): info is
-    the work space evaluated at q when ok, else a message."""
-    w = _Work(rod, fixed)
+def newton(rod, q, q0, u0, fixed, a, b, fext, settings, loads=None, scale=1.0, min_updates=0, chord_ratio=0.0):
+    w = S._Work(rod, fixed)
+    matrix = None
+    free = w.free
     GJ = rod.material.GJ if settings.twist else 0.0
-    M = rod.mass
-    c = env.damping
-    diag = (M / dt ** 2 + c * M / dt)[w.free]
     tol = max(settings.force_tol, S.roundoff_force_floor(rod))
-    q = q0 + dt * u0
-    q[fixed] = target[fixed]
+    M = rod.mass[free]
+    sf = w.scale_free(rod)
+    cap_x = 0.5 * float(np.min(rod.l_rest))
+    use_energy = not (loads is not None and loads.moments)
+    q = np.array(q, dtype=float)
 
-    def residual():
-        r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + w.grad - fext
-        rf = r[w.free]
-        return rf, (float(np.max(np.abs(rf * w.scale[w.free]))) if rf.size else 0.0)
+    def state(qq):
+        _evaluate(rod, qq, w, GJ, loads, scale)
+        d = qq[free] - q0[free]
+        r = a * M * d - b * M * u0[free] + w.grad[free] - fext[free]
+        res = float(np.max(np.abs(r * sf))) if r.size else 0.0
+        phi = float(np.sum(w.en) - fext[free] @ qq[free] + 0.5 * a * np.sum(M * d * d)
+                    - b * np.sum(M * u0[free] * d))
+        return r, res, phi
 
-    for it in range(1, settings.max_iter + 1):
-        _evaluate(rod, q, w, GJ, True, loads, 1.0)
-        rf, res = residual()
+    r, res, phi = state(q)
+    updates = 0
+    while True:
         if not np.isfinite(res):
-            return False, q, it, res, "non-finite residual"
-        if res < tol and it > 1:
-            return True, q, it, res, w
-        w.ab[K.BAND] += diag
-        try:
-            dq = solve_banded((K.BAND, K.BAND), w.ab, -rf, overwrite_ab=True, check_finite=False)
-        except (np.linalg.LinAlgError, ValueError) as exc:
-            return False, q, it, res, f"singular Newton matrix ({exc})"
-        dq *= S._step_cap(dq, w.free, cap_x=0.5 * float(np.min(rod.l_rest)), cap_theta=0.5)
-        q[w.free] += dq
+            return False, q, updates, res, "non-finite residual"
+        if res < tol and updates >= min_updates:
+            return True, q, updates, res, w
+        if updates >= settings.max_iter:
+            return False, q, updates, res, f"no convergence in {settings.max_iter} Newton iterations"
+        chord = matrix is not None and res < chord_ratio * tol
+        if not chord:
+            _evaluate(rod, q, w, GJ, loads, scale)  # the Hessian at q
+            matrix = w.ab.copy()
+            K.mirror_band(matrix)
+            matrix[K.BAND] += a * M
+        dq = solve_banded((K.BAND, K.BAND), matrix, -r)
+        updates += 1
+        dx = np.abs(dq[~w.is_theta]).max(initial=0.0)
+        dth = np.abs(dq[w.is_theta]).max(initial=0.0)
+        alpha = min(1.0, cap_x / dx if dx > cap_x else 1.0, 0.5 / dth if dth > 0.5 else 1.0)
+        slope = float(r @ dq)
+        descent = use_energy and slope < 0
+        accepted = False
+        for ls in range(1 if chord else N.LINE_SEARCH_STEPS):
+            qt = q.copy()
+            qt[free] += alpha * dq
+            rt, rest, phit = state(qt)
+            if np.isfinite(rest) and np.isfinite(phit) and (
+                    rest < res * (1 - 1e-4 * alpha) + 1e-300 or (descent and phit <= phi + 1e-4 * alpha * slope)):
+                accepted = True
+                break
+            if ls < N.LINE_SEARCH_STEPS - 1:
+                alpha *= 0.5
+        if chord and not accepted:  # a fresh Newton step from q
+            updates -= 1
+            matrix = None
+            r, res, phi = state(q)
+            continue
+        stagnated = np.max(np.abs(qt - q)) < 1e-14 * (1.0 + np.max(np.abs(qt)))
+        q, r, res, phi = qt, rt, rest, phit
         if not np.all(np.isfinite(q)):
-            return False, q, it, res, "non-finite update"
-        if np.max(np.abs(dq)) < 1e-14 * (1.0 + np.max(np.abs(q))):
-            _evaluate(rod, q, w, GJ, False, loads, 1.0)
-            rf, res = residual()
-            return res < tol, q, it, res, w if res < tol else "stagnated"
-    _evaluate(rod, q, w, GJ, False, loads, 1.0)
-    rf, res = residual()
-    if res < tol:
-        return True, q, settings.max_iter, res, w
-    return False, q, settings.max_iter, res, f"no convergence in {settings.max_iter} Newton iterations"
+            return False, q, updates, res, "non-finite update"
+        if stagnated:
+            ok = bool(res < tol and updates >= min_updates)
+            return ok, q, updates, res, w if ok else "stagnated"

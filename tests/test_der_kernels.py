@@ -164,66 +164,61 @@ def test_joint_kernel_matches_numpy_reference(seed):
                     assert np.all(np.isnan(out[idx]))
 
 
-def test_banded_solve_bitwise_equal_to_scipy_solve_banded():
-    from scipy.linalg import solve_banded
-    from solvers.der import stepper as S
+def test_banded_ldlt_matches_dense_solve():
+    """_newton.ldlt_band / ldlt_band_solve against reference.ldlt_band_solve on the Newton matrices of a rod
+    (positive definite with the mass term, and indefinite: the bare Hessian of a twisted rod), down to one
+    free DOF; a zero pivot is reported."""
+    from solvers.der import _newton as N
     rod = _random_rod(4, n=30)
-    fixed = np.zeros(rod.n_dofs, dtype=bool)
-    fixed[:7] = True
-    for n_free_target in (None, 1):
-        fx = fixed.copy()
-        if n_free_target == 1:
-            fx[:] = True
-            fx[10] = False
-        g, ab, free = elastic_hessian_banded(rod, fixed=fx)
-        ab[K.BAND] += 1e3 * np.abs(ab).max()  # well conditioned
-        rhs = np.random.default_rng(5).normal(size=free.size)
-        ref = solve_banded((K.BAND, K.BAND), ab.copy(), rhs.copy(), overwrite_ab=True, check_finite=False)
-        w = S._Work(rod, fx)
-        w.ab[:] = ab
-        np.testing.assert_array_equal(S._solve_band(w, rhs.copy()), ref)
-    # a singular matrix is reported the way scipy reports it (the Newton loop turns it into a FAILED step)
-    w = S._Work(rod, fixed)
-    w.ab[:] = 0.0
-    with pytest.raises(np.linalg.LinAlgError, match="singular matrix"):
-        S._solve_band(w, np.ones(w.free.size))
+    rng = np.random.default_rng(5)
+    for free_count in (None, 1):
+        fixed = np.zeros(rod.n_dofs, dtype=bool)
+        fixed[:7] = True
+        if free_count == 1:
+            fixed[:] = True
+            fixed[10] = False
+        for shift in (1e3, 0.0):
+            g, ab, free = elastic_hessian_banded(rod, fixed=fixed)
+            ab[K.BAND] += shift * np.abs(ab).max()
+            rhs = rng.normal(size=free.size)
+            L, D, out = np.zeros((free.size, K.BAND + 1)), np.zeros(free.size), np.zeros(free.size)
+            assert N.ldlt_band(ab, free.size, L, D)
+            N.ldlt_band_solve(L, D, free.size, rhs, out)
+            ref = R.ldlt_band_solve(ab, rhs)
+            assert np.abs(out - ref).max() < 1e-9 * np.abs(ref).max(), (shift, free_count)
+    assert not N.ldlt_band(np.zeros((2 * K.BAND + 1, 4)), 4, np.zeros((4, K.BAND + 1)), np.zeros(4))
 
 
-def test_newton_helpers_bitwise_equal_to_numpy_expressions():
-    """K.dynamic_residual and K.capped_update against the NumPy expressions of the reference Newton loop."""
-    from solvers.der import stepper as S
-    rng = np.random.default_rng(7)
-    n = 83
-    fixed = rng.random(n) < 0.2
-    free = np.flatnonzero(~fixed)
-    is_theta = (free % 4) == 3
-    q, q0, u0, M, grad, fext = (rng.normal(size=n) for _ in range(6))
-    sf = np.where(is_theta, 37.5, 1.0)
-    c, dt = 3.0, 7e-3
-    rf = np.empty(free.size)
-    res = K.dynamic_residual(q, free, q0[free], u0[free], M[free], c, dt, dt ** 2, grad, fext[free], sf, rf)
-    r = M * (q - q0 - dt * u0) / dt ** 2 + c * M * (q - q0) / dt + grad - fext
-    np.testing.assert_array_equal(rf, r[free])
-    assert res == float(np.max(np.abs(r[free] * sf)))
-    grad_nan = grad.copy()
-    grad_nan[free[5]] = np.nan
-    assert np.isnan(K.dynamic_residual(q, free, q0[free], u0[free], M[free], c, dt, dt ** 2, grad_nan, fext[free],
-                                       sf, rf))
-    for scale in (1e-3, 1.0, 10.0):  # trust region inactive, active on angles, active on positions
-        dq = scale * rng.normal(size=free.size)
-        dq[is_theta] *= 0.4
-        q_ref, dq_ref = q.copy(), dq.copy()
-        dq_ref *= S._step_cap(dq_ref, free, cap_x=0.8, cap_theta=0.5)
-        q_ref[free] += dq_ref
-        q_new, dq_new = q.copy(), dq.copy()
-        finite, stagnated = K.capped_update(q_new, free, dq_new, np.flatnonzero(~is_theta), np.flatnonzero(is_theta),
-                                            0.8, 0.5)
-        np.testing.assert_array_equal(q_new, q_ref)
-        np.testing.assert_array_equal(dq_new, dq_ref)
-        assert finite and stagnated == bool(np.max(np.abs(dq_ref)) < 1e-14 * (1.0 + np.max(np.abs(q_ref))))
-    dq = np.zeros(free.size)
-    assert K.capped_update(q.copy(), free, dq, np.flatnonzero(~is_theta), np.flatnonzero(is_theta), 0.8, 0.5) \
-        == (True, True)
-    dq[3] = np.inf
-    assert K.capped_update(q.copy(), free, dq, np.flatnonzero(~is_theta), np.flatnonzero(is_theta), 0.8, 0.5)[0] \
-        is False
+def test_end_moment_kernel_matches_reference():
+    from solvers.der import _newton as N
+    rod = _random_rod(6, n=9)
+    rng = np.random.default_rng(8)
+    edges = np.array([0, 3, 7], dtype=np.int64)
+    axes = rng.normal(size=(3, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    vals = rng.normal(size=3)
+    pos = np.arange(rod.n_dofs, dtype=np.int64)
+    g = np.zeros(rod.n_dofs)
+    ab = np.zeros((2 * K.BAND + 1, rod.n_dofs))
+    N.end_moments(rod.x, edges, axes, vals, 0.7, g, ab, pos, True)
+    K.mirror_band(ab)
+    gr, Hr = np.zeros(rod.n_dofs), np.zeros((rod.n_dofs, rod.n_dofs))
+    for j, a, v in zip(edges, axes, vals):
+        gj, Hj = R.end_moment(rod.x, j, a, 0.7 * v)
+        gr += gj
+        Hr += Hj
+    np.testing.assert_allclose(g, gr, atol=1e-12 * np.abs(gr).max())
+    np.testing.assert_allclose(_dense(ab, rod.n_dofs), Hr, atol=1e-12 * np.abs(Hr).max())
+    # the reference moment's gradient and Hessian against finite differences of the angle
+    x0 = rod.x.copy()
+    for j, a, v in zip(edges, axes, vals):
+        gj, Hj = R.end_moment(x0, j, a, v)
+        q0 = rod.q()
+        for i in range(4 * j, 4 * j + 7):
+            if i % 4 == 3:
+                continue
+            dq = np.zeros_like(q0)
+            dq[i] = 1e-7
+            gp = R.end_moment(Rod.split(q0 + dq)[0], j, a, v)[0]
+            gm = R.end_moment(Rod.split(q0 - dq)[0], j, a, v)[0]
+            np.testing.assert_allclose((gp - gm) / 2e-7, Hj[:, i], atol=1e-6 * np.abs(Hj).max())

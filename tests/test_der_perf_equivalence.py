@@ -3,12 +3,11 @@
 References: ``tests/der_reference_newton.newton_dynamic`` (a Hessian at every iterate,
 ``scipy.linalg.solve_banded``) and, below, the straightforward belt constraint builder (one ``fix_node`` /
 ``fix_edge`` call per node and edge). Each test runs the same problem through the solver and the reference
-path and requires equal states, value for value (tolerance 0; ``assert_array_equal``, so a zero may differ
-in sign).
+path and requires the same states to roundoff (the banded LDL^T and scipy's LU differ in the last bits:
+relative 1e-9 with an absolute floor of 1e-12 times the largest entry) and the same iteration counts.
 """
 import numpy as np
 import pytest
-from scipy.linalg import solve_banded
 
 from solvers.der import (Constraints, EndMoment, Environment, Loads, NewtonSettings, RodMaterial, solve_static,
                          step, straight_rod)
@@ -17,6 +16,11 @@ from solvers.der import stepper as S
 from solvers.der.belt import BeltParams, BeltSimulation
 
 import der_reference_newton as REF
+
+def _close(a, b, err_msg=""):
+    np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * max(1.0, float(np.abs(b).max(initial=0.0))),
+                               err_msg=err_msg)
+
 
 MAT = RodMaterial(radius=1.6e-3, density=1180.0, young=1.3e6, poisson=0.5)
 
@@ -44,18 +48,13 @@ def _constraints_reference(self, dt):
     return c
 
 
-def _solve_band_scipy(w, rhs):
-    return solve_banded((K.BAND, K.BAND), w.ab, rhs, overwrite_ab=True, check_finite=False)
-
-
 @pytest.fixture
 def reference_path():
     """Switch the solver to the reference algorithm for the duration of a `with` block."""
     class _Switch:
         def __enter__(self):
             self.mp = pytest.MonkeyPatch()
-            self.mp.setattr(S, "_newton_dynamic", REF.newton_dynamic)
-            self.mp.setattr(S, "_solve_band", _solve_band_scipy)
+            self.mp.setattr(S, "newton", REF.newton)
             self.mp.setattr(BeltSimulation, "_constraints", _constraints_reference)
             return self
 
@@ -76,16 +75,16 @@ def _belt_run(n_steps):
     return sim
 
 
-def test_belt_run_bitwise_equal_to_reference_path(reference_path):
+def test_belt_run_equal_to_reference_path(reference_path):
     new = _belt_run(450)
     with reference_path:
         ref = _belt_run(450)
     # the run exercised the bookkeeping the speed-ups touch
     assert new.corrector_steps > 0 and new.n_dropped > 0 and len(new.trace) > 5
     assert np.any(new.state == 2)
-    np.testing.assert_array_equal(new.trace_array(), ref.trace_array())
+    _close(new.trace_array(), ref.trace_array())
     for k in ("x", "theta", "v", "omega", "d1", "d2", "tangent", "ref_twist"):
-        np.testing.assert_array_equal(getattr(new.rod, k), getattr(ref.rod, k), err_msg=k)
+        _close(getattr(new.rod, k), getattr(ref.rod, k), err_msg=k)
     np.testing.assert_array_equal(new.state, ref.state)
     assert (new.newton_iterations, new.corrector_steps, new.n_dropped) == \
         (ref.newton_iterations, ref.corrector_steps, ref.n_dropped)
@@ -121,17 +120,17 @@ def _cantilever_dynamic(n_steps, twist):
 
 
 @pytest.mark.parametrize("twist", [True, False])
-def test_cantilever_dynamics_bitwise_equal_to_reference_path(reference_path, twist):
+def test_cantilever_dynamics_equal_to_reference_path(reference_path, twist):
     new, it_new = _cantilever_dynamic(60, twist)
     with reference_path:
         ref, it_ref = _cantilever_dynamic(60, twist)
     assert it_new == it_ref
     assert np.abs(new.x[-1, 1:]).max() > 1e-4  # the tip moved off the axis
     for k in ("x", "theta", "v", "omega", "d1", "d2", "tangent", "ref_twist"):
-        np.testing.assert_array_equal(getattr(new, k), getattr(ref, k), err_msg=k)
+        _close(getattr(new, k), getattr(ref, k), err_msg=k)
 
 
-def test_static_solve_bitwise_equal_with_scipy_solve_banded(reference_path):
+def test_static_solve_equal_to_reference_path(reference_path):
     def run():
         rod = straight_rod([0, 0, 0], [1, 0, 0], 0.1, 30, material=MAT, clamp_offset=True, d1=[0, 0, 1])
         c = Constraints.for_rod(rod)
@@ -145,5 +144,5 @@ def test_static_solve_bitwise_equal_with_scipy_solve_banded(reference_path):
         ref, it_ref = run()
     assert it_new == it_ref and it_new > 2
     assert new.x[-1, 2] < -1e-3  # it sagged
-    np.testing.assert_array_equal(new.x, ref.x)
-    np.testing.assert_array_equal(new.theta, ref.theta)
+    _close(new.x, ref.x)
+    _close(new.theta, ref.theta)

@@ -163,16 +163,19 @@ def _bend_twist_local_into(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm, s, 
     kb = s[3]
     td1 = s[4]
     td2 = s[5]
+    ine = 1.0 / ne
+    inf = 1.0 / nf
     for k in range(3):
-        te[k] = e[k] / ne
-        tf[k] = f[k] / nf
+        te[k] = e[k] * ine
+        tf[k] = f[k] * inf
     chi = 1.0 + _dot(te, tf)
+    ichi = 1.0 / chi
     _cross_into(te, tf, kb)
     for k in range(3):
-        tt[k] = (te[k] + tf[k]) / chi
-        kb[k] = 2.0 * kb[k] / chi
-        td1[k] = (m1e[k] + m1f[k]) / chi
-        td2[k] = (m2e[k] + m2f[k]) / chi
+        tt[k] = (te[k] + tf[k]) * ichi
+        kb[k] = 2.0 * kb[k] * ichi
+        td1[k] = (m1e[k] + m1f[k]) * ichi
+        td2[k] = (m2e[k] + m2f[k]) * ichi
     k1 = 0.5 * (_dot(kb, m2e) + _dot(kb, m2f))
     k2 = -0.5 * (_dot(kb, m1e) + _dot(kb, m1f))
     tfc_d2 = s[6]
@@ -184,12 +187,12 @@ def _bend_twist_local_into(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm, s, 
     _cross_into(tf, td1, tfc_d1)
     _cross_into(te, td1, tec_d1)
     for k in range(3):
-        g1[k] = (-k1 * tt[k] + tfc_d2[k]) / ne
-        g1[3 + k] = (-k1 * tt[k] - tec_d2[k]) / nf
-        g2[k] = (-k2 * tt[k] - tfc_d1[k]) / ne
-        g2[3 + k] = (-k2 * tt[k] + tec_d1[k]) / nf
-        gm[k] = kb[k] / (2.0 * ne)
-        gm[3 + k] = kb[k] / (2.0 * nf)
+        g1[k] = (-k1 * tt[k] + tfc_d2[k]) * ine
+        g1[3 + k] = (-k1 * tt[k] - tec_d2[k]) * inf
+        g2[k] = (-k2 * tt[k] - tfc_d1[k]) * ine
+        g2[3 + k] = (-k2 * tt[k] + tec_d1[k]) * inf
+        gm[k] = 0.5 * kb[k] * ine
+        gm[3 + k] = 0.5 * kb[k] * inf
     kbm1e = _dot(kb, m1e)
     kbm1f = _dot(kb, m1f)
     kbm2e = _dot(kb, m2e)
@@ -202,9 +205,16 @@ def _bend_twist_local_into(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm, s, 
     gm[7] = 1.0
     if not want_hessian:
         return k1, k2
-    ne2 = ne * ne
-    nf2 = nf * nf
-    nef = ne * nf
+    ine2 = ine * ine
+    inf2 = inf * inf
+    inef = ine * inf
+    q1e = k1 * ichi * ine2
+    q1f = k1 * ichi * inf2
+    q1x = k1 * ichi * inef
+    q2e = k2 * ichi * ine2
+    q2f = k2 * ichi * inf2
+    q2x = k2 * ichi * inef
+    tci = 2.0 * ichi
     for a in range(3):
         for b in range(3):
             d = 1.0 if a == b else 0.0
@@ -220,27 +230,27 @@ def _bend_twist_local_into(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm, s, 
                 s1 = -sg * td1[c]
                 ste = -sg * te[c]
             # kappa1
-            H1[a, b] = (2.0 * k1 * ttab - tfc_d2[a] * tt[b] - tt[a] * tfc_d2[b]) / ne2 \
-                - k1 / (chi * ne2) * (d - te[a] * te[b]) + (kb[a] * m2e[b] + m2e[a] * kb[b]) / (4.0 * ne2)
-            H1[3 + a, 3 + b] = (2.0 * k1 * ttab + tec_d2[a] * tt[b] + tt[a] * tec_d2[b]) / nf2 \
-                - k1 / (chi * nf2) * (d - tf[a] * tf[b]) + (kb[a] * m2f[b] + m2f[a] * kb[b]) / (4.0 * nf2)
-            c1 = -k1 / (chi * nef) * (d + te[a] * tf[b]) \
-                + (2.0 * k1 * ttab - tfc_d2[a] * tt[b] + tt[a] * tec_d2[b] - s2) / nef
+            H1[a, b] = (2.0 * k1 * ttab - tfc_d2[a] * tt[b] - tt[a] * tfc_d2[b]) * ine2 \
+                - q1e * (d - te[a] * te[b]) + (kb[a] * m2e[b] + m2e[a] * kb[b]) * (0.25 * ine2)
+            H1[3 + a, 3 + b] = (2.0 * k1 * ttab + tec_d2[a] * tt[b] + tt[a] * tec_d2[b]) * inf2 \
+                - q1f * (d - tf[a] * tf[b]) + (kb[a] * m2f[b] + m2f[a] * kb[b]) * (0.25 * inf2)
+            c1 = -q1x * (d + te[a] * tf[b]) \
+                + (2.0 * k1 * ttab - tfc_d2[a] * tt[b] + tt[a] * tec_d2[b] - s2) * inef
             H1[a, 3 + b] = c1
             H1[3 + b, a] = c1
             # kappa2
-            H2[a, b] = (2.0 * k2 * ttab + tfc_d1[a] * tt[b] + tt[a] * tfc_d1[b]) / ne2 \
-                - k2 / (chi * ne2) * (d - te[a] * te[b]) - (kb[a] * m1e[b] + m1e[a] * kb[b]) / (4.0 * ne2)
-            H2[3 + a, 3 + b] = (2.0 * k2 * ttab - tec_d1[a] * tt[b] - tt[a] * tec_d1[b]) / nf2 \
-                - k2 / (chi * nf2) * (d - tf[a] * tf[b]) - (kb[a] * m1f[b] + m1f[a] * kb[b]) / (4.0 * nf2)
-            c2 = -k2 / (chi * nef) * (d + te[a] * tf[b]) \
-                + (2.0 * k2 * ttab + tfc_d1[a] * tt[b] - tt[a] * tec_d1[b] + s1) / nef
+            H2[a, b] = (2.0 * k2 * ttab + tfc_d1[a] * tt[b] + tt[a] * tfc_d1[b]) * ine2 \
+                - q2e * (d - te[a] * te[b]) - (kb[a] * m1e[b] + m1e[a] * kb[b]) * (0.25 * ine2)
+            H2[3 + a, 3 + b] = (2.0 * k2 * ttab - tec_d1[a] * tt[b] - tt[a] * tec_d1[b]) * inf2 \
+                - q2f * (d - tf[a] * tf[b]) - (kb[a] * m1f[b] + m1f[a] * kb[b]) * (0.25 * inf2)
+            c2 = -q2x * (d + te[a] * tf[b]) \
+                + (2.0 * k2 * ttab + tfc_d1[a] * tt[b] - tt[a] * tec_d1[b] + s1) * inef
             H2[a, 3 + b] = c2
             H2[3 + b, a] = c2
             # reference twist
-            Hm[a, b] = -(kb[a] * (te[b] + tt[b]) + (te[a] + tt[a]) * kb[b]) / (4.0 * ne2)
-            Hm[3 + a, 3 + b] = -(kb[a] * (tf[b] + tt[b]) + (tf[a] + tt[a]) * kb[b]) / (4.0 * nf2)
-            cm = (2.0 / chi * ste - kb[a] * tt[b]) / (2.0 * nef)
+            Hm[a, b] = -(kb[a] * (te[b] + tt[b]) + (te[a] + tt[a]) * kb[b]) * (0.25 * ine2)
+            Hm[3 + a, 3 + b] = -(kb[a] * (tf[b] + tt[b]) + (tf[a] + tt[a]) * kb[b]) * (0.25 * inf2)
+            cm = (tci * ste - kb[a] * tt[b]) * (0.5 * inef)
             Hm[a, 3 + b] = cm
             Hm[3 + b, a] = cm
     for r in range(6, 8):
@@ -272,28 +282,28 @@ def _bend_twist_local_into(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm, s, 
     _cross_into(te, m2e, d2e)
     _cross_into(te, m2f, d2f)
     for k in range(3):
-        v = (0.5 * kbm1e * tt[k] - c1e[k] / chi) / ne
+        v = (0.5 * kbm1e * tt[k] - c1e[k] * ichi) * ine
         H1[k, 6] = v
         H1[6, k] = v
-        v = (0.5 * kbm1f * tt[k] - c1f[k] / chi) / ne
+        v = (0.5 * kbm1f * tt[k] - c1f[k] * ichi) * ine
         H1[k, 7] = v
         H1[7, k] = v
-        v = (0.5 * kbm1e * tt[k] + d1e[k] / chi) / nf
+        v = (0.5 * kbm1e * tt[k] + d1e[k] * ichi) * inf
         H1[3 + k, 6] = v
         H1[6, 3 + k] = v
-        v = (0.5 * kbm1f * tt[k] + d1f[k] / chi) / nf
+        v = (0.5 * kbm1f * tt[k] + d1f[k] * ichi) * inf
         H1[3 + k, 7] = v
         H1[7, 3 + k] = v
-        v = (0.5 * kbm2e * tt[k] - c2e[k] / chi) / ne
+        v = (0.5 * kbm2e * tt[k] - c2e[k] * ichi) * ine
         H2[k, 6] = v
         H2[6, k] = v
-        v = (0.5 * kbm2f * tt[k] - c2f[k] / chi) / ne
+        v = (0.5 * kbm2f * tt[k] - c2f[k] * ichi) * ine
         H2[k, 7] = v
         H2[7, k] = v
-        v = (0.5 * kbm2e * tt[k] + d2e[k] / chi) / nf
+        v = (0.5 * kbm2e * tt[k] + d2e[k] * ichi) * inf
         H2[3 + k, 6] = v
         H2[6, 3 + k] = v
-        v = (0.5 * kbm2f * tt[k] + d2f[k] / chi) / nf
+        v = (0.5 * kbm2f * tt[k] + d2f[k] * ichi) * inf
         H2[3 + k, 7] = v
         H2[7, 3 + k] = v
     return k1, k2
@@ -330,27 +340,50 @@ def _map_joint_sparse(g8, H8, g11, H11, tmp, want_hessian):
 
 @njit(cache=True)
 def _add_banded(ab, pos, i0, Hl, m):
-    """Add the m x m local block Hl at global offset i0 into the compressed banded matrix ab."""
+    """Add the lower triangle of the symmetric m x m local block Hl at global offset i0 into the lower band
+    of ab (ab[BAND + k, j] = H[j + k, j], k >= 0, over the compressed free DOFs; see :func:`mirror_band`)."""
     for a in range(m):
         pa = pos[i0 + a]
         if pa < 0:
             continue
         for b in range(m):
             pb = pos[i0 + b]
-            if pb < 0:
+            if pb < 0 or pb > pa:
                 continue
             ab[BAND + pa - pb, pb] += Hl[a, b]
 
 
 @njit(cache=True)
+def _all_fixed(pos, i0, m):
+    for a in range(m):
+        if pos[i0 + a] >= 0:
+            return False
+    return True
+
+
+@njit(cache=True)
+def mirror_band(ab):
+    """Copy the lower band of the symmetric banded ab (2 BAND + 1, n) onto its upper band (LAPACK layout
+    ab[BAND + i - j, j] = H[i, j]), for solvers that read the full band."""
+    n = ab.shape[1]
+    for j in range(n):
+        for k in range(1, BAND + 1):
+            if j + k < n:
+                ab[BAND - k, j + k] = ab[BAND + k, j]
+
+
+@njit(cache=True)
 def assemble(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_rest, twist_rest,
-             EA, EI, GJ, pos, grad, ab, energies, want_hessian):
-    """Elastic energies, gradient (4 n_nodes - 1,) and banded Hessian (2*BAND+1, n_free).
+             EA, EI, GJ, pos, grad, ab, energies, want_hessian, skip_fixed=False):
+    """Elastic energies, gradient (4 n_nodes - 1,) and the lower band of the banded Hessian (2*BAND+1, n_free)
+    (ab[BAND + k, j] = H[j + k, j], k = 0..BAND; :func:`mirror_band` fills the upper band).
 
     l_rest (n_edges,) [m] rest edge lengths; l_vor (n_nodes,) [m] Voronoi rest lengths (interior nodes);
     kappa1_rest, kappa2_rest (n_nodes,) [-] integrated rest curvatures; twist_rest (n_nodes,) [rad].
     EA [N], EI, GJ [N m^2]. pos (4 n_nodes - 1,) int64: compressed index of each free DOF, -1 if fixed.
     grad and ab are overwritten (ab only if want_hessian). energies (3,) <- (stretch, bend, twist) [J].
+    skip_fixed: leave out the edges and joints whose DOFs are all fixed (their gradient entries at fixed DOFs
+    and their energies, constant within a solve, are then missing).
     """
     n = x.shape[0]
     ne = n - 1
@@ -367,6 +400,8 @@ def assemble(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_res
     Hs = np.zeros((7, 7))
     t = np.empty(3)
     for j in range(ne):
+        if skip_fixed and _all_fixed(pos, 4 * j, 3) and _all_fixed(pos, 4 * j + 4, 3):
+            continue
         le = 0.0
         for k in range(3):
             t[k] = x[j + 1, k] - x[j, k]
@@ -407,6 +442,8 @@ def assemble(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_res
     f = np.empty(3)
     s = np.empty((18, 3))
     for i in range(1, ne):
+        if skip_fixed and _all_fixed(pos, 4 * i - 4, 11):
+            continue
         for k in range(3):
             e[k] = x[i, k] - x[i - 1, k]
             f[k] = x[i + 1, k] - x[i, k]
@@ -457,62 +494,3 @@ def curvatures(x, theta, d1, d2, ref_twist, kappa1, kappa2, twist):
         kappa1[i] = 0.5 * _dot(kb, m2[i - 1] + m2[i])
         kappa2[i] = -0.5 * _dot(kb, m1[i - 1] + m1[i])
         twist[i] = theta[i] - theta[i - 1] + ref_twist[i]
-
-
-# ---------------------------------------------------------------------------------------------------------
-# Newton-loop helpers over the free DOFs (one pass instead of several NumPy temporaries).
-@njit(cache=True)
-def dynamic_residual(q, free, q0f, u0f, M, c, dt, dt2, grad, fextf, sf, rf):
-    """rf[k] = M (q - q0 - dt u0) / dt2 + c M (q - q0) / dt + grad - f_ext at DOF free[k] (dt2 = dt ** 2
-    computed by the caller); returns max_k |rf[k] sf[k]| (NaN if any entry is NaN, as np.max; 0 if there are
-    no free DOFs)."""
-    res = 0.0
-    for k in range(free.size):
-        i = free[k]
-        qk = q[i]
-        r = M[k] * (qk - q0f[k] - dt * u0f[k]) / dt2 + c * M[k] * (qk - q0f[k]) / dt + grad[i] - fextf[k]
-        rf[k] = r
-        a = abs(r * sf[k])
-        if a > res or np.isnan(a):
-            if np.isnan(res):
-                continue
-            res = a
-    return res
-
-
-@njit(cache=True)
-def capped_update(q, free, dq, free_x, free_theta, cap_x, cap_theta):
-    """The Newton update with its trust region: dq *= f, the largest f <= 1 keeping every position change
-    below cap_x and every angle change below cap_theta; q[free] += dq. Returns (all q finite,
-    max |dq| < 1e-14 (1 + max |q|)), the stagnation test (False when q is not finite)."""
-    dx = 0.0
-    for k in range(free_x.size):
-        a = abs(dq[free_x[k]])
-        if a > dx:
-            dx = a
-    dth = 0.0
-    for k in range(free_theta.size):
-        a = abs(dq[free_theta[k]])
-        if a > dth:
-            dth = a
-    f = 1.0
-    if dx > cap_x:
-        f = min(f, cap_x / dx)
-    if dth > cap_theta:
-        f = min(f, cap_theta / dth)
-    dqmax = 0.0
-    for k in range(free.size):
-        d = dq[k] * f
-        dq[k] = d
-        q[free[k]] += d
-        a = abs(d)
-        if a > dqmax:
-            dqmax = a
-    qmax = 0.0
-    for i in range(q.size):
-        if not np.isfinite(q[i]):
-            return False, False
-        a = abs(q[i])
-        if a > qmax:
-            qmax = a
-    return True, dqmax < 1e-14 * (1.0 + qmax)

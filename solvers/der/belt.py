@@ -31,6 +31,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from .. import scales
 from .errors import DERParameterError, check_number
@@ -145,6 +146,63 @@ class BeltParams:
         if self.belt_speed_after is not None:
             check_number("belt_speed_after", self.belt_speed_after, "m/s", lo=0.0, hi=self.speed)
             check_number("switch_time", self.switch_time, "s", lo=0.0)
+
+
+@njit(cache=True)
+def _belt_constraints(state, x, theta, l_rest, n_inj, inj_dz, belt_dx, r0, frozen_s, fixed, value):
+    """The constraints of one belt step into fixed, value (n_dofs,): the last n_inj nodes move down by inj_dz [m]
+    and their edges but the last have theta = 0 (the injector); nodes in state 1 have z = r0 [m]; nodes in
+    state 2 (stuck) move by belt_dx [m] along x; edges whose start is more than frozen_s [m] of rest arclength
+    behind the last stuck node keep their angle."""
+    n = x.shape[0]
+    for i in range(n - n_inj, n):
+        fixed[4 * i:4 * i + 3] = True
+        value[4 * i] = x[i, 0]
+        value[4 * i + 1] = x[i, 1]
+        value[4 * i + 2] = x[i, 2] - inj_dz
+        if i < n - 1:
+            fixed[4 * i + 3] = True
+            value[4 * i + 3] = 0.0
+    ic = -1
+    for i in range(n):
+        if state[i] == 1:
+            fixed[4 * i + 2] = True
+            value[4 * i + 2] = r0
+        elif state[i] == 2:
+            fixed[4 * i:4 * i + 3] = True
+            value[4 * i] = x[i, 0] + belt_dx
+            value[4 * i + 1] = x[i, 1]
+            value[4 * i + 2] = x[i, 2]
+            ic = i
+    s = 0.0
+    for j in range(ic - 1, -1, -1):  # s: rest arclength from edge j's start to node ic
+        s += l_rest[j]
+        if s > frozen_s:
+            fixed[4 * j + 3] = True
+            value[4 * j + 3] = theta[j]
+
+
+@njit(cache=True)
+def _deposit_scan(state, l_rest, limit):
+    """(ic, n_prefix, k) of the node states: ic the last stuck node (-1 if none), n_prefix the length of the
+    stuck prefix, k the last edge j < ic whose start lies more than limit [m] of rest arclength behind ic
+    (-1 if none)."""
+    n = state.size
+    ic = -1
+    n_prefix = n
+    for i in range(n):
+        if state[i] == 2:
+            ic = i
+        elif n_prefix == n:
+            n_prefix = i
+    k = -1
+    s = 0.0
+    for j in range(ic - 1, -1, -1):
+        s += l_rest[j]
+        if s > limit:
+            k = j
+            break
+    return ic, n_prefix, k
 
 
 class BeltStatus(str, enum.Enum):
@@ -269,25 +327,13 @@ class BeltSimulation:
     def _constraints(self, dt: float) -> Constraints:
         rod, p = self.rod, self.p
         c = Constraints.for_rod(rod)
-        n = rod.n_nodes
-        # vectorised (same values, same order of writes as one fix_node / fix_edge call per node / edge)
-        inj = np.arange(n - self.n_inj, n)
-        c.fix_nodes(inj, rod.x[inj] - np.array([0.0, 0.0, p.speed * dt]))
-        c.fix_dofs(4 * inj[:-1] + 3, 0.0)
-        r0 = self.mat.radius
-        c.fix_dofs(4 * np.flatnonzero(self.state == 1) + 2, r0)
-        stuck = np.flatnonzero(self.state == 2)
-        c.fix_nodes(stuck, rod.x[stuck] + np.array([p.belt_speed * dt, 0.0, 0.0]))
-        if stuck.size:
-            ic = int(stuck.max())
-            s_behind = np.cumsum(rod.l_rest[:ic][::-1])[::-1]  # arclength from edge j's start to node ic
-            frozen = np.flatnonzero(s_behind > p.alpha * self.lgb)
-            c.fix_dofs(4 * frozen + 3, rod.theta[frozen])
+        _belt_constraints(self.state, rod.x, rod.theta, rod.l_rest, self.n_inj, p.speed * dt, p.belt_speed * dt,
+                          self.mat.radius, p.alpha * self.lgb, c.fixed, c.value)
         return c
 
     def contact_index(self) -> int:
-        stuck = np.flatnonzero(self.state == 2)
-        return int(stuck.max()) if stuck.size else -1
+        """The last stuck node (-1 if none)."""
+        return _deposit_scan(self.state, self.rod.l_rest, math.inf)[0]
 
     # ------------------------------------------------------------------ one step
     def advance(self) -> tuple[bool, str]:
@@ -296,8 +342,8 @@ class BeltSimulation:
         p, rod = self.p, self.rod
         dt = p.dt
         r0 = self.mat.radius
-        saved = {k: getattr(rod, k).copy() for k in ("x", "theta", "v", "omega", "d1", "d2", "tangent",
-                                                     "ref_twist")}
+        # a step replaces the rod's arrays (it never writes into them), so references keep the start state
+        saved = {k: getattr(rod, k) for k in ("x", "theta", "v", "omega", "d1", "d2", "tangent", "ref_twist")}
         for attempt in range(_MAX_CORRECTIONS + 1):
             c = self._constraints(dt)
             rep = (_qs.belt_step(self, c) if (p.quasi_static or p.planar)
@@ -311,7 +357,7 @@ class BeltSimulation:
                 break
             # corrector: rewind and constrain z on the new contacts
             for k, v in saved.items():
-                setattr(rod, k, v.copy())
+                setattr(rod, k, v)
             self.state[new] = 1
             self.corrector_steps += 1
         else:
@@ -364,25 +410,20 @@ class BeltSimulation:
 
     def _drop_deposited(self):
         rod, p = self.rod, self.p
-        ic = self.contact_index()
+        # ic: the contact point; n_prefix: length of the stuck prefix; k: the last edge starting more than
+        # alpha L_gb + 2.5 dl of rest arclength behind ic (-1 if none)
+        ic, n_prefix, k = _deposit_scan(self.state, rod.l_rest, p.alpha * self.lgb + 2.5 * p.dl)
         if ic < 0:
             return
         # record newly stuck nodes into the trace (node order); trace index = global node id
-        stuck = np.flatnonzero(self.state == 2)
         # global ids: self.deposited counts stuck nodes already in the trace (they are a prefix)
-        not_stuck = np.flatnonzero(self.state != 2)
-        n_prefix = int(not_stuck[0]) if not_stuck.size else self.state.size  # length of the stuck prefix
         offset = self.n_dropped
         while self.deposited - offset < n_prefix:
             i = self.deposited - offset
             self.trace.append(np.array([rod.x[i, 0] - self.belt_travel(), rod.x[i, 1]]))
             self.deposited += 1
-        del stuck
         # remove nodes beyond the frozen-twist zone (keep two fixed edges as the clamp)
-        s_behind = np.cumsum(rod.l_rest[:ic][::-1])[::-1] if ic > 0 else np.zeros(0)
-        far = np.flatnonzero(s_behind > p.alpha * self.lgb + 2.5 * p.dl)
-        if far.size:
-            k = int(far.max())  # nodes 0..k-1 can go (node k starts a fully fixed edge)
+        if k >= 0:  # nodes 0..k-1 can go (node k starts a fully fixed edge)
             if k > n_prefix - 2:
                 # unstuck nodes (an arch lifted between two stuck nodes, e.g. at a coiling inversion) more
                 # than alpha L_gb + 2.5 dl behind the contact point: freeze them where they are, like the

@@ -22,7 +22,6 @@ import dataclasses
 
 import numpy as np
 
-from . import _kernels as K
 from . import stepper as S
 from .errors import DERParameterError
 from .stepper import Constraints, Loads, StepReport
@@ -49,64 +48,6 @@ def planar_constraints(rod, c: Constraints, settings):
     return c, dataclasses.replace(settings, twist=False)
 
 
-def _static_newton(rod, q0, q_init, fixed, target, dt, settings, loads, fext, inertia):
-    """Static Newton for grad E(q) - f_ext + inertia M (q - q0)/dt^2 = 0 (free DOFs), from q_init with the
-    constrained DOFs at target. Returns (ok, q, iterations, residual, work-or-message)."""
-    w = S._Work(rod, fixed)
-    free = w.free
-    GJ = rod.material.GJ if settings.twist else 0.0
-    tol = max(settings.force_tol, S.roundoff_force_floor(rod))
-    kM = inertia * rod.mass[free] / dt ** 2
-    q0f = q0[free]
-    fextf = fext[free]
-    cap_x = 0.5 * float(np.min(rod.l_rest))
-    q = q_init.copy()
-    q[fixed] = target[fixed]
-
-    def resid(qq, hess):
-        S._evaluate(rod, qq, w, GJ, hess, loads, 1.0)
-        r = w.grad[free] - fextf + kM * (qq[free] - q0f)
-        return r, (float(np.max(np.abs(r * w.scale_free))) if r.size else 0.0)
-
-    def potential(qq):  # after resid(qq, ...): w.en holds the elastic energies at qq
-        d = qq[free] - q0f
-        return float(np.sum(w.en) - fext @ qq + 0.5 * np.sum(kM * d * d))
-
-    r, res = resid(q, True)
-    it = 0
-    while it < settings.max_iter:
-        if not np.isfinite(res):
-            return False, q, it, res, "non-finite residual"
-        if res < tol:
-            return True, q, it, res, w
-        it += 1
-        w.ab[K.BAND] += kM
-        try:
-            dq = S._solve_band(w, -r)
-        except (np.linalg.LinAlgError, ValueError) as exc:
-            return False, q, it, res, f"singular stiffness matrix ({exc})"
-        alpha = min(1.0, S._step_cap(dq, free, cap_x=cap_x, cap_theta=0.5))
-        slope = float(r @ dq)
-        use_energy = not loads.moments and slope < 0
-        pot0 = potential(q) if use_energy else 0.0  # w.en is still that of q (no evaluation since resid(q))
-        for _ in range(12):
-            qt = q.copy()
-            qt[free] += alpha * dq
-            rt, rest = resid(qt, False)
-            if use_energy:
-                pot = potential(qt)
-                if np.isfinite(pot) and np.isfinite(rest) and pot <= pot0 + 1e-4 * alpha * slope:
-                    break
-            elif np.isfinite(rest) and rest < res * (1 - 1e-4 * alpha) + 1e-300:
-                break
-            alpha *= 0.5
-        q = qt
-        r, res = resid(q, True)
-    if np.isfinite(res) and res < tol:
-        return True, q, it, res, w
-    return False, q, it, res, f"static Newton did not converge in {settings.max_iter} iterations"
-
-
 def static_step(rod, dt: float, *, constraints: Constraints, env, settings, loads: Loads | None = None,
                 inertia: float = 0.0) -> StepReport:
     """Quasi-static step of dt [s]: static equilibrium with the constrained DOFs at constraints.value (the
@@ -118,17 +59,16 @@ def static_step(rod, dt: float, *, constraints: Constraints, env, settings, load
         raise DERParameterError(f"dt: must be a finite number in (0, inf) [s], got {dt!r}")
     if not (np.isfinite(inertia) and inertia >= 0):
         raise DERParameterError(f"inertia: must be a finite number in [0, inf) [-], got {inertia!r}")
-    fixed = constraints.fixed.copy()
-    target = constraints.value.copy()
-    if not settings.twist:
-        fixed[3::4] = True
-        target[3::4] = np.where(constraints.fixed[3::4], target[3::4], rod.theta)
+    fixed, target = S.solve_constraints(rod, constraints, settings.twist)
     loads = loads or Loads()
+    fext = loads.vector(rod, env)
 
-    def newton(q0, u0, tgt, h):
-        return _static_newton(rod, q0, q0 + h * u0, fixed, tgt, h, settings, loads, loads.vector(rod, env), inertia)
+    def solve(q0, u0, tgt, h):
+        q = q0 + h * u0
+        q[fixed] = tgt[fixed]
+        return S.newton(rod, q, q0, u0, fixed, inertia / h ** 2, 0.0, fext, settings, loads, 1.0, 0)
 
-    return S.step_with_cuts(rod, dt, fixed, target, settings, newton, "quasi-static Newton")
+    return S.step_with_cuts(rod, dt, fixed, target, settings, solve, "quasi-static Newton")
 
 
 def belt_step(sim, c: Constraints) -> StepReport:

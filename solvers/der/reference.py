@@ -172,3 +172,39 @@ def gradient_hessian(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, ka
         g[sl] += T @ g8
         H[sl, sl] += T @ H8 @ T.T
     return g, H
+
+
+def end_moment(x, edge, axis, moment):
+    """Gradient (n_dofs,) and dense Hessian of the potential -M phi of a planar end moment M [N m] about the
+    unit axis (3,) on edge ``edge`` (phi the edge's angle in the plane normal to the axis)."""
+    n = x.shape[0]
+    g = np.zeros(4 * n - 1)
+    H = np.zeros((4 * n - 1, 4 * n - 1))
+    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    j = edge
+    e = x[j + 1] - x[j]
+    p = e - (e @ a) * a
+    r2 = p @ p
+    ax = np.cross(a, e)
+    dphi = ax / r2  # d phi / d e
+    Hphi = _skew(a) / r2 - 2.0 * np.outer(ax, p) / r2 ** 2
+    i, k = slice(4 * j, 4 * j + 3), slice(4 * j + 4, 4 * j + 7)
+    g[i] += moment * dphi
+    g[k] -= moment * dphi
+    H[i, i] -= moment * Hphi
+    H[k, k] -= moment * Hphi
+    H[i, k] += moment * Hphi
+    H[k, i] += moment * Hphi
+    return g, H
+
+
+def ldlt_band_solve(ab, rhs):
+    """Solve A x = rhs, A symmetric given by its lower band ab[BAND + k, j] = A[j + k, j] (the layout of
+    solvers.der._kernels.assemble), with a dense solve."""
+    band = (ab.shape[0] - 1) // 2
+    n = ab.shape[1]
+    A = np.zeros((n, n))
+    for j in range(n):
+        for k in range(0, min(band, n - 1 - j) + 1):
+            A[j + k, j] = A[j, j + k] = ab[band + k, j]
+    return np.linalg.solve(A, rhs)

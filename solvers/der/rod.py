@@ -131,27 +131,27 @@ class Rod:
         return 4 * self.x.shape[0] - 1
 
     def q(self) -> np.ndarray:
-        q = np.empty(self.n_dofs)
-        for k in range(3):
-            q[k::4] = self.x[:, k]
-        q[3::4] = self.theta
-        return q
+        return self.pack(self.x, self.theta)
 
     def qdot(self) -> np.ndarray:
-        u = np.empty(self.n_dofs)
-        for k in range(3):
-            u[k::4] = self.v[:, k]
-        u[3::4] = self.omega
-        return u
+        return self.pack(self.v, self.omega)
+
+    @staticmethod
+    def pack(x: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """q (4 n - 1,) from positions (n, 3) and angles (n - 1,) (a contiguous new array)."""
+        n = x.shape[0]
+        Q = np.empty((n, 4))
+        Q[:, :3] = x
+        Q[:-1, 3] = theta
+        return Q.reshape(-1)[:-1]
 
     @staticmethod
     def split(q: np.ndarray):
         """(x (n_nodes, 3), theta (n_edges,)) as contiguous copies of q."""
         n = (q.shape[0] + 1) // 4
-        x = np.empty((n, 3))
-        for k in range(3):
-            x[:, k] = q[k::4]
-        return x, np.ascontiguousarray(q[3::4])
+        Q = np.empty((n, 4))
+        Q.reshape(-1)[:-1] = q
+        return np.ascontiguousarray(Q[:, :3]), np.ascontiguousarray(Q[:-1, 3])
 
     def material_frames(self):
         m1 = np.empty_like(self.d1)

@@ -13,9 +13,9 @@ import threading
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import LinAlgError, get_lapack_funcs
 
 from . import _kernels as K
+from . import _newton as N
 from .errors import DERParameterError
 from .params import Environment, NewtonSettings
 from .rod import Rod
@@ -94,33 +94,11 @@ class Constraints:
 
 @dataclass
 class EndMoment:
-    """A conservative moment M [N m] about the fixed unit axis (3,) acting on edge j: potential -M phi,
-    phi the angle of the edge in the plane normal to axis (planar bending loads)."""
+    """A conservative moment M [N m] about the fixed axis (3,) acting on edge j: potential -M phi, phi the
+    angle of the edge in the plane normal to axis (planar bending loads). Kernel: _newton.end_moments."""
     edge: int
     axis: np.ndarray
     moment: float
-
-    def add(self, x, grad, blocks, scale: float) -> None:
-        a = np.asarray(self.axis, dtype=float)
-        a = a / np.linalg.norm(a)
-        j = self.edge
-        e = x[j + 1] - x[j]
-        p = e - (e @ a) * a
-        r2 = p @ p
-        ax = np.cross(a, e)
-        g = ax / r2
-        S = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-        H = S / r2 - 2.0 * np.outer(ax, p) / r2 ** 2
-        M = self.moment * scale
-        # W = -M phi(e), e = x_{j+1} - x_j
-        grad[4 * j:4 * j + 3] += M * g
-        grad[4 * j + 4:4 * j + 7] -= M * g
-        Hl = np.zeros((7, 7))
-        Hl[0:3, 0:3] = -M * H
-        Hl[4:7, 4:7] = -M * H
-        Hl[0:3, 4:7] = M * H
-        Hl[4:7, 0:3] = M * H
-        blocks.append((4 * j, Hl))
 
 
 @dataclass
@@ -175,161 +153,119 @@ def _cache(name):
 
 
 def _pattern(fixed: np.ndarray):
-    """(pos, free, free_x, free_theta) for the boolean pattern fixed: pos the compressed index of each DOF
-    (-1 if fixed), free the free DOFs, free_x / free_theta the positions in free of position / angle DOFs."""
+    """(pos, free, is_theta) for the boolean pattern fixed: pos the compressed index of each DOF (-1 if
+    fixed), free the free DOFs, is_theta (n_free,) whether each free DOF is an angle."""
     cache = _cache("patterns")
     key = fixed.tobytes()
     hit = cache.get(key)
     if hit is None:
         free = np.flatnonzero(~fixed)
-        is_theta = (free % 4) == 3
-        hit = (_positions_map(fixed), free, np.flatnonzero(~is_theta), np.flatnonzero(is_theta))
+        hit = (_positions_map(fixed), free, (free % 4) == 3)
         cache[key] = hit
     return hit
 
 
 class _Work:
     """Scratch arrays for one rod size and fixed-DOF pattern (cached per thread: do not keep a _Work across
-    calls; _commit copies what it keeps). ab (2 BAND + 1, n_free) is a view into ab_lapack
-    (3 BAND + 1, n_free), the LAPACK gbsv layout with BAND extra rows for the LU fill-in, so the banded
-    solve needs no repacking."""
+    calls; _commit copies what it keeps). After a solve, d1, d2, t, rt, grad, ab and en hold the state at the
+    returned q."""
 
     def __init__(self, rod: Rod, fixed: np.ndarray):
-        self.pos, self.free, self.free_x, self.free_theta = _pattern(fixed)
+        self.pos, self.free, self.is_theta = _pattern(fixed)
         nf = self.free.size
         sizes = _cache("scratch")
         key = (rod.n_nodes, nf)
         s = sizes.get(key)
         if s is None:
-            ne = rod.n_edges
-            s = (np.empty((ne, 3)), np.empty((ne, 3)), np.empty((ne, 3)), np.empty(rod.n_nodes),
-                 np.empty(rod.n_dofs), np.empty(3), np.zeros((3 * K.BAND + 1, nf)))
+            n, ne = rod.n_nodes, rod.n_edges
+            s = (np.empty((n, 3)), np.empty(ne), np.empty((ne, 3)), np.empty((ne, 3)), np.empty((ne, 3)),
+                 np.empty(n), np.empty(rod.n_dofs), np.zeros((2 * K.BAND + 1, nf)), np.empty(3), np.empty(nf),
+                 np.empty(nf), np.empty(rod.n_dofs), np.zeros((nf, K.BAND + 1)), np.empty(nf), np.empty(nf),
+                 np.empty(nf))
             sizes[key] = s
-        self.d1, self.d2, self.t, self.rt, self.grad, self.en, self.ab_lapack = s
-        self.ab = self.ab_lapack[K.BAND:]
-        # torques -> forces for the convergence test, over the free DOFs
-        self.theta_scale = 1.0 / float(np.mean(rod.l_rest))
-        self.scale_free = np.ones(nf)
-        self.scale_free[self.free_theta] = self.theta_scale
+        (self.x, self.theta, self.d1, self.d2, self.t, self.rt, self.grad, self.ab, self.en, self.rf, self.dq,
+         self.qt, self.L, self.D, self.M, self.sf) = s
 
-    @property
-    def scale(self) -> np.ndarray:
-        """(n_dofs,) scale of each residual entry (1, or 1 / mean edge length for torques)."""
-        s = np.ones(self.grad.size)
-        s[3::4] = self.theta_scale
-        return s
+    def scale_free(self, rod: Rod) -> np.ndarray:
+        """(n_free,) scale of the residual entries in the convergence test: 1, or 1 / mean rest edge length
+        for torques."""
+        return np.where(self.is_theta, 1.0 / float(np.mean(rod.l_rest)), 1.0)
 
 
-_HESSIAN_FIRST_RATIO = 1e3
-_GBSV = get_lapack_funcs(("gbsv",), (np.zeros((1, 1)),))[0]
+_NO_EDGES = np.zeros(0, dtype=np.int64)
+_NO_AXES = np.zeros((0, 3))
+_NO_VALUES = np.zeros(0)
 
 
-def _solve_band(w: _Work, rhs: np.ndarray) -> np.ndarray:
-    """Solve (w.ab) x = rhs: the same LAPACK gbsv call as scipy.linalg.solve_banded((BAND, BAND), w.ab, rhs)
-    (bitwise equal results, tested), without its argument checks and repacking copy. Overwrites w.ab."""
-    n = rhs.size
-    if n == 0:
-        return np.empty(0)
-    if n == 1:
-        return rhs / w.ab[K.BAND, 0]
-    w.ab_lapack[:K.BAND] = 0.0
-    _, _, x, info = _GBSV(K.BAND, K.BAND, w.ab_lapack, rhs, overwrite_ab=True, overwrite_b=True)
-    if info > 0:
-        raise LinAlgError("singular matrix")
-    if info < 0:
-        raise ValueError(f"illegal value in {-info}-th argument of internal gbsv")
-    return x
+def _moment_arrays(loads):
+    """(edges (k,) int64, unit axes (k, 3), moments (k,) [N m]) of loads.moments."""
+    if loads is None or not loads.moments:
+        return _NO_EDGES, _NO_AXES, _NO_VALUES
+    axes = np.array([np.asarray(mo.axis, dtype=float) for mo in loads.moments]).reshape(-1, 3)
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    return (np.array([mo.edge for mo in loads.moments], dtype=np.int64), np.ascontiguousarray(axes),
+            np.array([mo.moment for mo in loads.moments], dtype=float))
 
 
 def _evaluate(rod: Rod, q, w: _Work, GJ: float, want_hessian: bool, loads, scale):
-    x, theta = Rod.split(q)
-    K.update_frames(x, rod.d1, rod.tangent, rod.ref_twist, w.d1, w.d2, w.t, w.rt)
+    """Frames, energies, gradient and (if want_hessian) banded Hessian at q into w."""
     m = rod.material
-    K.assemble(x, theta, w.d1, w.d2, w.rt, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
-               rod.twist_rest, m.EA, m.EI, GJ, w.pos, w.grad, w.ab, w.en, want_hessian)
-    if loads is not None and loads.moments:
-        blocks = []
-        for mo in loads.moments:
-            mo.add(x, w.grad, blocks, scale)
-        if want_hessian:
-            for i0, Hl in blocks:
-                K._add_banded(w.ab, w.pos, i0, Hl, Hl.shape[0])
-    return x, theta
+    me, ma, mv = _moment_arrays(loads)
+    N.evaluate(q, rod.d1, rod.tangent, rod.ref_twist, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
+               rod.twist_rest, m.EA, m.EI, GJ, w.pos, me, ma, mv, scale, w.x, w.theta, w.d1, w.d2, w.t, w.rt,
+               w.grad, w.ab, w.en, want_hessian, False)
 
 
 def _commit(rod: Rod, q, v, w: _Work):
     rod.x, rod.theta = Rod.split(q)
-    rod.v = np.ascontiguousarray(np.column_stack([v[0::4], v[1::4], v[2::4]]))
-    rod.omega = np.ascontiguousarray(v[3::4])
+    rod.v, rod.omega = Rod.split(v)
     rod.d1 = w.d1.copy()
     rod.d2 = w.d2.copy()
     rod.tangent = w.t.copy()
     rod.ref_twist = w.rt.copy()
 
 
-def _newton_dynamic(rod, q0, u0, fixed, target, dt, env, settings, loads, fext):
-    """One implicit-Euler step from (q0, u0) without cutting. Returns (ok, q, iters, residual, info):
-    info is the work space evaluated at q when ok (its frames are committed), else a message.
+_FAILURES = {N.NONFINITE_RESIDUAL: "non-finite residual",
+             N.SINGULAR: "singular Newton matrix (zero pivot in its LDL^T factorisation)",
+             N.NONFINITE_UPDATE: "non-finite update", N.STAGNATED: "stagnated"}
 
-    An iterate whose residual is likely to pass (the previous one was below 1e3 tol) gets its gradient alone
-    first and its Hessian only if it fails; the residual (over the free DOFs only) and the capped update are
-    one-pass numba kernels; the index maps and scratch arrays are cached; the banded system goes straight to
-    LAPACK gbsv."""
+
+def newton(rod: Rod, q, q0, u0, fixed, a: float, b: float, fext, settings: NewtonSettings, loads=None,
+           scale: float = 1.0, min_updates: int = 0, chord_ratio: float = 0.0):
+    """Solve a M (q - q0) - b M u0 + grad E(q) - fext + end moments (times scale) = 0 over the free DOFs of
+    fixed (n_dofs,) by :func:`solvers.der._newton.newton_solve`, from q (n_dofs,) with the constrained DOFs
+    at their targets: the one Newton skeleton of the dynamic, quasi-static and static solves. a [1/s^2],
+    b [1/s]; chord_ratio [-]: see newton_solve (0: full Newton); the reference frame is transported from the
+    rod's (last accepted) frame. Returns (ok, q,
+    updates, residual [N], work space evaluated at q if ok, else a message)."""
     w = _Work(rod, fixed)
-    free = w.free
-    GJ = rod.material.GJ if settings.twist else 0.0
-    M = rod.mass[free]
-    c = env.damping
-    diag = M / dt ** 2 + c * M / dt
-    tol = max(settings.force_tol, roundoff_force_floor(rod))
-    q0f = q0[free]
-    u0f = u0[free]
-    fextf = fext[free]
-    sf = w.scale_free
-    cap_x = 0.5 * float(np.min(rod.l_rest))
-    q = q0 + dt * u0
-    q[fixed] = target[fixed]
-    res = np.inf
-    dt2 = dt ** 2
-    rf = np.empty(free.size)
+    m = rod.material
+    me, ma, mv = _moment_arrays(loads)
+    q = np.array(q, dtype=float)
+    status, updates, res = N.newton_solve(
+        q, q0, u0, rod.d1, rod.tangent, rod.ref_twist, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
+        rod.twist_rest, m.EA, m.EI, m.GJ if settings.twist else 0.0, w.pos, w.free, w.is_theta, rod.mass, float(a),
+        float(b), fext, me, ma, mv, float(scale), settings.force_tol, settings.max_iter, min_updates, 0.5,
+        float(chord_ratio), w.x, w.theta, w.d1, w.d2, w.t, w.rt, w.grad, w.ab, w.en, w.rf, w.dq, w.qt, w.L, w.D,
+        w.M, w.sf)
+    if status == N.CONVERGED:
+        return True, q, updates, res, w
+    msg = _FAILURES.get(status, f"no convergence in {settings.max_iter} Newton iterations")
+    return False, q, updates, res, msg
 
-    def residual():
-        return rf, K.dynamic_residual(q, free, q0f, u0f, M, c, dt, dt2, w.grad, fextf, sf, rf)
 
-    for it in range(1, settings.max_iter + 1):
-        # Whether to assemble the Hessian together with the gradient, or the gradient alone first (and the
-        # Hessian only if the iterate is not accepted). This choice changes the work, never the iterates.
-        # The first iterate is never accepted; Newton rarely brings a residual above 1e3 tol below tol in one
-        # update (measured on belt-meander: the first update takes ~1e5 tol to 1e2-1e4 tol).
-        hessian_now = it == 1 or res > _HESSIAN_FIRST_RATIO * tol
-        _evaluate(rod, q, w, GJ, hessian_now, loads, 1.0)
-        rf, res = residual()
-        if not np.isfinite(res):
-            return False, q, it, res, "non-finite residual"
-        if res < tol and it > 1:
-            return True, q, it, res, w
-        if not hessian_now:
-            _evaluate(rod, q, w, GJ, True, loads, 1.0)  # the same gradient, now with the Hessian
-        w.ab[K.BAND] += diag
-        try:
-            dq = _solve_band(w, -rf)
-        except (np.linalg.LinAlgError, ValueError) as exc:
-            return False, q, it, res, f"singular Newton matrix ({exc})"
-        # the same trust region as the static solver (inactive for ordinary steps, |dq| << dl/2), the update,
-        # the finiteness and the stagnation tests in one kernel
-        finite, stagnated = K.capped_update(q, free, dq, w.free_x, w.free_theta, cap_x, 0.5)
-        if not finite:
-            return False, q, it, res, "non-finite update"
-        if stagnated:
-            _evaluate(rod, q, w, GJ, False, loads, 1.0)
-            rf, res = residual()
-            return res < tol, q, it, res, w if res < tol else "stagnated"
-    # final check after the last update
-    _evaluate(rod, q, w, GJ, False, loads, 1.0)
-    rf, res = residual()
-    if res < tol:
-        return True, q, settings.max_iter, res, w
-    return False, q, settings.max_iter, res, f"no convergence in {settings.max_iter} Newton iterations"
+def solve_constraints(rod: Rod, constraints: Constraints, twist: bool):
+    """(fixed, target) (n_dofs,) of a solve: the constraints, and with twist off every angle held (at its
+    prescribed value, else where it is)."""
+    if constraints.fixed.shape[0] != rod.n_dofs:
+        raise DERParameterError(f"constraints: must cover n_dofs = {rod.n_dofs} DOFs [-], "
+                                f"got {constraints.fixed.shape[0]}")
+    fixed = constraints.fixed.copy()
+    target = constraints.value.copy()
+    if not twist:
+        fixed[3::4] = True
+        target[3::4] = np.where(constraints.fixed[3::4], target[3::4], rod.theta)
+    return fixed, target
 
 
 def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, settings: NewtonSettings,
@@ -338,25 +274,22 @@ def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, set
 
     On non-convergence the step is halved (constrained values interpolated linearly) up to
     settings.max_cuts times. On final failure the rod is left at the start of the step and a FAILED
-    report is returned.
+    report is returned. StepReport.iterations counts Newton updates (linear solves).
     """
     if not (np.isfinite(dt) and dt > 0):
         raise DERParameterError(f"dt: must be a finite number in (0, inf) [s], got {dt!r}")
-    if constraints.fixed.shape[0] != rod.n_dofs:
-        raise DERParameterError(f"constraints: must cover n_dofs = {rod.n_dofs} DOFs [-], "
-                                f"got {constraints.fixed.shape[0]}")
-    fixed = constraints.fixed.copy()
-    if not settings.twist:
-        fixed[3::4] = True
-    target = constraints.value.copy()
-    if not settings.twist:
-        target[3::4] = np.where(constraints.fixed[3::4], target[3::4], rod.theta)
+    fixed, target = solve_constraints(rod, constraints, settings.twist)
     loads = loads or Loads()
+    fext = loads.vector(rod, env)
+    c = env.damping
 
-    def newton(q0, u0, tgt, h):
-        return _newton_dynamic(rod, q0, u0, fixed, tgt, h, env, settings, loads, loads.vector(rod, env))
+    def solve(q0, u0, tgt, h):
+        q = q0 + h * u0
+        q[fixed] = tgt[fixed]
+        return newton(rod, q, q0, u0, fixed, 1.0 / h ** 2 + c / h, 1.0 / h, fext, settings, loads, 1.0, 1,
+                      N.DYNAMIC_CHORD_RATIO)
 
-    return step_with_cuts(rod, dt, fixed, target, settings, newton, "Newton")
+    return step_with_cuts(rod, dt, fixed, target, settings, solve, "Newton")
 
 
 def step_with_cuts(rod: Rod, dt: float, fixed: np.ndarray, target: np.ndarray, settings: NewtonSettings,
@@ -398,7 +331,8 @@ def step_with_cuts(rod: Rod, dt: float, fixed: np.ndarray, target: np.ndarray, s
 
 
 def _save(rod):
-    return {k: getattr(rod, k).copy() for k in ("x", "theta", "v", "omega", "d1", "d2", "tangent", "ref_twist")}
+    """References to the rod's state arrays (a solve replaces them in _commit and never writes into them)."""
+    return {k: getattr(rod, k) for k in ("x", "theta", "v", "omega", "d1", "d2", "tangent", "ref_twist")}
 
 
 def _restore(rod, saved):
@@ -408,11 +342,11 @@ def _restore(rod, saved):
 
 def solve_static(rod: Rod, *, constraints: Constraints, env: Environment, settings: NewtonSettings,
                  loads: Loads | None = None, load_steps: int = 1, continue_rest_curvature: bool = False) -> StepReport:
-    """Static equilibrium grad E = f_ext by Newton with load continuation (load_steps increments of the
-    loads and gravity, and of the rest curvatures if continue_rest_curvature) and a backtracking line
-    search on the residual. Gravity is env.gravity (Environment's default is 9.81 m/s^2: pass
-    Environment(gravity=0.0) for none). Velocities are set to zero; when converged, StepReport.reactions holds
-    the constraints' :class:`Reactions`."""
+    """Static equilibrium grad E = f_ext by Newton (:func:`newton` with a = b = 0) with load continuation
+    (load_steps increments of the loads and gravity, and of the rest curvatures if continue_rest_curvature).
+    Gravity is env.gravity (Environment's default is 9.81 m/s^2: pass Environment(gravity=0.0) for none).
+    Velocities are set to zero. StepReport.iterations counts Newton updates over all load steps; when converged,
+    StepReport.reactions holds the constraints' :class:`Reactions`."""
     k1_full, k2_full = rod.kappa1_rest.copy(), rod.kappa2_rest.copy()
     try:
         rep = _solve_static(rod, constraints, env, settings, loads, load_steps,
@@ -424,92 +358,27 @@ def solve_static(rod: Rod, *, constraints: Constraints, env: Environment, settin
     return rep
 
 
-def _step_cap(dq, free, *, cap_x: float, cap_theta: float) -> float:
-    """Largest factor <= 1 that keeps every nodal displacement below cap_x [m] and every angle change
-    below cap_theta [rad] for the step dq over the free DOFs."""
-    is_theta = (free % 4) == 3
-    dx = np.abs(dq[~is_theta]).max(initial=0.0)
-    dth = np.abs(dq[is_theta]).max(initial=0.0)
-    f = 1.0
-    if dx > cap_x:
-        f = min(f, cap_x / dx)
-    if dth > cap_theta:
-        f = min(f, cap_theta / dth)
-    return f
-
-
 def _solve_static(rod, constraints, env, settings, loads, load_steps, rest_full):
     loads = loads or Loads()
-    fixed = constraints.fixed.copy()
-    if not settings.twist:
-        fixed[3::4] = True
-    target = constraints.value.copy()
-    if not settings.twist:
-        target[3::4] = np.where(constraints.fixed[3::4], target[3::4], rod.theta)
-    GJ = rod.material.GJ if settings.twist else 0.0
-    tol = max(settings.force_tol, roundoff_force_floor(rod))
+    fixed, target = solve_constraints(rod, constraints, settings.twist)
     total = 0
     res = np.inf
     q_start = rod.q()
+    zero = np.zeros(rod.n_dofs)
     for ls in range(1, load_steps + 1):
         lam = ls / load_steps
         if rest_full is not None:
             rod.kappa1_rest, rod.kappa2_rest = lam * rest_full[0], lam * rest_full[1]
-        w = _Work(rod, fixed)
         q = rod.q()
         q[fixed] = q_start[fixed] + lam * (target[fixed] - q_start[fixed])
-        env_l = Environment(gravity=env.gravity * lam, damping=0.0)
-        fext = loads.vector(rod, env_l, scale=lam)
-
-        def resid(qq, hess):
-            _evaluate(rod, qq, w, GJ, hess, loads, lam)
-            r = (w.grad - fext)[w.free]
-            return r, float(np.max(np.abs(r * w.scale_free))) if r.size else 0.0
-
-        def potential(qq):
-            _evaluate(rod, qq, w, GJ, False, loads, lam)
-            return float(np.sum(w.en) - fext @ qq)
-
-        r, res = resid(q, True)
-        converged = res < tol
-        it = 0
-        while not converged and it < settings.max_iter:
-            it += 1
-            try:
-                dq = _solve_band(w, -r)
-            except (np.linalg.LinAlgError, ValueError) as exc:
-                return StepReport(StepStatus.FAILED, total + it, 0, res, f"singular stiffness matrix ({exc})")
-            # Trust region: a Newton step of a soft (bending-dominated) rod from a far-off state can predict
-            # displacements many times the rod length (the linear cantilever sag qL^4/8EI), which no line
-            # search along it recovers from. Cap the largest nodal displacement at half the shortest edge
-            # and the largest angle change at 0.5 rad; near the solution the cap is inactive (full Newton).
-            # Merit: the total potential energy (Armijo) when the loads are conservative and dq descends,
-            # else the largest residual force.
-            alpha = min(1.0, _step_cap(dq, w.free, cap_x=0.5 * float(np.min(rod.l_rest)), cap_theta=0.5))
-            slope = float(r @ dq)
-            use_energy = not (loads is not None and loads.moments) and slope < 0
-            if use_energy:
-                pot0 = potential(q)
-            for _ in range(12):
-                qt = q.copy()
-                qt[w.free] += alpha * dq
-                rt, rest = resid(qt, False)
-                if use_energy:
-                    pot = float(np.sum(w.en) - fext @ qt)
-                    if np.isfinite(pot) and np.isfinite(rest) and pot <= pot0 + 1e-4 * alpha * slope:
-                        break
-                elif np.isfinite(rest) and rest < res * (1 - 1e-4 * alpha) + 1e-300:
-                    break
-                alpha *= 0.5
-            q = qt
-            r, res = resid(q, True)
-            converged = res < tol
+        fext = loads.vector(rod, Environment(gravity=env.gravity * lam, damping=0.0), scale=lam)
+        ok, q, it, res, info = newton(rod, q, q, zero, fixed, 0.0, 0.0, fext, settings, loads, lam, 0)
         total += it
-        if not converged:
+        if not ok:
             return StepReport(StepStatus.FAILED, total, 0, res,
-                              f"static Newton did not converge at load fraction {lam:.3g}; residual {res:.3g} N")
-        _evaluate(rod, q, w, GJ, False, loads, lam)
-        _commit(rod, q, np.zeros_like(q), w)
+                              f"static Newton did not converge at load fraction {lam:.3g}: {info}; "
+                              f"residual {res:.3g} N")
+        _commit(rod, q, zero, info)
     return StepReport(StepStatus.CONVERGED, total, 0, res, "")
 
 
@@ -558,9 +427,11 @@ def elastic_gradient(rod: Rod, twist: bool = True) -> np.ndarray:
 
 
 def elastic_hessian_banded(rod: Rod, q=None, fixed=None, twist: bool = True):
-    """(gradient, banded Hessian over the free DOFs, free indices) at q (default: present state), with
-    the reference frame transported from the present state. For tests and diagnostics."""
+    """(gradient, banded Hessian over the free DOFs (full band, LAPACK layout), free indices) at q (default:
+    present state), with the reference frame transported from the present state. For tests and diagnostics."""
     fixed = np.zeros(rod.n_dofs, dtype=bool) if fixed is None else fixed
     w = _Work(rod, fixed)
-    _evaluate(rod, rod.q() if q is None else q, w, rod.material.GJ if twist else 0.0, True, None, 1.0)
+    _evaluate(rod, rod.q() if q is None else np.asarray(q, dtype=float), w, rod.material.GJ if twist else 0.0,
+              True, None, 1.0)
+    K.mirror_band(w.ab)
     return w.grad.copy(), w.ab.copy(), w.free.copy()
