@@ -14,6 +14,8 @@ Stacking, measured side by side in one run on the same 1000-frame video (best of
   (luma plane of YUV; CAP_PROP_CONVERT_RGB = 0) into one reused buffer and copies one column;
 * ``stack (BGR)``: ``stack_columns(path, c, raw=False)``: decoded to BGR (full-frame colour
   conversion), one reused buffer;
+* ``stack+motion``: ``stack_columns(path, c, motion=True)``, what ``coilbench trace`` runs: the same read
+  plus the belt-motion probe (phase correlation of frame differences on up to 48 frame triples);
 * ``before``: the loop of the first version (``cap.read()`` allocating a BGR frame per frame, the
   column converted to grey per frame, a Python list of columns);
 * decode share = decode-only time / stack (raw) time.
@@ -103,10 +105,13 @@ def bench_stacking(n_frames: int = 1000, repeat: int = 3) -> dict:
             t_dec, n = _best(lambda: _decode_only(p), repeat)
             t_raw, st = _best(lambda: stack_columns(p, col), repeat)
             t_bgr, st2 = _best(lambda: stack_columns(p, col, raw=False), repeat)
+            t_mot, (st4, motion) = _best(lambda: stack_columns(p, col, motion=True), repeat)
+            assert np.array_equal(st, st4)
             t_old, st3 = _best(lambda: _before(p, col), repeat)
             assert st.shape[1] == st2.shape[1] == st3.shape[1] == n, (st.shape, st2.shape, st3.shape, n)
             out[name] = {"frames": n, "decode_only_fps": n / t_dec, "stack_raw_fps": n / t_raw,
-                         "stack_bgr_fps": n / t_bgr, "before_fps": n / t_old, "decode_share": t_dec / t_raw,
+                         "stack_bgr_fps": n / t_bgr, "stack_motion_fps": n / t_mot,
+                         "motion_dx_px_per_frame": motion.dx, "before_fps": n / t_old, "decode_share": t_dec / t_raw,
                          "raw_vs_bgr_max_diff_grey": float(np.abs(st - st2).max()),
                          "size_kB": p.stat().st_size / 1024}
         t_s, st = _best(lambda: stack_columns(iter(frames), col), repeat)
@@ -161,11 +166,12 @@ def main() -> None:
     args = ap.parse_args()
     print(f"column stacking, 320x240, {args.frames} frames, frames per CPU second (best of {args.repeat}):")
     print(f"  {'source':22s} {'decode only':>11s} {'stack raw':>10s} {'stack BGR':>10s} {'before':>8s} "
-          f"{'decode share':>12s} {'raw-BGR diff':>12s} {'kB':>7s}")
+          f"{'decode share':>12s} {'raw-BGR diff':>12s} {'kB':>7s} {'stack+motion':>12s} {'dx px/frame':>11s}")
     for name, r in bench_stacking(args.frames, args.repeat).items():
         if "decode_only_fps" in r:
             print(f"  {name:22s} {r['decode_only_fps']:11.0f} {r['stack_raw_fps']:10.0f} {r['stack_bgr_fps']:10.0f} "
-                  f"{r['before_fps']:8.0f} {r['decode_share']:12.0%} {r['raw_vs_bgr_max_diff_grey']:12.2f} {r['size_kB']:7.0f}")
+                  f"{r['before_fps']:8.0f} {r['decode_share']:12.0%} {r['raw_vs_bgr_max_diff_grey']:12.2f} {r['size_kB']:7.0f} "
+                  f"{r['stack_motion_fps']:12.0f} {r['motion_dx_px_per_frame']:11.3f}")
         else:
             print(f"  {name:22s} {'-':>11s} {r['stack_raw_fps']:10.0f}")
     print("classification per trace:", {k: round(v, 1) for k, v in bench_classify().items()})

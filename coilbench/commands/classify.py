@@ -5,7 +5,6 @@ top view with square pixels, such as the spacetime.png of ``coilbench trace``, w
 label, confidence and the deciding features; --json prints them as JSON."""
 from __future__ import annotations
 
-import math
 import os
 import sys
 from pathlib import Path
@@ -28,12 +27,8 @@ def print_lines(lines) -> None:
 
 
 def _positive_or_none(name: str, value, unit: str):
-    from coilbench.schema import ConfigError
-    if value is None:
-        return None
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ConfigError(f"{name}: must be a finite number in (0, inf) [{unit}], got {value!r}")
-    return float(value)
+    from coilbench.schema.base import check_positive
+    return None if value is None else check_positive(name, value, unit)
 
 
 def folder_lgb(folder: Path):
@@ -110,7 +105,7 @@ def _load(path: Path, args):
     if path.suffix.lower() in IMAGE_SUFFIXES:
         import cv2
 
-        from coilbench.linescan.extract import MIN_ISO_COLUMNS, Calibration, extract_trace
+        from coilbench.linescan.extract import MAX_ISO_PIXELS, MIN_ISO_COLUMNS, Calibration, extract_trace
         if ppm is None:
             raise ConfigError("px_per_m: an image needs its scale --px-per-m, a finite number in (0, inf) "
                               "[px/m], got None")
@@ -118,9 +113,10 @@ def _load(path: Path, args):
         img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
         if img is None or img.size == 0:
             raise ConfigError(f"path: must be an image OpenCV can read, got {str(path)!r}")
-        if img.shape[1] < MIN_ISO_COLUMNS:
-            raise ConfigError(f"path: must be an image at least {MIN_ISO_COLUMNS} px wide, got {str(path)!r} "
-                              f"({img.shape[1]} px wide)")
+        if img.shape[1] < MIN_ISO_COLUMNS or img.size > MAX_ISO_PIXELS:
+            raise ConfigError(f"path: must be an image at least {MIN_ISO_COLUMNS} px wide and of at most "
+                              f"{MAX_ISO_PIXELS:.2g} pixels (about 2 GB of working memory), got {str(path)!r} "
+                              f"({img.shape[1]} x {img.shape[0]} px)")
         # a top view with square pixels: one image column is 1/px_per_m of belt
         tr = extract_trace(img.astype(np.float32), Calibration(px_per_m=ppm, belt_px_per_frame=1.0),
                            rod_width_px=args.rod_width_px).trace

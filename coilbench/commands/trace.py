@@ -69,12 +69,13 @@ def _handler(args) -> int:
     from coilbench.patterns.metrics import trace_metrics
     from coilbench.result import _jsonable
     from coilbench.schema import ConfigError
+    from coilbench.schema.base import check_positive
 
     # every option, the output folder and the video's size are checked before any work
     cal_kw = _calibration(args)
     cal = Calibration(**cal_kw)
-    if args.lgb is not None and not (math.isfinite(args.lgb) and args.lgb > 0):
-        raise ConfigError(f"lgb: must be a finite number in (0, inf) [m], got {args.lgb!r}")
+    if args.lgb is not None:
+        check_positive("lgb", args.lgb, "m")
     if not (0.0 <= args.steady_from < 1.0):
         raise ConfigError(f"steady_from: must be a finite number in [0, 1) [-], got {args.steady_from!r}")
     out = check_out_dir(args.out, "--out")
