@@ -35,11 +35,15 @@ def test_stability_list_runs_nothing(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, words", [
-    (["--backend", "nope"], ["--backend", "whip", "'nope'"]),
-    (["--backend", "whip", "--only", "no such point"], ["--only", "'no such point'"]),
+    (["stability", "--backend", "nope"], ["--backend", "whip", "'nope'"]),
+    (["stability", "--backend", "whip", "--only", "no such point"], ["--only", "'no such point'"]),
+    (["crosscheck-table", "--points", "nowhere"], ["--points", "'nowhere'", "meander"]),
+    (["crosscheck-table", "--points", "static", "--backends", "der,nope"], ["--backend", "'nope'"]),
+    (["crosscheck-table", "--points", "static", "--duration", "-1"], ["--duration", "[s]", "-1"]),
+    (["crosscheck-table", "--points", "static", "--refine", "0.5"], ["--refine", ">= 1", "0.5"]),
 ])
-def test_stability_bad_input_is_one_line_before_any_run(tmp_path, capsys, argv, words):
-    rc = main(["stability", *argv, "--out", str(tmp_path / "s")])
+def test_bad_input_is_one_line_before_any_run(tmp_path, capsys, argv, words):
+    rc = main([*argv, "--out", str(tmp_path / "s")])
     err = capsys.readouterr().err
     assert rc == 2
     assert err.startswith("coilbench: error: ") and err.count("\n") == 1 and "Traceback" not in err
@@ -101,21 +105,6 @@ def test_crosscheck_table_reuse_reads_the_runs_instead_of_running_them(tiny_tabl
     # the wall times are those stored in the run folders: the runs were read, not repeated
     assert [r["wall_s"] for r in again["rows"]] == [r["wall_s"] for r in data["rows"]]
     assert again["comparisons"] == data["comparisons"]
-
-
-@pytest.mark.parametrize("argv, words", [
-    (["--points", "nowhere"], ["--points", "'nowhere'", "meander"]),
-    (["--points", "static", "--backends", "der,nope"], ["--backend", "'nope'"]),
-    (["--points", "static", "--duration", "-1"], ["--duration", "[s]", "-1"]),
-    (["--points", "static", "--refine", "0.5"], ["--refine", ">= 1", "0.5"]),
-])
-def test_crosscheck_table_bad_input_is_one_line_before_any_run(tmp_path, capsys, argv, words):
-    rc = main(["crosscheck-table", *argv, "--out", str(tmp_path / "t")])
-    err = capsys.readouterr().err
-    assert rc == 2
-    assert err.startswith("coilbench: error: ") and err.count("\n") == 1 and "Traceback" not in err
-    assert all(w in err for w in words), err
-    assert not (tmp_path / "t").exists()
 
 
 # ---------------------------------------------------------------------------------------------- benchmarking
