@@ -150,8 +150,8 @@ def test_trace_measures_the_belt_direction_and_checks_it(tmp_path, capsys):
     assert _trace(right, tmp_path / "or", "--lgb", "0.02") == 0
     sr = json.loads((tmp_path / "or" / "metrics.json").read_text())
     assert sr["belt_direction"] == 1 and sr["belt_motion_px_per_frame"][0] == pytest.approx(3.0, rel=0.05)
-    # mirrored video, belt moving towards column 0: measured, and the same trace (y flips with the image
-    # and back with the direction), so the same metrics
+    # the video mirrored left-right, belt moving towards column 0: the direction is measured, and the
+    # trace is the mirror image of the sine (the same sine), so the same metrics
     assert main(["trace", str(left), "--column", "159", "--px-per-m", "1000", "--belt-speed", "0.03", "--fps", "10",
                  "--lgb", "0.02", "--out", str(tmp_path / "ol")]) == 0
     sl = json.loads((tmp_path / "ol" / "metrics.json").read_text())

@@ -6,9 +6,12 @@ a belt that moves along the column, or against the direction given, is an error.
 
 Writes, together and only once everything has been computed (each file atomically):
 
-* DIR/spacetime.png: the isotropic space-time image, a top view of the pattern with square pixels at
-  --px-per-m (one column = 1/px_per_m of belt; the material that passed the column first on the left),
-  grey levels stretched to 0..255; ``coilbench classify DIR/spacetime.png --px-per-m P`` reads it right;
+* DIR/spacetime.png: the isotropic space-time image, grey levels stretched to 0..255: the pattern with
+  square pixels at --px-per-m, in scan order (one column = 1/px_per_m of belt, the belt that passed the
+  column first on the left; for a belt moving towards increasing column this is the view from above
+  mirrored left-right). It is written as for such a belt (turned upside down when the belt moved the
+  other way), which is how ``coilbench classify DIR/spacetime.png --px-per-m P`` reads an image: it
+  gets the trace of trace.csv, loop senses included;
 * DIR/trace.csv: x_m,y_m in the belt frame [m], in deposition order;
 * DIR/metrics.json: the trace metrics and the classification. With --lgb the metrics are over L_gb
   (lengths in L_gb) with the classifier's windows, and the trace is classified. Without it no length
@@ -117,7 +120,7 @@ def _handler(args) -> int:
     c = classify_metrics(m) if args.lgb is not None else None
     m = {k: v for k, v in m.items() if not k.startswith("_")}
 
-    iso = ex.isotropic if direction > 0 else ex.isotropic[::-1]   # as seen from above, y up
+    iso = ex.isotropic if direction > 0 else ex.isotropic[::-1]   # as for a belt moving to the right
     lo, hi = float(iso.min()), float(iso.max())
     ok, png = cv2.imencode(".png", np.clip((iso - lo) / max(hi - lo, 1e-9) * 255, 0, 255).astype(np.uint8))
     if not ok:

@@ -684,9 +684,9 @@ def _splice_skipped(curve: np.ndarray, mask: np.ndarray, sm: np.ndarray, visited
 class TraceExtraction:
     """trace: (n, 2) [m] in the belt frame, in order along the curve. points_per_column: (n_iso,) int.
     spacetime: the stacked image (height, n_frames). isotropic: it resampled along the belt to square
-    pixels (height, n_iso) [grey level]: one column is 1/px_per_m of belt, so it is a top view of the
-    pattern at px_per_m (the material that passed the scan column first on the left). mask: the rod
-    mask (height, n_iso). message: what was done."""
+    pixels (height, n_iso) [grey level]: one column is 1/px_per_m of belt, the belt that passed the scan
+    column first on the left (for a belt moving towards increasing column, the view from above mirrored
+    left-right). mask: the rod mask (height, n_iso). message: what was done."""
     trace: np.ndarray
     points_per_column: np.ndarray
     spacetime: np.ndarray
