@@ -109,9 +109,8 @@ def periodic_loop(s, t, *, speed: float, gamma: float, center: float, period: fl
     in the tails, so the sum solves (2.40-2.42) up to the product of two tails, (4 exp(-(L/2)/gamma))^2.
 
     s: arclengths [R0/2] (array); t [time units] (a scalar or an array of the shape of s). Returns a
-    dict of arrays of the shape of s: ``phi``
-    [rad], ``vx``, ``vy`` (material velocity [c0]) and ``dx``, ``dy``, the displacement since t = 0
-    [R0/2].
+    dict of arrays of the shape of s: ``phi`` [rad], ``vx``, ``vy`` (material velocity [c0]) and
+    ``dx``, ``dy``, the displacement since t = 0 [R0/2].
     """
     s = np.asarray(s, dtype=float)
     check_number("period", period, "R0/2", lo=0.0, lo_open=True)
@@ -148,8 +147,8 @@ def seam_speed_max(duration: float, *, speed: float, gamma: float, center: float
     :func:`periodic_loop` (the 'tip' of a quasi-periodic rod), and its time.
 
     duration [time units]; the other parameters as in :func:`periodic_loop`. Returns (speed [c0],
-    time [time units]): the best of ``n_samples`` equally spaced times refined by a bounded scalar
-    search between its neighbours (relative accuracy about 1e-10)."""
+    time [time units]): the best of ``n_samples`` equally spaced times, refined by a bounded scalar
+    search between its neighbours (the time to 1e-10 of the duration)."""
     from scipy.optimize import minimize_scalar
     check_number("duration", duration, "time units", lo=0.0)
     lp = dict(speed=speed, gamma=gamma, center=center, period=period)

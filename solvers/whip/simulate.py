@@ -281,11 +281,9 @@ def simulate(*, rod: Rod, case: str, initial: TravellingLoop | AngleProfile, dur
             v0 = np.array([hx["dx"][0], hx["dy"][0]])
             X00 = np.array([0.0, exact_loop(np.zeros(1), 0.0, **lp)["y"][0]])
         else:
-            ex0, ex1 = (exact_loop(s_edges, tt, **lp) for tt in (0.0, tau))
-            th0, th1 = ex0["phi"], ex1["phi"]
             # the handle angle starts at 0: no kink at the clamp (II, III), the same data for IV
             off = clamp_offset(s_edges, **lp)
-            th0, th1 = th0 - off, th1 - off
+            th0, th1 = (exact_loop(s_edges, tt, **lp)["phi"] - off for tt in (0.0, tau))
             hx0, hx1 = (exact_loop(np.zeros(1), tt, **lp) for tt in (0.0, tau))
             v0 = np.array([hx1["x"][0] - hx0["x"][0], hx1["y"][0] - hx0["y"][0]])
             X00 = np.zeros(2)
