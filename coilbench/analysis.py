@@ -9,6 +9,10 @@ belt scenes
     :func:`coilbench.patterns.classify.classify_trace`, and ``deposited_length_bar`` (the trace's arclength over
     L_gb). A trace too short to analyse leaves them None; a metric that cannot be computed is reported in
     ``pattern_error`` and never stops the run.
+helix scenes
+    :func:`helix_analysis` of the equilibrium centreline against the localized helix
+    (:class:`solvers.closed_forms.LocalizedHelix`): PyElastica's envelope errors, the buckle's offset, the largest
+    tangent angle and the lateral displacement, and the backend's end tension and torque against T and M.
 cantilever scenes
     ``tip_deflection_theory_m`` from :func:`solvers.closed_forms.cantilever_tip_deflection` for a straight rod
     (None for a naturally curved one) and ``tip_deflection_rel_error`` (None when the deflection is below
@@ -92,6 +96,75 @@ def cantilever_analysis(scene, tip_deflection_m: float | None) -> dict:
     return out
 
 
+HELIX_KEYS = ("envelope_l1", "envelope_l2", "envelope_linf", "buckle_offset_m", "theta_max_rad", "theta_max_theory_rad",
+              "theta_max_error_rad", "lateral_max_error_m", "lateral_max_theory_m", "tension_theory_N",
+              "torque_theory_Nm", "tension_rel_error", "torque_rel_error")
+
+
+def helix_envelope(positions):
+    """PyElastica's envelope of a centreline (examples/HelicalBucklingCase, ``envelope``).
+
+    positions (n_nodes, 3) [m]. With the axis from the first to the last node and phi_j the angle of edge j's
+    tangent to it: returns (s (n_edges,) [m], the arclength of each edge's midpoint from the first node,
+    phi (n_edges,) [rad], envelope (n_edges,) [-] = (cos phi - cos phi_max) / (1 - cos phi_max), phi_max the
+    largest phi: 0 at the buckle's centre, 1 far from it)."""
+    x = np.asarray(positions, dtype=float)
+    axis = (x[-1] - x[0]) / np.linalg.norm(x[-1] - x[0])
+    e = np.diff(x, axis=0)
+    le = np.linalg.norm(e, axis=1)
+    cos_phi = np.clip((e @ axis) / le, -1.0, 1.0)
+    phi = np.arccos(cos_phi)
+    cmax = math.cos(float(phi.max()))
+    env = (cos_phi - cmax) / (1.0 - cmax) if cmax < 1.0 else np.ones_like(cos_phi)
+    return np.cumsum(le) - 0.5 * le, phi, env
+
+
+def helix_analysis(positions, *, length: float, bending: float, twisting: float, slack: float, turns: float,
+                   end_tension: float | None = None, end_torque: float | None = None) -> dict:
+    """A clamped, twisted rod's equilibrium against the localized helix of the same L [m], B [N m^2], C [N m^2],
+    slack D [m] and end rotation 2 pi turns [rad].
+
+    positions (n_nodes, 3) [m], the centreline, its ends on the clamps' axis. The closed form's
+    normalised envelope is 1 - (1 - cos theta(s - s0)) / (1 - cos theta(0)), evaluated on the edges' midpoints
+    with s0 the buckle's centre (the vertex of the parabola through the three edges of largest phi);
+    ``envelope_l1`` = sum |e| / n_edges, ``envelope_l2`` = |e|_2 / n_edges, ``envelope_linf`` = max |e| (PyElastica's
+    norms, ``calculate_error_norm``). ``buckle_offset_m``: s0 less half the centreline's length.
+    ``theta_max_rad``: the largest tangent angle (phi_max) against theta(0). ``lateral_max_error_m``: the largest
+    difference of the nodes' distance to the axis from rho(s - s0). ``tension_rel_error``, ``torque_rel_error``: the
+    backend's end tension [N] and torque [N m] over T and M, less 1 (None without them). A rod that did not buckle
+    (phi_max < 1e-6 rad) leaves the centreline metrics None."""
+    from solvers.closed_forms import LocalizedHelix
+    out: dict = dict.fromkeys(HELIX_KEYS)
+    cf = LocalizedHelix(length=length, bending=bending, twisting=twisting, slack=slack, rotation=2.0 * math.pi * turns)
+    out.update(tension_theory_N=cf.tension, torque_theory_Nm=cf.moment,
+               theta_max_theory_rad=float(cf.envelope(0.0)), lateral_max_theory_m=float(cf.lateral(0.0)))
+    if end_tension is not None:
+        out["tension_rel_error"] = end_tension / cf.tension - 1.0
+    if end_torque is not None:
+        out["torque_rel_error"] = end_torque / cf.moment - 1.0
+    x = np.asarray(positions, dtype=float)
+    s, phi, env = helix_envelope(x)
+    if phi.max() < 1e-6 or len(s) < 3:
+        return out
+    k = int(np.clip(np.argmax(phi), 1, len(s) - 2))
+    y = phi[k - 1:k + 2]
+    curv = y[0] - 2.0 * y[1] + y[2]
+    h = 0.5 * (s[k + 1] - s[k - 1])
+    s0 = s[k] + (0.5 * h * (y[0] - y[2]) / curv if curv < 0 else 0.0)
+    e = env - (1.0 - cf.one_minus_cos(s - s0) / cf.one_minus_cos(0.0))
+    n = len(e)
+    s_nodes = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(x, axis=0), axis=1))])
+    out.update(envelope_l1=float(np.sum(np.abs(e)) / n), envelope_l2=float(np.linalg.norm(e) / n),
+               envelope_linf=float(np.max(np.abs(e))), buckle_offset_m=float(s0 - 0.5 * s_nodes[-1]),
+               theta_max_rad=float(phi.max()))
+    out["theta_max_error_rad"] = out["theta_max_rad"] - out["theta_max_theory_rad"]
+    axis = (x[-1] - x[0]) / np.linalg.norm(x[-1] - x[0])
+    r = x - x[0]
+    rho = np.linalg.norm(r - np.outer(r @ axis, axis), axis=1)
+    out["lateral_max_error_m"] = float(np.max(np.abs(rho - cf.lateral(s_nodes - s0))))
+    return out
+
+
 def analyse(scene, result) -> dict:
     """The metrics the runner adds to a backend's ``result.metrics`` (see the module docstring)."""
     if scene.kind == "belt":
@@ -99,6 +172,14 @@ def analyse(scene, result) -> dict:
         return {} if result.trace is None else trace_analysis(result.trace, scene.derived()["Lgb_m"])
     if scene.kind == "cantilever":
         return cantilever_analysis(scene, result.metrics.get("tip_deflection_m"))
+    if scene.kind == "helix":
+        p = scene.params
+        if result.positions is None:
+            return {}
+        return helix_analysis(result.positions, length=p["helix.length"], bending=p["helix.bending_stiffness"],
+                              twisting=p["helix.twisting_stiffness"], slack=p["helix.slack"], turns=p["helix.turns"],
+                              end_tension=result.metrics.get("end_tension_N"),
+                              end_torque=result.metrics.get("end_torque_Nm"))
     return {}
 
 

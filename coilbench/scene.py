@@ -189,7 +189,7 @@ def _cross_checks(scene: Scene) -> None:
                               f"(at least 2 segments), got {p['numerics.dl']!r}")
     # Per-kind checks contributed by schema extension modules.
     from . import schema as _schema
-    for mod in ("core", "whip", "perversion", "mujoco"):
+    for mod in ("core", "whip", "perversion", "mujoco", "helix"):
         m = getattr(_schema, mod, None)
         check = getattr(m, "cross_check", None) if m is not None else None
         if check is not None:

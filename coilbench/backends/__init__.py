@@ -20,7 +20,7 @@ from ..schema import ConfigError
 
 # name -> (module, scene kinds, one-line description)
 BACKENDS: dict[str, tuple[str, tuple[str, ...], str]] = {
-    "der": ("coilbench.backends.der", ("cantilever", "belt"),
+    "der": ("coilbench.backends.der", ("cantilever", "belt", "helix"),
             "discrete elastic rods reference solver (solvers.der)"),
     "mujoco": ("coilbench.backends.mujoco4", ("cantilever", "belt"),
                "MuJoCo 4.x 1D flexcomp rod with <elasticity>"),

@@ -17,7 +17,7 @@ import numpy as np
 from ..result import RunResult, Status
 from ..schema import ConfigError
 
-SCENE_KINDS = ("cantilever", "belt")
+SCENE_KINDS = ("cantilever", "belt", "helix")
 INITIAL_STATE_KINDS = ("belt",)  # scene kinds that can continue from run.initial_state (sweep hysteresis mode)
 
 
@@ -41,6 +41,8 @@ def run(scene, out_dir, *, recorder=None, progress=None) -> RunResult:
         return run_cantilever(scene, recorder=recorder, progress=progress)
     if scene.kind == "belt":
         return run_belt(scene, out_dir, recorder=recorder, progress=progress)
+    if scene.kind == "helix":
+        return run_helix(scene, recorder=recorder, progress=progress)
     raise ConfigError(f"--backend der cannot run a scene of kind '{scene.kind}': it runs "
                       f"{', '.join(SCENE_KINDS)} scenes")
 
@@ -130,6 +132,47 @@ def _directors(rod):
     """(n_edges, 3, 3): rows m1, m2, tangent (the layout of coilbench.record: d1, d2, tangent)."""
     m1, m2 = rod.material_frames()
     return np.stack([m1, m2, rod.tangent], axis=1)
+
+
+# ---------------------------------------------------------------------------------------------- helix
+
+def run_helix(scene, *, recorder=None, progress=None) -> RunResult:
+    """Static equilibrium of the helical-buckling scene (:mod:`solvers.der.helix`): the localized helix branch,
+    found by Newton from the closed form's centreline. metrics: end_tension_N and end_torque_Nm (the axial force
+    and twisting moment on the clamps, from the reactions, mean of both ends), their end-to-end mismatches,
+    newton_iterations, residual_N, start_distance_m (how far the Newton moved the start), n_segments; the
+    closed-form comparison is added by the analysis step (coilbench.analysis.helix_analysis)."""
+    from solvers.der import DERParameterError, RodMaterial
+    from solvers.der.helix import HelixCase, solve
+    from ..record import NullRecorder
+    rec = recorder or NullRecorder()
+    p = scene.params
+    try:
+        mat = RodMaterial.from_stiffnesses(EA=p["helix.stretching_stiffness"], EI=p["helix.bending_stiffness"],
+                                           GJ=p["helix.twisting_stiffness"], mass_per_length=1.0)  # statics: no mass
+        case = HelixCase(length=p["helix.length"], slack=p["helix.slack"], turns=p["helix.turns"],
+                         n_segments=int(p["helix.n_segments"]), clamp_offset=bool(p["helix.clamp_offset"]),
+                         force_tol=p["helix.newton_tol"], max_iter=int(p["helix.newton_max_iter"]))
+        from solvers.closed_forms import LocalizedHelix
+        LocalizedHelix(length=case.length, bending=mat.EI, twisting=mat.GJ, slack=case.slack,
+                       rotation=2.0 * math.pi * case.turns)
+    except (DERParameterError, ValueError) as exc:
+        raise ConfigError(f"helix: {exc}") from None
+    if progress:
+        progress(0.0, f"static Newton, {case.n_segments} segments")
+    sol = solve(mat, case)
+    rod, rep = sol.rod, sol.report
+    metrics = {"end_tension_N": sol.tension, "end_torque_Nm": sol.torque, "tension_mismatch_N": sol.tension_mismatch,
+               "torque_mismatch_Nm": sol.torque_mismatch, "newton_iterations": rep.iterations,
+               "residual_N": rep.residual, "start_distance_m": sol.moved, "n_segments": case.n_segments}
+    rec.rod(0, 0.0, rod.x, _directors(rod))
+    if progress:
+        progress(1.0, "done")
+    ok = rep.status == "converged"
+    msg = "static equilibrium reached" if ok else (
+        rep.message + "; raise helix.newton_max_iter or helix.n_segments (a coarse rod may have no localized helix)")
+    return RunResult(status=Status.OK if ok else Status.DIVERGED, message=msg, metrics=metrics, sim_time_s=0.0,
+                     steps=1, positions=rod.x.copy(), twist=rod.theta.copy())
 
 
 # ---------------------------------------------------------------------------------------------- belt

@@ -16,7 +16,7 @@ _TABLES: dict[str, list[Param]] = {
 }
 
 # Optional sections contributed by other modules (whip, perversion, mujoco).
-for _mod in ("whip", "perversion", "mujoco"):
+for _mod in ("whip", "perversion", "mujoco", "helix"):
     try:
         _m = __import__(f"{__name__}.{_mod}", fromlist=["PARAMS"])
     except ImportError:
@@ -29,6 +29,7 @@ KIND_SECTIONS: dict[str, tuple[str, ...]] = {
     "belt": ("rod", "deploy", "belt", "run", "numerics", "mujoco"),
     "whip": ("whip", "run"),
     "perversion": ("perversion", "rod", "run", "numerics", "mujoco"),
+    "helix": ("helix",),
 }
 
 PARAMS: dict[str, Param] = {p.key: p for tab in _TABLES.values() for p in tab}

@@ -346,9 +346,9 @@ def _add_banded(ab, pos, i0, Hl, m):
         pa = pos[i0 + a]
         if pa < 0:
             continue
-        for b in range(m):
+        for b in range(a + 1):  # pos increases with the local index, so b <= a is the lower triangle
             pb = pos[i0 + b]
-            if pb < 0 or pb > pa:
+            if pb < 0:
                 continue
             ab[BAND + pa - pb, pb] += Hl[a, b]
 
@@ -460,9 +460,11 @@ def assemble(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_res
             g8[a] = cb * (dk1 * g1[a] + dk2 * g2[a]) + ct * mt * gm[a]
         if want_hessian:
             for a in range(8):
-                for b in range(8):
-                    H8[a, b] = cb * (g1[a] * g1[b] + dk1 * H1[a, b] + g2[a] * g2[b] + dk2 * H2[a, b]) \
+                for b in range(a + 1):
+                    v = cb * (g1[a] * g1[b] + dk1 * H1[a, b] + g2[a] * g2[b] + dk2 * H2[a, b]) \
                         + ct * (gm[a] * gm[b] + mt * Hm[a, b])
+                    H8[a, b] = v
+                    H8[b, a] = v
         _map_joint_sparse(g8, H8, g11, H11, tmp, want_hessian)
         for a in range(11):
             grad[4 * i - 4 + a] += g11[a]

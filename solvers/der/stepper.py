@@ -299,8 +299,16 @@ def step_with_cuts(rod: Rod, dt: float, fixed: np.ndarray, target: np.ndarray, s
     constrained values interpolated linearly, up to settings.max_cuts times; on final failure the rod is left
     at the start of the step and a FAILED report (naming label) is returned. Shared by :func:`step` and
     :func:`solvers.der.quasistatic.static_step`."""
+    q0 = rod.q()
+    ok, q, it, res, info = newton(q0, rod.qdot(), target, dt)
+    if ok:  # the common case, without the bookkeeping of the cuts
+        _commit(rod, q, (q - q0) / dt, info)
+        return StepReport(StepStatus.CONVERGED, it, 0, res, "")
+    if settings.max_cuts == 0:
+        return StepReport(StepStatus.FAILED, it, 0, res, f"{label} failed after 0 step cuts (dt down to "
+                          f"{dt:.3g} s): {info}; residual {res:.3g} N")
     saved = _save(rod)
-    total_iters = [0]
+    total_iters = [it]
     deepest = [0]
 
     def advance(h, tgt, depth):
@@ -321,7 +329,12 @@ def step_with_cuts(rod: Rod, dt: float, fixed: np.ndarray, target: np.ndarray, s
             return False, res, msg
         return advance(0.5 * h, tgt, depth + 1)
 
-    ok, res, msg = advance(dt, target, 0)
+    deepest[0] = 1
+    mid = q0.copy()
+    mid[fixed] = q0[fixed] + 0.5 * (target[fixed] - q0[fixed])
+    ok, res, msg = advance(0.5 * dt, mid, 1)
+    if ok:
+        ok, res, msg = advance(0.5 * dt, target, 1)
     if not ok:
         _restore(rod, saved)
         return StepReport(StepStatus.FAILED, total_iters[0], deepest[0], res,
