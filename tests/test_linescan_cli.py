@@ -213,3 +213,24 @@ def test_trace_and_classify_help_show_defaults_and_no_rst(capsys):
         assert "``" not in text
         assert "rod width in the image [px] (default: 3.0)" in " ".join(text.split())
         assert "(default: 0.0)" in text if cmd == "trace" else "(default: 0.3)" in text
+
+
+def test_spacetime_png_of_a_belt_moving_left_keeps_the_loop_senses(tmp_path, capsys):
+    # translated coiling with right (clockwise) loops, seen with the belt moving towards column 0 (the
+    # video mirrored left-right, so the loops turn left): classify of spacetime.png gets trace.csv's senses
+    tr = trochoid_trace(drift=0.6, radius=1.2, loops=4, sense=1, lgb=LGB)[::-1]
+    view = BeltView(px_per_m=1000.0, noise=4.0, texture=8.0, seed=2)
+    path = tmp_path / "left.avi"
+    write_video((np.ascontiguousarray(f[:, ::-1]) for f in trace_frames(tr, view=view, belt_speed=0.02, fps=10.0)),
+                path, fps=10.0, codec="MJPG")
+    assert main(["trace", str(path), "--column", "159", "--px-per-m", "1000", "--belt-speed", "0.02", "--fps", "10",
+                 "--lgb", str(LGB), "--out", str(tmp_path / "o")]) == 0
+    s = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert s["belt_direction"] == -1
+    assert (s["metrics"]["loops_left"], s["metrics"]["loops_right"]) == (4, 0)
+    capsys.readouterr()
+    assert main(["classify", str(tmp_path / "o" / "spacetime.png"), "--px-per-m", "1000", "--lgb", str(LGB),
+                 "--steady-from", "0", "--json"]) == 0
+    c = json.loads(capsys.readouterr().out)
+    assert c["label"] == "translated coiling"
+    assert (c["features"]["loops_left"], c["features"]["loops_right"]) == (4, 0)

@@ -445,7 +445,7 @@ def _column_runs(mask_col: np.ndarray, w_col: np.ndarray, min_len: int) -> list[
 def _profile(img: np.ndarray, p: np.ndarray, n: np.ndarray, offs: np.ndarray) -> np.ndarray:
     from scipy.ndimage import map_coordinates
     pts = p[None, :] + offs[:, None] * n[None, :]          # (k, 2) as (col, row)
-    return map_coordinates(img, [pts[:, 1], pts[:, 0]], order=1, mode="constant", cval=0.0)
+    return map_coordinates(img, [pts[:, 1], pts[:, 0]], order=1, mode="constant", cval=0.0, output=np.float32)
 
 
 def _rot(t: np.ndarray, a: float) -> np.ndarray:
@@ -500,7 +500,7 @@ def track_ridge(strength: np.ndarray, start: np.ndarray, direction: np.ndarray, 
             break
         nrm = np.array([-tp[1], tp[0]])
         raw = _profile(strength, q, nrm, offs)
-        vis = _profile(visited.astype(np.float32), q, nrm, offs) > 0.5
+        vis = _profile(visited, q, nrm, offs) > 0.5
         prof = np.where((raw > level) & ~vis, raw - level, 0.0)
         if float(prof.max()) <= 0:
             if coast_visited and vis[i0] and n_coast < max_coast:   # inside a traced stroke: coast across it
