@@ -124,7 +124,8 @@ def helix_analysis(positions, *, length: float, bending: float, twisting: float,
     """A clamped, twisted rod's equilibrium against the localized helix of the same L [m], B [N m^2], C [N m^2],
     slack D [m] and end rotation 2 pi turns [rad].
 
-    positions (n_nodes, 3) [m], the centreline, its ends on the clamps' axis. The closed form's
+    positions (n_nodes, 3) [m], the centreline, its ends on the clamps' axis (None: only the closed form's values
+    and the end loads' errors). The closed form's
     normalised envelope is 1 - (1 - cos theta(s - s0)) / (1 - cos theta(0)), evaluated on the edges' midpoints
     with s0 the buckle's centre (the vertex of the parabola through the three edges of largest phi);
     ``envelope_l1`` = sum |e| / n_edges, ``envelope_l2`` = |e|_2 / n_edges, ``envelope_linf`` = max |e| (PyElastica's
@@ -142,6 +143,8 @@ def helix_analysis(positions, *, length: float, bending: float, twisting: float,
         out["tension_rel_error"] = end_tension / cf.tension - 1.0
     if end_torque is not None:
         out["torque_rel_error"] = end_torque / cf.moment - 1.0
+    if positions is None:
+        return out
     x = np.asarray(positions, dtype=float)
     s, phi, env = helix_envelope(x)
     if phi.max() < 1e-6 or len(s) < 3:
@@ -173,10 +176,10 @@ def analyse(scene, result) -> dict:
     if scene.kind == "cantilever":
         return cantilever_analysis(scene, result.metrics.get("tip_deflection_m"))
     if scene.kind == "helix":
+        from .result import Status
         p = scene.params
-        if result.positions is None:
-            return {}
-        return helix_analysis(result.positions, length=p["helix.length"], bending=p["helix.bending_stiffness"],
+        # a run that did not reach equilibrium is not compared (its state is the solver's start)
+        return helix_analysis(result.positions if result.status is Status.OK else None, length=p["helix.length"], bending=p["helix.bending_stiffness"],
                               twisting=p["helix.twisting_stiffness"], slack=p["helix.slack"], turns=p["helix.turns"],
                               end_tension=result.metrics.get("end_tension_N"),
                               end_torque=result.metrics.get("end_torque_Nm"))
