@@ -83,7 +83,7 @@ def test_cli_whip_loop_preset(tmp_path):
 
 
 @pytest.mark.parametrize("sets,pattern", [
-    (["whip.courant=0.71"], r"whip.courant: must be a finite number in \(0, 0.707107\) \[-\], got 0.71"),
+    (["whip.courant=0.71"], r"whip.courant: must be a finite number in \(0, 0\.70710\d*\) \[-\], got 0.71"),
     (["whip.taper=1.0"], r"whip.taper: must be a finite number in \[0, 1\) \[-\], got 1.0"),
     (["whip.loop_center=3.0"], r"whip.loop_center: must be <= whip.length = 2 \[m\]"),
     (["whip.handle_tension=1000"], r"whip.handle_tension: must be 0 \[N\] unless whip.case = 'II'"),
