@@ -1,10 +1,10 @@
 """The ``coilbench`` command line.
 
 Contract (other tools rely on it):
-    coilbench scenes [--show NAME]
+    coilbench scenes [--show SCENE | --keys KIND]
     coilbench run SCENE [--backend B] [--set KEY=VALUE ...] [--out DIR] [--record [PATH]]
 Further subcommands are registered by the modules in :mod:`coilbench.commands`.
-Exit codes: 0 ok, 1 the run stopped early (results so far are written), 2 bad input.
+Exit codes: 0 ok, 1 the run stopped early (results so far are written), 2 bad input, 141 the output pipe closed.
 """
 from __future__ import annotations
 
@@ -18,15 +18,19 @@ from .schema import ConfigError
 
 
 def _cmd_scenes(args) -> int:
-    from .scene import load_scene, preset_names, preset_text
+    from .scene import load_scene, preset_header, preset_names
+    if args.keys:
+        from .schema import describe_keys
+        print("\n".join(describe_keys(args.keys)))
+        return 0
     if args.show:
-        print(preset_text(args.show), end="")
+        print(load_scene(args.show).to_annotated_toml(), end="")
         return 0
     names = preset_names()
     width = max(len(n) for n in names)
     for n in names:
-        sc = load_scene(n)
-        print(f"{n:<{width}}  [{sc.kind}, {sc.backend}]  {sc.description}")
+        h = preset_header(n)  # the [scene] table only: listing the presets builds no scene
+        print(f"{n:<{width}}  [{h['kind']}, {h['backend']}]  {h['description']}")
     return 0
 
 
@@ -67,22 +71,61 @@ def _cmd_run(args) -> int:
     return 0 if summary["status"] == "ok" else 1
 
 
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Shows an option's default where it has one (unless its help already says it), and plain quotes for the
+    reStructuredText ``literals`` of the docstrings that the help texts are taken from."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        if ("default" not in text and text and default not in (None, False, [], argparse.SUPPRESS)
+                and not action.option_strings == [] and action.nargs != 0):
+            text += f" (default {default})"
+        return text
+
+    def format_help(self) -> str:
+        return super().format_help().replace("``", "'")
+
+
+class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kw):
+        kw.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kw)
+
+
+def _backends_epilog() -> str:
+    from .backends import BACKENDS
+    width = max(len(b) for b in BACKENDS)
+    return "backends:\n" + "\n".join(f"  {b:<{width}}  {desc} (scene kinds: {', '.join(kinds)})"
+                                      for b, (_, kinds, desc) in BACKENDS.items())
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="coilbench", description=__doc__.split("\n")[0])
-    sub = ap.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("scenes", help="list the built-in scene presets")
-    p.add_argument("--show", metavar="NAME", help="print a preset's full TOML")
+    from . import __version__
+    ap = _Parser(prog="coilbench", description=__doc__.split("\n")[0])
+    ap.add_argument("--version", action="version", version=f"coilbench {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("scenes", help="list the built-in scene presets",
+                       description="List the scene presets, show one scene with every key, or list the keys of a "
+                                   "scene kind.")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--show", metavar="SCENE", help="print every key of a scene (preset name or .toml file) with its "
+                   "value, defaults included, as TOML that loads back")
+    from .schema import KIND_SECTIONS
+    g.add_argument("--keys", metavar="KIND", help=f"list every key of a scene kind ({', '.join(KIND_SECTIONS)}) "
+                   "with its unit, allowed range, default and meaning")
     p.set_defaults(func=_cmd_scenes)
-    p = sub.add_parser("run", help="run a scene on a backend")
+    p = sub.add_parser("run", help="run a scene on a backend", description="Run a scene on a backend and write "
+                       "its outputs (summary.json, final_state.npz, ...) into a folder.", epilog=_backends_epilog())
     p.add_argument("scene", help="preset name or path to a .toml scene file")
-    p.add_argument("--backend", "-b", help="backend (default: the scene's own)")
+    p.add_argument("--backend", "-b", help="backend (default: the scene's own; see the list below)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one parameter by its dotted key (SI units); repeatable")
     p.add_argument("--out", "-o", help="output folder (default runs/SCENE-BACKEND)")
     p.add_argument("--record", nargs="?", const="", default=None, metavar="PATH",
                    help="write a rerun .rrd recording (default OUT/recording.rrd)")
     p.add_argument("--record-options", metavar="K=V,...", default=None,
-                   help="what to record, e.g. 'stride=5,directors=false,director_every=2,float64=true' "
+                   help="what to record, e.g. 'stride=5,directors=false,director_every=2,float64=true,block=64' "
                         "(keys of coilbench.rerun_sink.RecordOptions)")
     p.add_argument("--save-model", metavar="PATH", help="MuJoCo backends: save the generated MJCF")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress output")
@@ -95,14 +138,34 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = build_parser()
-    args = ap.parse_args(argv)
+def _silence_stdout() -> None:
+    """After a closed pipe (``coilbench scenes | head -1``): point stdout at /dev/null, so that the interpreter's
+    final flush cannot fail again."""
+    import os
+    devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        return int(args.func(args) or 0)
-    except ConfigError as exc:
-        print(f"coilbench: error: {exc}", file=sys.stderr)
-        return 2
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    finally:
+        os.close(devnull)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code (0 ok, 1 stopped early, 2 bad input, 141 closed pipe)."""
+    try:
+        ap = build_parser()
+        args = ap.parse_args(argv)
+        try:
+            code = int(args.func(args) or 0)
+        except ConfigError as exc:
+            print(f"coilbench: error: {exc}", file=sys.stderr)
+            code = 2
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:  # the reader went away (e.g. head): stop quietly, as other Unix tools do
+        _silence_stdout()
+        return 128 + 13  # the shell's status of a process ended by SIGPIPE
 
 
 if __name__ == "__main__":

@@ -75,6 +75,23 @@ class Scene:
     def to_toml(self) -> str:
         return dump_toml(self._raw_tables())
 
+    def to_annotated_toml(self) -> str:
+        """Every parameter of the scene's kind with its value (defaults included), each with its unit and, where
+        the value is not the default, the default; unset keys as comments. Loads back as the same scene."""
+        from .schema import keys_for_kind, value_text
+        schema = keys_for_kind(self.kind)
+        lines = ["[scene]"] + [f"{k} = {toml_value(v)}" for k, v in self._raw_tables()["scene"].items()]
+        section = None
+        for key, v in self.params.items():
+            sec, name = key.split(".", 1)
+            if sec != section:
+                lines += ["", f"[{sec}]"]
+                section = sec
+            p = schema[key]
+            note = f"[{p.unit}]" + ("" if v == p.default else f", default {value_text(p.default)}")
+            lines.append(f"# {name} = (unset)  {note}" if v is None else f"{name} = {toml_value(v)}  # {note}")
+        return "\n".join(lines) + "\n"
+
 
 # ---------------------------------------------------------------------------- presets
 
@@ -95,6 +112,28 @@ def preset_text(name: str) -> str:
     return f.read_text()
 
 
+def read_toml_text(path: Path, what: str) -> str:
+    """The UTF-8 text of a TOML file (TOML is UTF-8 by definition), or ConfigError naming the file."""
+    if path.is_dir():
+        raise ConfigError(f"{what} '{path}' is a folder, not a .toml file")
+    if not path.is_file():
+        raise ConfigError(f"{what} '{path}' does not exist")
+    try:
+        return path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: malformed TOML: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
+                          f"{exc.start}); TOML files must be UTF-8") from None
+    except OSError as exc:
+        raise ConfigError(f"{what} '{path}' cannot be read ({exc.strerror})") from None
+
+
+def preset_header(name: str) -> dict:
+    """The ``[scene]`` table of a preset (name, kind, description, backend), read without building the scene."""
+    meta = _parse(preset_text(name), f"preset '{name}'").get("scene", {})
+    return {"name": meta.get("name", name), "kind": meta.get("kind", ""), "description": meta.get("description", ""),
+            "backend": meta.get("backend", "der")}
+
+
 def _parse(text: str, origin: str) -> dict:
     try:
         return tomllib.loads(text)
@@ -106,9 +145,7 @@ def load_scene(spec: str, overrides: dict[str, Any] | None = None) -> Scene:
     """Load a preset by name, or a TOML file by path, and apply dotted-key overrides."""
     path = Path(spec)
     if spec.endswith(".toml") or path.is_file():
-        if not path.is_file():
-            raise ConfigError(f"scene file '{spec}' does not exist")
-        tables = _parse(path.read_text(), str(path))
+        tables = _parse(read_toml_text(path, "scene file"), str(path))
         source, default_name = str(path), path.stem
     else:
         tables = _parse(preset_text(spec), f"preset '{spec}'")

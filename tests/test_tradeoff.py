@@ -121,6 +121,40 @@ def test_recommendation_is_the_cheapest_level_within_budget():
     assert math.isnan(res[4].max_error) and res[4].is_reference
 
 
+def _timed(i, walls, err):
+    """A level with repeated wall times ``walls`` [s] (median = its wall_time_s) and one error ``err``."""
+    import statistics
+    return T.LevelResult(index=i, overrides={}, status="ok", wall_time_s=statistics.median(walls), peak_rss_mb=1.0,
+                         metrics={}, errors={"a": err}, wall_times_s=list(walls))
+
+
+def test_recommendation_does_not_flip_inside_the_timing_noise():
+    # two levels of about 3-6 ms whose order by median swaps between two identical runs (as measured for the
+    # cantilever: 6.3 ms against 3.3 ms once, the other way the next time): their medians differ by less than the
+    # spread of their repeats, so they tie, and the more accurate one is recommended both times
+    runs = [([3.3e-3, 6.3e-3, 3.2e-3], [3.6e-3, 3.4e-3, 6.1e-3]),
+            ([3.6e-3, 6.3e-3, 3.4e-3], [3.3e-3, 3.2e-3, 6.1e-3])]
+    picks = []
+    for coarse, fine in runs:
+        res = [_timed(0, coarse, 0.010), _timed(1, fine, 0.001), _timed(2, [0.1, 0.1, 0.1], None)]
+        picks.append(T.recommend(res, 0.02).index)
+    assert picks == [1, 1]
+    # without a spread, differences below TIE_FRACTION of the smaller median are ties as well
+    res = [_timed(0, [1.0], 0.010), _timed(1, [1.0 + 0.9 * T.TIE_FRACTION], 0.001)]
+    assert T.recommend(res, 0.02).index == 1
+    # a difference well above the noise is not a tie: the cheaper level is recommended
+    res = [_timed(0, [1.0, 1.01, 0.99], 0.010), _timed(1, [2.0, 2.01, 1.99], 0.001)]
+    assert T.recommend(res, 0.02).index == 0
+
+
+def test_repeat_plan():
+    assert T.repeat_plan([], 1)
+    assert T.repeat_plan([0.01] * 2, 3) and not T.repeat_plan([0.2] * 3, 3)   # 3 runs of 0.6 s in all
+    assert T.repeat_plan([0.01] * 3, 3)                                      # short: until 0.5 s of runs
+    assert not T.repeat_plan([0.001] * T.MAX_REPEATS, 3)
+    assert not T.repeat_plan([T.REPEAT_BUDGET_S], 3)                         # a long run is not repeated
+
+
 def _mv(i, value, status="ok", ref=False):
     """A level whose one metric 'm' [-] is measured against the finest level."""
     return T.LevelResult(index=i, overrides={}, status=status, wall_time_s=1.0 + i, peak_rss_mb=1.0,
@@ -167,6 +201,44 @@ def test_reference_convergence_flags_a_ladder_that_does_not_converge(tmp_path):
     assert T.reference_convergence(res) == {}
 
 
+def test_cli_checks_the_output_folder_before_any_work(tmp_path, capsys):
+    f = tmp_path / "a-file"
+    f.write_text("x")
+    assert cli.main(["tradeoff", "cantilever", "--backend", "der", "--out", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert f"--out: must be a writable folder [path], got '{f}' (an existing file)" in err
+    assert cli.main(["tradeoff", "cantilever", "--backend", "der", "--out", str(f / "sub")]) == 2
+    assert f"--out: must be a writable folder [path], got '{f / 'sub'}' ('{f}' is a file" in capsys.readouterr().err
+    assert cli.main(["tradeoff", "cantilever", "--backend", "der", "--repeats", "0", "--out", str(tmp_path / "t")]) == 2
+    assert "--repeats: must be an integer >= 1 [-], got 0" in capsys.readouterr().err
+
+
+def test_every_tradeoff_argument_has_help():
+    import argparse
+    sub = next(a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    p = sub.choices["tradeoff"]
+    assert all(a.help for a in p._actions), [a.dest for a in p._actions if not a.help]
+    text = p.format_help()
+    assert "(default 4)" in text and "(default 2%)" in text and "``" not in text
+
+
+def test_readme_shortcut_line_at_reduced_size(tmp_path, capsys):
+    """README: ``coilbench tradeoff belt-meander --backend der --budget 2% --shortcut run.twist=false``, here for
+    0.2 s of belt time, two levels and one timed run each."""
+    out = tmp_path / "tr"
+    assert cli.main(["tradeoff", "belt-meander", "--backend", "der", "--budget", "2%", "--shortcut",
+                     "run.twist=false", "--set", "run.duration=0.2", "--n-levels", "2", "--repeats", "1",
+                     "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "shortcut {'run.twist': False}: time saved" in text
+    rows = json.loads((out / "shortcuts.json").read_text())
+    assert len(rows) == 1 and rows[0]["shortcut"] == {"run.twist": False} and rows[0]["status"] == "ok"
+    assert rows[0]["wall_time_s"] > 0 and rows[0]["baseline_wall_time_s"] > 0
+    assert math.isfinite(rows[0]["time_saved_frac"])
+    assert {"tradeoff.md", "tradeoff.json", "tradeoff.png"} <= {p.name for p in out.iterdir()}
+    assert not [p.name for p in out.rglob(".*.tmp")]  # atomic writes leave no temporary files
+
+
 # ---------------------------------------------------------------------------------- end to end
 
 @pytest.fixture(scope="module")
@@ -199,14 +271,18 @@ def test_cantilever_report_table_recommendation_and_png(cantilever_run, tmp_path
     errs = [r.errors["tip_deflection_m"] for r in res]
     budget = math.sqrt(errs[0] * errs[1])  # levels 1 and 2 are within it, level 0 is not
     data = T.write_report(res, tmp_path, budget=budget, title="cantilever / der")
+    # levels 1 and 2 qualify: the cheaper of them, or the more accurate (2) when their times tie
     cheapest = min(res[1:], key=lambda r: r.wall_time_s)
-    assert data["recommended"] == cheapest.index
+    other = res[3 - cheapest.index]
+    tie = other.wall_time_s - cheapest.wall_time_s <= T.timing_noise(other, cheapest)
+    expected = res[2] if tie else cheapest
+    assert data["recommended"] == expected.index
     md = (tmp_path / "tradeoff.md").read_text()
     rows = [ln for ln in md.splitlines() if ln.startswith("| ") and not ln.startswith("| level")]
     assert len(rows) == 3
-    assert "| wall [s] | CPU [s] | peak RSS [MB] | max err | tip_deflection_m |" in md
+    assert "| wall [s] | spread [s] | n | CPU [s] | peak RSS [MB] | max err | tip_deflection_m |" in md
     assert f"{100 * errs[0]:.3g}%" in rows[0]
-    assert f"Recommended (cheapest within {100 * budget:g}%): level {cheapest.index}" in md
+    assert f"Recommended (cheapest within {100 * budget:g}%): level {expected.index}" in md
     j = json.loads((tmp_path / "tradeoff.json").read_text())
     assert j["levels"][2]["errors"]["tip_deflection_m"] == pytest.approx(errs[2])
     png = (tmp_path / "tradeoff.png").read_bytes()

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import difflib
 
-from .base import ConfigError, Param, P  # noqa: F401
+from .base import ConfigError, Param, P, exact_number  # noqa: F401
 from . import core
 
 _TABLES: dict[str, list[Param]] = {
@@ -48,3 +48,29 @@ def unknown_key_error(key: str, kind: str) -> ConfigError:
         return ConfigError(f"unknown key '{key}' for a scene of kind '{kind}' (it belongs to another scene kind"
                            f"{hint if near else ''}); valid sections: {', '.join(KIND_SECTIONS[kind])}")
     return ConfigError(f"unknown key '{key}' for a scene of kind '{kind}'{hint}")
+
+
+def value_text(v) -> str:
+    """A parameter value as the listings print it (TOML spelling; None: unset)."""
+    if v is None:
+        return "unset"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return repr(v)
+    return exact_number(v)
+
+
+def describe_keys(kind: str, width: int = 100) -> list[str]:
+    """Every key of a scene kind, one entry each: key, unit, allowed range, default, then its meaning."""
+    import textwrap
+    if kind not in KIND_SECTIONS:
+        near = difflib.get_close_matches(str(kind), list(KIND_SECTIONS), n=1)
+        hint = f"; did you mean '{near[0]}'?" if near else ""
+        raise ConfigError(f"--keys: must be a scene kind ({', '.join(KIND_SECTIONS)}), got {kind!r}{hint}")
+    lines = []
+    for key, p in keys_for_kind(kind).items():
+        rng = p.range_text + (" or unset" if p.nullable else "")
+        lines.append(f"{key}  [{p.unit}]  {rng}; default {value_text(p.default)}")
+        lines += textwrap.wrap(p.doc, width=width, initial_indent="    ", subsequent_indent="    ")
+    return lines

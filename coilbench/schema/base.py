@@ -12,6 +12,15 @@ from dataclasses import dataclass
 from typing import Any
 
 
+def exact_number(x) -> str:
+    """A number without rounding, in its shortest exact form: 2147483647, 0.5, 1e-09, 1300000 (Python's
+    shortest round-trip text, without a trailing '.0')."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return str(x)
+    text = repr(x)
+    return text[:-2] if text.endswith(".0") else text
+
+
 class ConfigError(ValueError):
     """Bad scene input. Raised before any work starts; the CLI exits with code 2."""
 
@@ -38,8 +47,8 @@ class Param:
             return "true or false"
         if self.type is str:
             return "a string"
-        lo = "-inf" if self.lo is None else f"{self.lo:g}"
-        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        lo = "-inf" if self.lo is None else exact_number(self.lo)
+        hi = "inf" if self.hi is None else exact_number(self.hi)
         lb = "(" if (self.lo is None or self.lo_open) else "["
         rb = ")" if (self.hi is None or self.hi_open) else "]"
         kind = "an integer" if self.type is int else "a finite number"

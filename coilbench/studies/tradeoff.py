@@ -3,10 +3,19 @@
 Each level is a set of ``--set`` overrides. Every level runs in its own child process
 (``python -m coilbench.studies.tradeoff --child ...``): the child first runs a short warm-up of the
 coarsest level (so that loading numba's on-disk cache, about 0.8 s, and other first-call costs are
-not charged to the level), then the level itself. The wall time is that run's ``wall_time_s``
-(excluding start-up and warm-up), and its process CPU time is reported beside it (steadier than the
-wall time on a shared machine); the peak memory is the child's maximum resident set size [MB]
-(which includes the imports and the smaller warm-up run).
+not charged to the level), then the level itself, repeated (:func:`repeat_plan`). The wall time of a
+level is the median of its runs' ``wall_time_s`` (excluding start-up and warm-up), its timing noise the
+spread of those runs (``LevelResult.wall_spread_s``, the interquartile range); the process CPU time
+(median; it includes the analysis and the writing of each run's outputs) is reported beside it; the
+peak memory is the child's maximum resident set size [MB] (which includes the imports and the smaller
+warm-up run).
+
+Recommendation (:func:`recommend`): among the 'ok' levels whose every known error is within the budget,
+the cheapest by median wall time, where two levels whose medians differ by no more than the timing noise
+(:func:`timing_noise`: the larger of their spreads, and at least ``TIE_FRACTION`` of the smaller median)
+are a tie; of the levels tied with the cheapest, the one with the smallest max error (then the lowest
+index) is recommended. Millisecond runs on a shared machine vary by a factor of 2 or more between
+processes; a recommendation must not change inside that noise.
 
 Errors: only the accuracy metrics of the scene (``accuracy_metrics``: bookkeeping such as iteration
 counts, segment counts and step costs is not an accuracy) are compared, each as the relative
@@ -45,6 +54,15 @@ from typing import Any
 
 from ..schema import ConfigError
 
+# timing: each level's run is repeated at least MIN_REPEATS times (the --repeats default) and until its runs took
+# MIN_TIMED_S in total (at most MAX_REPEATS runs), but not repeated once its runs took REPEAT_BUDGET_S [s]
+MIN_REPEATS = 3
+MIN_TIMED_S = 0.5
+MAX_REPEATS = 100
+REPEAT_BUDGET_S = 10.0
+# two levels whose median wall times differ by less than this fraction of the smaller are a tie [-]
+TIE_FRACTION = 0.25
+
 
 @dataclass
 class LevelResult:
@@ -61,6 +79,18 @@ class LevelResult:
     reference: dict[str, str] = field(default_factory=dict)
     out_dir: str = ""
     cpu_time_s: float = float("nan")
+    wall_times_s: list[float] = field(default_factory=list)
+
+    @property
+    def wall_spread_s(self) -> float:
+        """The spread of the wall times of the level's repeated runs [s]: their interquartile range from 4 runs
+        on, largest minus smallest for 2 or 3 runs, 0 for one run."""
+        w = self.wall_times_s
+        if len(w) >= 4:
+            import statistics
+            q1, _, q3 = statistics.quantiles(w, n=4, method="inclusive")
+            return q3 - q1
+        return max(w) - min(w) if len(w) > 1 else 0.0
 
     @property
     def max_error(self) -> float:
@@ -225,30 +255,57 @@ def _warmup_overrides(scene, first_level: dict) -> dict:
     return ov
 
 
+def repeat_plan(wall_times: list[float], repeats: int) -> bool:
+    """True if a level whose runs so far took ``wall_times`` [s] is to be run again: until it has run ``repeats``
+    times and its runs took MIN_TIMED_S in total (at most MAX_REPEATS runs), but never once they took
+    REPEAT_BUDGET_S (a long run is its own average)."""
+    total = sum(wall_times)
+    if not wall_times:
+        return True
+    if total >= REPEAT_BUDGET_S or len(wall_times) >= MAX_REPEATS:
+        return False
+    return len(wall_times) < repeats or total < MIN_TIMED_S
+
+
 def _child_main(argv: list[str]) -> int:
-    """``python -m coilbench.studies.tradeoff --child SPEC``: warm-up then the level (run in a fresh process)."""
+    """``python -m coilbench.studies.tradeoff --child SPEC``: warm-up then the level, repeated (a fresh process)."""
     ap = argparse.ArgumentParser()
     ap.add_argument("--child", required=True)
     spec = json.loads(ap.parse_args(argv).child)
+    from ..paths import write_json
     from ..runner import run_scene
     from ..scene import load_scene
     out = Path(spec["out"])
     try:
         if spec.get("warmup") is not None:
             run_scene(load_scene(spec["scene"], spec["warmup"]), spec["backend"], out / "warmup", quiet=True)
-        c0 = time.process_time()
-        run_scene(load_scene(spec["scene"], spec["overrides"]), spec["backend"], out, quiet=True)
-        (out / "cpu_time_s.txt").write_text(f"{time.process_time() - c0!r}\n")
+        scene = load_scene(spec["scene"], spec["overrides"])
+        walls, cpus = [], []
+        while repeat_plan(walls, int(spec.get("repeats", MIN_REPEATS))):
+            c0 = time.process_time()
+            run = run_scene(scene, spec["backend"], out, quiet=True)
+            cpus.append(time.process_time() - c0)
+            walls.append(run.summary["wall_time_s"])
+            if not run.ok:
+                break  # a failed or diverged level is not timed further
+        write_json(out / "timings.json", {"wall_time_s": walls, "cpu_time_s": cpus})
     except ConfigError as exc:
         print(f"coilbench: error: {exc}", file=sys.stderr)
         return 2
     return 0
 
 
+def _median(values: list[float]) -> float:
+    import statistics
+    return statistics.median(values) if values else float("nan")
+
+
 def _run_child(scene_spec: str, backend: str, overrides: dict[str, Any], out_dir: Path,
-               warmup: dict | None = None) -> tuple[dict, float]:
+               warmup: dict | None = None, repeats: int = MIN_REPEATS) -> tuple[dict, float]:
+    """Run one level in a child process; its summary with ``wall_times_s`` (every timed run) [s], ``wall_time_s``
+    and ``cpu_time_s`` (medians) [s], and the child's peak RSS [MB]."""
     spec = {"scene": scene_spec, "backend": backend, "overrides": overrides, "out": str(out_dir),
-            "warmup": warmup}
+            "warmup": warmup, "repeats": repeats}
     args = [sys.executable, "-m", "coilbench.studies.tradeoff", "--child", json.dumps(spec)]
     out_dir.mkdir(parents=True, exist_ok=True)
     with open(out_dir / "child_stdout.txt", "w") as fo, open(out_dir / "child_stderr.txt", "w") as fe:
@@ -262,8 +319,11 @@ def _run_child(scene_spec: str, backend: str, overrides: dict[str, Any], out_dir
     if not summ_path.exists():
         raise RuntimeError(f"level {overrides} wrote no summary (exit {proc.returncode}): {err[-2000:]}")
     summ = json.loads(summ_path.read_text())
-    cpu = out_dir / "cpu_time_s.txt"
-    summ["cpu_time_s"] = float(cpu.read_text()) if cpu.exists() else float("nan")
+    timings = out_dir / "timings.json"
+    t = json.loads(timings.read_text()) if timings.exists() else {"wall_time_s": [summ["wall_time_s"]]}
+    summ["wall_times_s"] = list(t["wall_time_s"])
+    summ["wall_time_s"] = _median(t["wall_time_s"])
+    summ["cpu_time_s"] = _median(t.get("cpu_time_s", []))
     return summ, _peak_mb(rusage)
 
 
@@ -304,7 +364,9 @@ def _errors(metrics: dict, ref: dict | None, scene, backend: str, *, use_theory:
     return errs, refs
 
 
-def _scene_for(scene_spec: str, backend: str | None, base_overrides: dict):
+def scene_for(scene_spec: str, backend: str | None, base_overrides: dict):
+    """(scene with ``backend`` set, backend name): the scene's own backend when ``backend`` is None; ConfigError
+    for a scene or backend that is refused."""
     from ..backends import check_backend
     from ..scene import load_scene
     scene = load_scene(scene_spec, base_overrides)
@@ -313,19 +375,31 @@ def _scene_for(scene_spec: str, backend: str | None, base_overrides: dict):
     return type(scene)(**{**scene.__dict__, "backend": backend}), backend
 
 
-def run_tradeoff(scene_spec: str, backend: str | None, *, levels: list[dict] | None, n_levels: int,
-                 base_overrides: dict, out_dir: Path, progress=None, warmup: bool = True) -> list[LevelResult]:
-    """Run every level (each in a child process) and compute the errors. Every level is validated
-    (ConfigError) before any runs."""
+def _check_level(scene_spec: str, backend: str, overrides: dict) -> None:
+    """ConfigError if the scene with these overrides is refused, by the schema or by the backend's own ``check``
+    (e.g. a time step the backend cannot take), before any level runs."""
+    from ..backends import load_backend
     from ..scene import load_scene
-    scene, backend = _scene_for(scene_spec, backend, base_overrides)
+    scene = load_scene(scene_spec, overrides)
+    check = getattr(load_backend(backend, scene.kind), "check", None)
+    if check is not None:
+        check(scene)
+
+
+def run_tradeoff(scene_spec: str, backend: str | None, *, levels: list[dict] | None, n_levels: int,
+                 base_overrides: dict, out_dir: Path, progress=None, warmup: bool = True,
+                 repeats: int = MIN_REPEATS) -> list[LevelResult]:
+    """Run every level (each in a child process, its run repeated: :func:`repeat_plan`) and compute the errors.
+    Every level is validated (ConfigError) before any runs."""
+    from ..scene import load_scene
+    scene, backend = scene_for(scene_spec, backend, base_overrides)
     if levels is None:
         levels = default_levels(scene, n_levels)
     if len(levels) < 2:
         raise ConfigError(f"--levels: need at least 2 levels [-], got {len(levels)}")
     for lv in levels:  # validate every level before running any
         try:
-            load_scene(scene_spec, {**base_overrides, **lv})
+            _check_level(scene_spec, backend, {**base_overrides, **lv})
         except ConfigError as exc:
             raise ConfigError(f"--levels: level {lv}: {exc}") from None
     wu = _warmup_overrides(scene, {**base_overrides, **levels[0]}) if warmup else None
@@ -333,10 +407,10 @@ def run_tradeoff(scene_spec: str, backend: str | None, *, levels: list[dict] | N
     for i, lv in enumerate(levels):
         if progress:
             progress(i / len(levels), f"level {i + 1}/{len(levels)} {lv}")
-        summ, peak = _run_child(scene_spec, backend, {**base_overrides, **lv}, out_dir / f"level{i}", wu)
+        summ, peak = _run_child(scene_spec, backend, {**base_overrides, **lv}, out_dir / f"level{i}", wu, repeats)
         results.append(LevelResult(index=i, overrides=lv, status=summ["status"], wall_time_s=summ["wall_time_s"],
                                    peak_rss_mb=peak, metrics=summ["metrics"], out_dir=str(out_dir / f"level{i}"),
-                                   cpu_time_s=summ["cpu_time_s"]))
+                                   cpu_time_s=summ["cpu_time_s"], wall_times_s=summ["wall_times_s"]))
     if progress:
         progress(1.0, "done")
     ref = results[-1].metrics
@@ -382,12 +456,24 @@ def reference_convergence(results: list[LevelResult]) -> dict[str, dict[str, Any
     return out
 
 
+def timing_noise(a: LevelResult, b: LevelResult) -> float:
+    """The wall-time difference [s] below which levels ``a`` and ``b`` cost the same: the larger spread of their
+    repeated runs, and at least TIE_FRACTION of the smaller median."""
+    return max(a.wall_spread_s, b.wall_spread_s, TIE_FRACTION * min(a.wall_time_s, b.wall_time_s))
+
+
 def recommend(results: list[LevelResult], budget: float) -> LevelResult | None:
-    """The cheapest level (wall time) whose run is 'ok' and whose every known error is within ``budget``.
+    """The level to use: of the 'ok' levels whose every known error is within ``budget``, the cheapest by median
+    wall time; levels whose medians differ from the cheapest's by no more than :func:`timing_noise` are tied with
+    it, and of the tied levels the one with the smallest max error (then the lowest index) is recommended.
     A level with an unknown error (the reference without a closed form) is never recommended."""
     ok = [r for r in results if r.status == "ok" and not r.is_reference and math.isfinite(r.max_error)
           and r.max_error <= budget]
-    return min(ok, key=lambda r: r.wall_time_s) if ok else None
+    if not ok:
+        return None
+    cheapest = min(ok, key=lambda r: (r.wall_time_s, r.index))
+    tied = [r for r in ok if r.wall_time_s - cheapest.wall_time_s <= timing_noise(r, cheapest)]
+    return min(tied, key=lambda r: (r.max_error, r.index))
 
 
 def _fmt_err(v) -> str:
@@ -397,21 +483,27 @@ def _fmt_err(v) -> str:
 
 
 def write_report(results: list[LevelResult], out_dir: Path, *, budget: float, title: str) -> dict:
-    """tradeoff.md (table), tradeoff.json and tradeoff.png (Pareto plot) in ``out_dir``."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    """tradeoff.md (table), tradeoff.json and tradeoff.png (Pareto plot) in ``out_dir``, each written atomically."""
+    from ..paths import write_json, write_text
     keys = list(dict.fromkeys(k for r in results for k in r.errors))
     rec = recommend(results, budget)
     refs = {k: next((r.reference[k] for r in results if k in r.reference), "") for k in keys}
     lines = [f"# Speed/accuracy trade: {title}", "",
              f"Budget: {100 * budget:g}% max relative error over the accuracy metrics. References: " +
              "; ".join(f"{k}: {refs[k]}" for k in keys) + ".", "",
-             "| level | overrides | status | wall [s] | CPU [s] | peak RSS [MB] | max err | " + " | ".join(keys) + " |",
-             "|" + "---|" * (7 + len(keys))]
+             "Wall and CPU times are medians over each level's repeated runs (n; spread: the interquartile range of "
+             "the wall times); levels whose wall times differ "
+             f"by less than the timing noise (the larger spread of their runs, at least {100 * TIE_FRACTION:g}% of "
+             "the smaller) cost the same, and of those the more accurate is recommended.", "",
+             "| level | overrides | status | wall [s] | spread [s] | n | CPU [s] | peak RSS [MB] | max err | "
+             + " | ".join(keys) + " |",
+             "|" + "---|" * (9 + len(keys))]
     for r in results:
         ov = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in r.overrides.items())
         errs = " | ".join(_fmt_err(r.errors[k]) if k in r.errors else "-" for k in keys)
         mx = "ref" if r.is_reference else _fmt_err(r.max_error)
-        lines.append(f"| {r.index} | {ov} | {r.status} | {r.wall_time_s:.3g} | {r.cpu_time_s:.3g} | {r.peak_rss_mb:.0f} | {mx} | {errs} |")
+        lines.append(f"| {r.index} | {ov} | {r.status} | {r.wall_time_s:.3g} | {r.wall_spread_s:.2g} | {len(r.wall_times_s) or 1} | "
+                     f"{r.cpu_time_s:.3g} | {r.peak_rss_mb:.0f} | {mx} | {errs} |")
     lines.append("")
     if rec:
         lines.append(f"Recommended (cheapest within {100 * budget:g}%): level {rec.index} ({rec.overrides}), "
@@ -434,12 +526,12 @@ def write_report(results: list[LevelResult], out_dir: Path, *, budget: float, ti
             lines += ["", f"WARNING: for {', '.join(bad)} the finest level is not converged to within half the "
                       f"budget ({100 * 0.5 * budget:g}%), so the recommendation understates the true error; "
                       "add a finer level before trusting it."]
-    (out_dir / "tradeoff.md").write_text("\n".join(lines) + "\n")
+    write_text(out_dir / "tradeoff.md", "\n".join(lines) + "\n")
     data = {"title": title, "budget": budget, "recommended": rec.index if rec else None,
             "reference_convergence": conv,
             "levels": [{**r.__dict__, "max_error": None if r.is_reference else r.max_error} for r in results]}
     from ..result import _jsonable
-    (out_dir / "tradeoff.json").write_text(json.dumps(_jsonable(data), indent=2) + "\n")
+    write_json(out_dir / "tradeoff.json", _jsonable(data))
     _pareto_png(results, out_dir / "tradeoff.png", budget=budget, title=title, rec=rec)
     return data
 
@@ -471,34 +563,36 @@ def _pareto_png(results, path: Path, *, budget: float, title: str, rec=None) -> 
     ax.legend(fontsize=7)
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    from ..paths import save_figure
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
-def check_shortcuts(scene_spec: str, shortcuts: list[dict], base_overrides: dict) -> None:
+def check_shortcuts(scene_spec: str, shortcuts: list[dict], base_overrides: dict, backend: str | None = None) -> None:
     """ConfigError naming the shortcut if a scene with it applied is refused (call before any work)."""
-    from ..scene import load_scene
+    scene, backend = scene_for(scene_spec, backend, base_overrides)
     for sc in shortcuts:
         try:
-            load_scene(scene_spec, {**base_overrides, **sc})
+            _check_level(scene_spec, backend, {**base_overrides, **sc})
         except ConfigError as exc:
             raise ConfigError(f"--shortcut: {sc}: {exc}") from None
 
 
 def run_shortcuts(scene_spec: str, backend: str, shortcuts: list[dict], base_overrides: dict,
-                  out_dir: Path, warmup: bool = True) -> list[dict]:
+                  out_dir: Path, warmup: bool = True, repeats: int = MIN_REPEATS) -> list[dict]:
     """Each shortcut as a pair (time saved, metric change) against the scene without it.
 
     Returns one dict per shortcut: ``shortcut`` (overrides), ``status``, ``wall_time_s`` and
-    ``baseline_wall_time_s`` [s], ``time_saved_frac`` [-] (1 - t/t_baseline), ``metric_change``
-    (accuracy metric -> relative change [-] against the baseline run)."""
-    scene, backend = _scene_for(scene_spec, backend, base_overrides)
-    check_shortcuts(scene_spec, shortcuts, base_overrides)  # validate before running any
+    ``baseline_wall_time_s`` [s] (medians of the repeated runs), ``time_saved_frac`` [-] (1 - t/t_baseline),
+    ``metric_change`` (accuracy metric -> relative change [-] against the baseline run)."""
+    from ..scene import load_scene
+    scene, backend = scene_for(scene_spec, backend, base_overrides)
+    check_shortcuts(scene_spec, shortcuts, base_overrides, backend)  # validate before running any
     wu = _warmup_overrides(scene, base_overrides) if warmup else None
-    base, _ = _run_child(scene_spec, backend, base_overrides, out_dir / "baseline", wu)
+    base, _ = _run_child(scene_spec, backend, base_overrides, out_dir / "baseline", wu, repeats)
     rows = []
     for i, sc in enumerate(shortcuts):
-        s, _ = _run_child(scene_spec, backend, {**base_overrides, **sc}, out_dir / f"shortcut{i}", wu)
+        s, _ = _run_child(scene_spec, backend, {**base_overrides, **sc}, out_dir / f"shortcut{i}", wu, repeats)
         sc_scene = load_scene(scene_spec, {**base_overrides, **sc})
         errs, _ = _errors(s["metrics"], base["metrics"], sc_scene, backend, use_theory=False)
         rows.append({"shortcut": sc, "status": s["status"], "wall_time_s": s["wall_time_s"],

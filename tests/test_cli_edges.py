@@ -1,0 +1,174 @@
+"""The edges a new user hits on the command line: --version, closed pipes, scene listings with every key, help
+texts, exact range bounds, unreadable scene files, progress lines, light start-up, and output paths and empty
+selections of the sweep and figure commands (checked before any work, one-line errors, exit code 2)."""
+from __future__ import annotations
+
+import argparse
+import io
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from coilbench.cli import build_parser, main
+from coilbench.scene import load_scene, preset_names
+from coilbench.schema import keys_for_kind
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _subparsers():
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices
+
+
+def _err(argv, capsys) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("coilbench: error: "), err
+    return err
+
+
+# ------------------------------------------------------------------------------------------ manners
+
+def test_version(capsys):
+    from coilbench import __version__
+    with pytest.raises(SystemExit) as ex:
+        main(["--version"])
+    assert ex.value.code == 0 and capsys.readouterr().out.strip() == f"coilbench {__version__}"
+
+
+@pytest.mark.parametrize("argv, code", [(["scenes"], 141), (["scenes", "--keys", "belt"], 141),
+                                        (["scenes", "--show", "cantilever"], 141), (["run", "--help"], 0)])
+def test_a_closed_pipe_ends_quietly(argv, code):
+    """``coilbench scenes | head -1``: the reader is gone before the output is written."""
+    r, w = os.pipe()
+    os.close(r)
+    try:
+        p = subprocess.run([sys.executable, "-m", "coilbench", *argv], stdout=w, stderr=subprocess.PIPE, text=True,
+                           cwd=ROOT)
+    finally:
+        os.close(w)
+    assert "Traceback" not in p.stderr and "BrokenPipeError" not in p.stderr, p.stderr
+    assert p.returncode == code  # 141: as a process ended by SIGPIPE (argparse's help ignores the closed pipe)
+
+
+def test_scenes_show_prints_every_key_with_its_value(capsys):
+    for name in ("belt-meander", "cantilever", "whip-loop", "perversion"):
+        assert main(["scenes", "--show", name]) == 0
+        text = capsys.readouterr().out
+        sc = load_scene(name)
+        for key, v in sc.params.items():
+            sec, k = key.split(".", 1)
+            assert (f"# {k} = (unset)" if v is None else f"\n{k} = ") in text, (name, key)
+        tables = tomllib.loads(text)  # and it loads back as the same scene
+        assert sum(len(t) for s, t in tables.items() if s != "scene") == sum(v is not None for v in sc.params.values())
+    assert main(["scenes", "--show", "belt-meander"]) == 0
+    text = capsys.readouterr().out
+    # keys the preset does not set are listed with their defaults
+    for line in ("seed = 0  # [-]", "twist = true  # [-]", "alpha = 5.0  # [-]", 'friction = "none"  # [-]',
+                 "duration = 60.0  # [s], default 10"):
+        assert line in text
+
+
+def test_scenes_keys_lists_every_key_of_a_kind(capsys):
+    from coilbench.schema import KIND_SECTIONS
+    for kind in KIND_SECTIONS:
+        assert main(["scenes", "--keys", kind]) == 0
+        lines = capsys.readouterr().out.splitlines()
+        heads = [ln for ln in lines if not ln.startswith(" ")]
+        schema = keys_for_kind(kind)
+        assert [h.split()[0] for h in heads] == list(schema)
+        for h, p in zip(heads, schema.values()):
+            assert f"[{p.unit}]" in h and p.range_text in h and "; default " in h
+    assert main(["scenes", "--keys", "perversion"]) == 0
+    assert "perversion.tension  [N]" in capsys.readouterr().out
+    err = _err(["scenes", "--keys", "blet"], capsys)
+    assert "--keys: must be a scene kind (cantilever, belt, whip, perversion" in err
+    assert "got 'blet'; did you mean 'belt'?" in err
+
+
+def test_help_texts(capsys):
+    parsers = _subparsers()
+    for name, p in parsers.items():
+        assert "``" not in p.format_help(), name
+    assert "``" not in build_parser().format_help()
+    run_help = parsers["run"].format_help()
+    from coilbench.backends import BACKENDS
+    for b in BACKENDS:
+        assert f"\n  {b} " in run_help, b
+    sweep_help = parsers["sweep"].format_help()
+    assert "default runs/sweeps.sqlite" in sweep_help
+
+
+def test_range_bounds_are_printed_exactly(capsys):
+    err = _err(["run", "belt-meander", "--set", "run.seed=-1"], capsys)
+    assert "run.seed: must be an integer in [0, 2147483647] [-], got -1" in err
+    err = _err(["run", "belt-meander", "--set", "rod.young=0"], capsys)
+    assert "rod.young: must be a finite number in (0, 1000000000000] [Pa], got 0" in err
+
+
+def test_non_utf8_scene_file_names_the_file(tmp_path, capsys):
+    f = tmp_path / "latin1.toml"
+    f.write_bytes('[scene]\nkind = "belt"\ndescription = "d\xe9p\xf4t"\n'.encode("latin-1"))
+    err = _err(["run", str(f)], capsys)
+    assert str(f) in err and "not UTF-8" in err
+    d = tmp_path / "folder.toml"
+    d.mkdir()
+    err = _err(["run", str(d)], capsys)
+    assert f"scene file '{d}' is a folder" in err
+
+
+# ------------------------------------------------------------------------------------------ progress
+
+def test_progress_prints_plain_lines_when_not_a_terminal():
+    from coilbench.progress import Progress
+    buf = io.StringIO()
+    p = Progress("run", output=buf, interval=0.0)
+    p(0.0, "start")
+    p(0.5, "half")
+    p(1.0, "done")
+    text = buf.getvalue()
+    assert "\r" not in text and text.count("\n") == 3
+    assert "nan" not in text and "eta    --" in text.splitlines()[0]
+    buf = io.StringIO()
+    p = Progress("run", output=buf, interval=2.0)     # elsewhere than a terminal: at most every 10 s
+    for k in range(50):
+        p(k / 50, "")
+    p(1.0, "")
+    assert buf.getvalue().count("\n") == 2            # the first line and the last
+    tty = io.StringIO()
+    p = Progress("run", output=tty, interval=0.0, terminal=True)
+    p(0.0, "")
+    p(1.0, "")
+    assert tty.getvalue().count("\r") == 2 and "nan" not in tty.getvalue()
+
+
+# ------------------------------------------------------------------------------------------ start-up
+
+HEAVY = ("numpy", "scipy", "matplotlib", "numba", "mujoco", "cv2", "rerun", "dask")
+
+
+@pytest.mark.parametrize("argv", [["scenes"], ["--version"], ["--help"], ["run", "--help"], ["scenes", "--keys", "belt"],
+                                  ["sweep", "--help"], ["tradeoff", "--help"], ["figure", "--help"]])
+def test_light_commands_import_no_heavy_module(argv):
+    code = ("import sys\nfrom coilbench.cli import main\n"
+            "try:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+            f"heavy = sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r})\n"
+            "sys.stderr.write('HEAVY=' + ','.join(sorted({m.split('.')[0] for m in heavy})) + '\\n')\n")
+    env = {k: v for k, v in os.environ.items() if k != "COILBENCH_BACKENDS"}  # the tests' plugin backends import numpy
+    p = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=ROOT, env=env)
+    line = [ln for ln in p.stderr.splitlines() if ln.startswith("HEAVY=")]
+    assert line == ["HEAVY="], p.stderr[-2000:]
+
+
+def test_presets_listing_matches_the_scenes(capsys):
+    assert main(["scenes"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == len(preset_names())
+    for line, name in zip(out, preset_names()):
+        sc = load_scene(name)
+        assert line.split()[0] == name and f"[{sc.kind}, {sc.backend}]" in line and sc.description in line
