@@ -45,6 +45,11 @@ from .schema import ConfigError
 APP_ID = "coilbench"
 FORMAT = "coilbench-recording"
 FORMAT_VERSION = 1
+# colours (RGB) the viewer draws with
+ROD_COLOR = (235, 125, 20)
+TRACE_COLOR = (40, 120, 230)
+PATH_COLOR = (150, 150, 160)
+POINT_COLORS = {"nozzle": (120, 120, 130), "contact": (220, 40, 40), "tip": (220, 40, 40)}
 _NAME_RE = re.compile(r"^[A-Za-z0-9_\-]+(/[A-Za-z0-9_\-]+)*$")
 
 
@@ -59,6 +64,7 @@ class RecordOptions:
     trace / points / series / images / strips: record these kinds of data (False drops them).
     float64: also store the exact float64 centreline (``coilbench:positions_f64``), doubling rod size.
     block: rows buffered per entity before they are sent with ``send_columns`` [-], >= 1.
+    blueprint: send the scene kind's default viewer layout (:func:`default_blueprint`) with the recording.
     """
     stride: int = 10
     directors: bool = True
@@ -71,6 +77,7 @@ class RecordOptions:
     strips: bool = True
     float64: bool = False
     block: int = 256
+    blueprint: bool = True
 
     def __post_init__(self):
         for key in ("stride", "director_every", "block"):
@@ -156,6 +163,131 @@ def _column(descriptor, batch_cls, pa_array, offsets):
     return rr.ComponentColumn(descriptor, batch_cls(pa_array), offsets=np.asarray(offsets, dtype=np.int32))
 
 
+# ------------------------------------------------------------------------------------ default layout
+
+# plots of each scene kind: (title, entity paths), a path ending in /** meaning everything under it
+_PLOTS = {
+    "belt": [("energy [J]", ["/series/energy/**"]),
+             ("heel twist rate x L_gb [-]", ["/series/heel/heel_twist_bar"]),
+             ("heel twist [rad]", ["/series/mujoco/heel_twist"]),
+             ("max strain [-]", ["/series/mujoco/max_strain"]),
+             ("nodes hanging [-]", ["/series/heel/n_active"])],
+    "cantilever": [("energy [J]", ["/series/energy/**"])],
+    "whip": [("energy [J]", ["/series/whip/energy_J/**"]), ("tip speed [m/s]", ["/series/whip/tip/**"])],
+    "perversion": [("tension T / T_c [-]", ["/series/perversion/T_over_Tc"]),
+                   ("tension [N]", ["/series/perversion/T_N"]),
+                   ("far-field curvature, torsion [1/m]", ["/series/perversion/kappa_inf",
+                                                           "/series/perversion/tau_inf"])],
+}
+_DOCS = ["/scene", "/coilbench/meta", "/coilbench/result"]
+
+
+def _present(paths: list, entities) -> bool:
+    if entities is None:
+        return True
+    for q in paths:
+        if q.endswith("/**") and any(e.startswith(q[:-2]) for e in entities):
+            return True
+        if q in entities:
+            return True
+    return False
+
+
+def _eye(target, direction, distance: float, up=(0.0, 0.0, 1.0)):
+    import rerun.blueprint as rrb
+    t = np.asarray(target, dtype=float)
+    d = np.asarray(direction, dtype=float)
+    d = d / np.linalg.norm(d)
+    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=(t + distance * d).tolist(),
+                             look_target=t.tolist(), eye_up=list(up))
+
+
+def default_blueprint(kind: str | None, *, lgb: float | None = None, height: float | None = None,
+                      belt_travel: float | None = None, extents: dict | None = None,
+                      trace_extent=None, entities=None, docs=()):
+    """The layout a recording opens with in the rerun viewer (a rerun blueprint), per scene kind.
+
+    belt: a large 3-D view of rod, belt, nozzle and trace with the camera on the heel (the contact points'
+    extent if recorded, else a few L_gb downstream of the nozzle's foot); beside it a top view of the
+    deposited trace in the belt frame (``/world/belt``) and the energy and heel plots in one column.
+    cantilever, perversion: the rod framed from the side; whip: the plane of the whip from above;
+    each with its plots. The text documents (scene, metadata, result, notes) are in a hidden tab group:
+    the blueprint panel shows them.
+    kind: the scene kind; lgb: L_gb [m]; height: the nozzle's height [m]; belt_travel: how far the belt moves
+    in the run [m]; extents: entity -> (lo (3,), hi (3,)) of what was recorded [m]; trace_extent: (lo (2,),
+    hi (2,)) of the trace in the belt frame [m]; entities: the entity paths recorded (None: not known yet,
+    every plot of the kind is laid out); docs: further text document entities.
+    """
+    import rerun.blueprint as rrb
+    extents = extents or {}
+
+    def box(names):
+        got = [extents[n] for n in names if n in extents]
+        if not got:
+            return None
+        return np.min([g[0] for g in got], axis=0), np.max([g[1] for g in got], axis=0)
+
+    views = []
+    side = None
+    world = [e for e in (entities or ()) if e.startswith("/world/")]
+    if kind == "belt":
+        L = lgb or 0.03
+        H = height or 4 * L
+        heel = box(["/world/contact"])
+        if heel is not None:
+            c = 0.5 * (heel[0] + heel[1])
+            target, span = (c[0], c[1], min(H, 3 * L) / 2), float(np.max(heel[1] - heel[0]))
+        else:
+            target, span = (L, 0.0, min(H, 3 * L) / 2), 0.0
+        views.append(rrb.Spatial3DView(name="rod, belt, nozzle and trace (lab frame)", origin="/world",
+                                       contents="/world/**",
+                                       eye_controls=_eye(target, (0.9, -2.0, 0.9), max(7 * L, 2.5 * span))))
+        if trace_extent is not None:
+            lo, hi = (np.asarray(a, dtype=float) for a in trace_extent)
+        else:
+            run = belt_travel or 10 * L
+            lo, hi = np.array([-run, -3 * L]), np.array([0.0, 3 * L])
+        c = 0.5 * (lo + hi)
+        span = float(max(hi[0] - lo[0], hi[1] - lo[1], 4 * L))
+        side = rrb.Spatial3DView(name="deposited trace, belt frame, from above", origin="/world/belt",
+                                 contents=["/world/belt/trace", "/world/belt/surface"],
+                                 eye_controls=_eye((c[0], c[1], 0.0), (0.0, 0.0, 1.0), 1.05 * span,
+                                                   up=(0.0, 1.0, 0.0)))
+    else:
+        b = box(world) if world else None
+        if b is None:
+            c, span = np.zeros(3), float(lgb or 0.1) * 4
+        else:
+            c, span = 0.5 * (b[0] + b[1]), float(max(np.max(b[1] - b[0]), 1e-3))
+        if kind == "whip":  # planar: the x-y plane from above
+            eye = _eye(c, (0.0, 0.0, 1.0), 1.1 * span, up=(0.0, 1.0, 0.0))
+            name = "whip, tip path and shock fronts (x-y plane)"
+        else:
+            eye = _eye(c, (0.35, -1.0, 0.3), 1.4 * span)
+            name = "rod" if kind == "cantilever" else "perversion family"
+        views.append(rrb.Spatial3DView(name=name, origin="/world", contents="/world/**", eye_controls=eye))
+    plots = [rrb.TimeSeriesView(name=title, origin="/series", contents=paths)
+             for title, paths in _PLOTS.get(kind, []) if _present(paths, entities)]
+    if kind not in _PLOTS and entities:
+        prefixes = sorted({"/".join(e.split("/")[:3]) for e in entities if e.startswith("/series/")})
+        plots = [rrb.TimeSeriesView(name=q[len("/series/"):], origin=q) for q in prefixes]
+    docs = [rrb.TextDocumentView(name=d.rsplit("/", 1)[-1], origin=d) for d in [*_DOCS, *docs]]
+    right = [v for v in [side] if v is not None]
+    if plots:
+        right.append(rrb.Vertical(*plots, name="energy and heel" if kind == "belt" else "plots"))
+    right.append(rrb.Tabs(*docs, name="documents", visible=False))
+    if right[:-1]:
+        shares = [1.0] * (len(right) - 1) + [0.0]
+        layout = rrb.Horizontal(views[0], rrb.Vertical(*right, row_shares=shares), column_shares=[3, 2])
+    else:
+        layout = rrb.Horizontal(views[0], right[-1], column_shares=[1, 0])
+    # the timeline the views show: sim_time where time runs, the step index for the static kinds; rerun's own
+    # default (log_time) holds only the static documents of a coilbench recording
+    timeline = "sim_time" if kind in ("belt", "whip") else "step"
+    return rrb.Blueprint(layout, rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(state="collapsed", timeline=timeline), auto_layout=False, auto_views=False)
+
+
 class _Buffer:
     """Rows of one entity waiting to be sent: step, sim time [ns] and payload tuples."""
     __slots__ = ("steps", "times", "rows", "written")
@@ -194,6 +326,12 @@ class RerunRecorder:
         self._buffers: dict[tuple[str, str], _Buffer] = {}
         self._director_length = options.director_length
         self._trace_extent = None
+        self._extents: dict[str, tuple] = {}  # entity -> (lo (3,), hi (3,)) of its recorded points [m]
+        self._doc_entities: list[str] = []
+        self._scene = scene
+        params = getattr(scene, "params", {}) or {}
+        radius = params.get("rod.radius") or params.get("whip.radius")
+        self._radius = float(radius) if isinstance(radius, (int, float)) and radius > 0 else None  # [m]
         self._paths: dict[str, list] = {}
         self._kinds: dict[str, str] = {}
         self._director_at: dict[str, str] = {}
@@ -230,6 +368,43 @@ class RerunRecorder:
         self._rec.flush()
 
     # ------------------------------------------------------------------ plumbing
+    def _send_blueprint(self) -> None:
+        """Send the default layout (at close: it frames what was recorded and lays out only the entities
+        recorded; rerun stores it in about 100 kB). A failure costs only the layout, noted in the metadata."""
+        if not self.options.blueprint:
+            return
+        sc = self._scene
+        kind = getattr(sc, "kind", None)
+        kw = {"lgb": self._meta.get("Lgb_m")}
+        try:
+            params = sc.params if sc is not None else {}
+            if kind == "belt":
+                kw["height"] = params.get("deploy.height")
+                if params.get("belt.speed") is not None and params.get("run.duration") is not None:
+                    kw["belt_travel"] = abs(float(params["belt.speed"])) * float(params["run.duration"])
+            kw.update(extents=self._extents, entities=set(self._kinds), docs=self._doc_entities,
+                      trace_extent=self._trace_extent)
+            self._rec.send_blueprint(default_blueprint(kind, **kw), make_active=True, make_default=True)
+        except Exception as exc:  # the layout must never cost the run its recording
+            self._meta.setdefault("notes", []).append(f"recorder: default layout not sent: "
+                                                      f"{type(exc).__name__}: {exc}")
+            self._log_meta()
+
+    def _log_style(self, kind: str, entity: str) -> None:
+        """Static colour and radius [m] of an entity, so that every recording of a kind looks the same: the rod
+        (and the whip) drawn at its own radius in ROD_COLOR, the trace in TRACE_COLOR, points a little larger."""
+        rr, r = self._rr, self._radius
+        name = entity.rsplit("/", 1)[-1]
+        if kind in ("rod", "strip"):
+            self._log_static(entity, rr.LineStrips3D.from_fields(colors=[ROD_COLOR], radii=[r] if r else None))
+        elif kind == "trace":
+            self._log_static(entity, rr.LineStrips3D.from_fields(colors=[TRACE_COLOR], radii=[r] if r else None))
+        elif kind == "path":
+            self._log_static(entity, rr.LineStrips3D.from_fields(colors=[PATH_COLOR]))
+        elif kind == "points":
+            self._log_static(entity, rr.Points3D.from_fields(colors=[POINT_COLORS.get(name, PATH_COLOR)],
+                                                             radii=[1.5 * r] if r else None))
+
     def _log_static(self, entity: str, archetype) -> None:
         self._rec.log(entity, archetype, static=True)
 
@@ -250,10 +425,15 @@ class RerunRecorder:
             buf = self._buffers[(kind, entity)] = _Buffer()
             # a static tag so that the reader knows what the entity is, even in an unfinished file
             self._log_static(entity, self._rr.AnyValues(**{"coilbench:kind": kind}))
+            self._log_style(kind, entity)
             self._rec.flush()  # the tag goes into the file before the entity's first block of data
         self._last_step[entity] = max(int(step), self._last_step.get(entity, -1))
         if t is not None:
             self._last_ns[entity] = max(_ns(t), self._last_ns.get(entity, -1))
+        if kind in ("rod", "points", "strip", "path", "family") and len(payload[0]):
+            lo, hi = payload[0].min(axis=0), payload[0].max(axis=0)
+            old = self._extents.get(entity)
+            self._extents[entity] = (lo, hi) if old is None else (np.minimum(old[0], lo), np.maximum(old[1], hi))
         buf.steps.append(int(step))
         buf.times.append(None if t is None else _ns(t))
         buf.rows.append(payload)
@@ -495,6 +675,8 @@ class RerunRecorder:
 
     def text(self, name, text):
         _check_name("text name", name)
+        if f"/docs/{name}" not in self._doc_entities:
+            self._doc_entities.append(f"/docs/{name}")
         self._log_static(f"/docs/{name}", self._rr.TextDocument(str(text), media_type="text/plain"))
 
     def finish(self, result) -> None:
@@ -555,6 +737,7 @@ class RerunRecorder:
             self._log_static("/world/belt/surface", rr.Boxes3D(
                 centers=[[c[0], c[1], -0.0005]], half_sizes=[[h[0], h[1], 0.0005]],
                 colors=[[90, 90, 110, 90]], fill_mode="solid"))
+        self._send_blueprint()
         counts = {e: b.written for (_, e), b in self._buffers.items()}
         self._log_static("/coilbench/end", rr.TextDocument(json.dumps({"rows": counts}, indent=1),
                                                            media_type="application/json"))

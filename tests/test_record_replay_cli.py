@@ -102,7 +102,8 @@ def test_web_serves_headless_and_prints_url(recording, capsys):
     th.join()
     assert rc == 0
     out = capsys.readouterr().out
-    assert f"web viewer: http://127.0.0.1:{web}?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy" in out
+    assert (f"web viewer: http://127.0.0.1:{web}?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy"
+            "&analytics=off") in out
     assert status.get("code") == 200
 
 

@@ -7,6 +7,9 @@
 Environments (override the folder with COILBENCH_VENV):
     .venv        coilbench with all extras (MuJoCo 4.x) and the test tools
     .venv-cable  MuJoCo 3.17 (cable plugin), for the 'cable'-marked tests only
+For the 'browser'-marked playback test, 'test' also installs Debian's chromium (apt-get, as root) and the
+playwright package into .venv when they are missing; if either cannot be installed the test skips and says
+why. COILBENCH_NO_BROWSER_INSTALL=1 leaves both alone.
 Only the Python standard library is used here, so this runs on a bare Python 3.11.
 """
 from __future__ import annotations
@@ -19,6 +22,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 CABLE_MUJOCO = "mujoco==3.17.0"
+CHROMIUM = Path("/usr/bin/chromium")
 
 
 def _venv_python(venv: Path) -> Path:
@@ -41,6 +45,35 @@ def ensure_venv(venv: Path, extras: str, extra_pkgs: tuple[str, ...] = ()) -> Pa
     return py
 
 
+def ensure_browser(py: Path) -> None:
+    """Install what the browser test needs when it is missing: Debian's chromium (as root, with apt-get) and the
+    playwright package (into the environment of ``py``). Never fails: the test skips without them."""
+    if os.environ.get("COILBENCH_NO_BROWSER_INSTALL"):
+        return
+    if not CHROMIUM.exists():
+        apt = "/usr/bin/apt-get"
+        if os.name == "posix" and Path(apt).exists() and os.geteuid() == 0:
+            print("[quickstart] installing Debian's chromium for the browser test", flush=True)
+            env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
+            ok = subprocess.run([apt, "install", "-y", "-q", "chromium"], env=env,
+                                stdout=subprocess.DEVNULL).returncode == 0
+            if not ok:  # the package lists may be missing or old
+                subprocess.run([apt, "update", "-q"], env=env, stdout=subprocess.DEVNULL)
+                ok = subprocess.run([apt, "install", "-y", "-q", "chromium"], env=env,
+                                    stdout=subprocess.DEVNULL).returncode == 0
+            if not ok:
+                print("[quickstart] note: chromium could not be installed; the browser test will skip", flush=True)
+        else:
+            print(f"[quickstart] note: no {CHROMIUM} (install Debian's chromium as root); the browser test will "
+                  "skip", flush=True)
+    has = subprocess.run([str(py), "-c", "import playwright.sync_api"], stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL).returncode == 0
+    if not has:
+        print("[quickstart] installing playwright for the browser test", flush=True)
+        if subprocess.run([str(py), "-m", "pip", "install", "-q", "playwright"]).returncode != 0:
+            print("[quickstart] note: playwright could not be installed; the browser test will skip", flush=True)
+
+
 def main(argv: list[str]) -> int:
     if len(argv) != 1 or argv[0] not in ("demo", "test"):
         print(__doc__)
@@ -52,7 +85,8 @@ def main(argv: list[str]) -> int:
         out = ROOT / "runs" / "quickstart"
         cmd = [str(py), "-m", "coilbench", "crosscheck", "belt-meander", "--out", str(out)]
         return subprocess.run(cmd, cwd=ROOT, env=env).returncode
-    # test: the main suite, then the MuJoCo 3.x cable tests in their own environment
+    # test: the main suite (with the browser test), then the MuJoCo 3.x cable tests in their own environment
+    ensure_browser(py)
     rc = subprocess.run([str(py), "-m", "pytest", "-m", "not cable", "-q"], cwd=ROOT, env=env).returncode
     cable_venv = Path(os.environ.get("COILBENCH_CABLE_VENV", ROOT / ".venv-cable"))
     cpy = ensure_venv(cable_venv, "test", (CABLE_MUJOCO,))

@@ -9,7 +9,8 @@
 FILE may also be a run's output folder holding ``recording.rrd``. The viewer runs as a child process that is
 stopped with coilbench (Ctrl-C, SIGTERM, SIGHUP, ``--timeout``). rerun's first-start analytics banner and its
 INFO log lines are kept quiet: the viewer runs with ``CI=1`` (rerun's own analytics opt-out) and
-``RUST_LOG=warn``; set ``RUST_LOG`` yourself to see rerun's log.
+``RUST_LOG=warn`` (set ``RUST_LOG`` yourself to see rerun's log), and the web viewer's URL carries
+``analytics=off``.
 """
 from __future__ import annotations
 
@@ -73,8 +74,11 @@ def _url_host(bind: str) -> str:
 
 
 def web_url(web_port: int, grpc_port: int, bind: str = DEFAULT_BIND) -> str:
+    """The viewer's URL; ``analytics=off`` keeps the web viewer's usage-data notice away, as ``CI=1`` does for
+    the server (see :func:`viewer_env`)."""
     host = _url_host(bind)
-    return f"http://{host}:{web_port}?url=" + quote(f"rerun+http://{host}:{grpc_port}/proxy", safe="")
+    return (f"http://{host}:{web_port}?url=" + quote(f"rerun+http://{host}:{grpc_port}/proxy", safe="")
+            + "&analytics=off")
 
 
 def web_command(path: Path, *, web_port: int, grpc_port: int, bind: str = DEFAULT_BIND) -> list[str]:
