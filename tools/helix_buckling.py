@@ -1,0 +1,181 @@
+#!/usr/bin/env python3
+"""Helical buckling of a clamped, twisted rod: convergence in n of the DER, with PyElastica side by side.
+
+    nice python tools/helix_buckling.py der [--n 100 200 400 800] [--out runs/helix-buckling]
+    nice python tools/helix_buckling.py pyelastica [--n 100] [--t-final 1000] [--out runs/helix-buckling]
+    python tools/helix_buckling.py table [--out runs/helix-buckling]
+
+The case is PyElastica's ``examples/HelicalBucklingCase`` (Gazzola, Dudte & Mahadevan 2018, section 3.4.1): L = 100,
+both ends clamped, B = 1.345, C = 0.789, slack 3, 27 turns, against van der Heijden & Thompson's localized helix
+(solvers.closed_forms.LocalizedHelix: T = 0.3902 N, M = 1.3254 N m). Every metric comes from the runner's analysis
+step (coilbench.analysis.helix_analysis), for both codes.
+
+der         the ``helix-buckling`` preset through the runner at each n (``--set helix.n_segments=N``), then the
+            same equilibrium with the ends clamped the way PyElastica clamps them (the rod's length between the
+            outer ends: ``helix.clamp_offset=false``), to separate the clamp convention from the discretisation.
+pyelastica  PyElastica 1.0 (``pip install pyelastica==1.0.0``, the ``bench`` extra) with the example's set-up:
+            position Verlet, dt = 1e-3 L/n, the ends ramped over 500 time units, the example's damping 0.01; run to
+            --t-final (the example's 10500 costs about 3000 s at n = 100 on one core; 1000 is the default, with
+            snapshots every 100 time units to show how settled the end state is). End tension and torque are read
+            from the rod's internal stress and couple at the first element and Voronoi point.
+table       the markdown table of everything in --out (results.json).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from coilbench.benchmarking import markdown_table, runs_dir
+
+L, B, C, SLACK, TURNS = 100.0, 1.345, 0.789, 3.0, 27.0
+
+
+def _results(out: Path) -> dict:
+    f = out / "results.json"
+    return json.loads(f.read_text()) if f.exists() else {}
+
+
+def _store(out: Path, key: str, row: dict) -> None:
+    from coilbench.paths import write_json
+    res = _results(out)
+    res[key] = row
+    write_json(out / "results.json", res)
+
+
+def _metrics(positions) -> dict:
+    from coilbench.analysis import helix_analysis
+    return helix_analysis(positions, length=L, bending=B, twisting=C, slack=SLACK, turns=TURNS)
+
+
+# ---------------------------------------------------------------------------------------------- DER
+
+def part_der(ns, out: Path) -> None:
+    import coilbench
+    from coilbench.benchmarking import warm_numba
+    warm_numba("der")
+    for clamp_offset in (True, False):
+        for n in ns:
+            sets = {"helix.n_segments": n, "helix.clamp_offset": clamp_offset}
+            t0 = time.perf_counter()
+            run = coilbench.run("helix-buckling", backend="der", out=out / f"der-n{n}-offset{int(clamp_offset)}",
+                                set=sets)
+            wall = time.perf_counter() - t0
+            m = run.summary["metrics"]
+            row = {"code": "DER", "n": n, "clamp_offset": clamp_offset, "wall_s": wall, "status": run.summary["status"],
+                   **{k: m.get(k) for k in _KEYS + ("newton_iterations",)}}
+            _store(out, f"der-n{n}-offset{int(clamp_offset)}", row)
+            print(_line(row), flush=True)
+
+
+# ---------------------------------------------------------------------------------------------- PyElastica
+
+def part_pyelastica(n: int, t_final: float, out: Path) -> None:
+    import elastica as ea
+
+    class Sim(ea.BaseSystemCollection, ea.Constraints, ea.Damping, ea.Forcing, ea.CallBacks):
+        pass
+
+    sim = Sim()
+    r = 0.35
+    area = np.pi * r * r
+    density = 1.0 / area
+    nu = 0.01 / density / area
+    E = 1e6
+    G = E / 10.0      # the example's poisson_ratio = 9: shear and stretch stiffness 1e5
+    rod = ea.CosseratRod.straight_rod(n, np.zeros(3), np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]), L, r,
+                                      density, youngs_modulus=E, shear_modulus=G)
+    rod.shear_matrix = np.repeat(G * np.identity(3)[:, :, None], n, axis=2)
+    rod.bend_matrix = np.repeat(np.diag([B, B, C])[:, :, None], n - 1, axis=2)
+    sim.append(rod)
+    dt = 1e-3 * L / n
+    sim.dampen(rod).using(ea.AnalyticalLinearDamper, damping_constant=nu, time_step=dt)
+    sim.constrain(rod).using(ea.HelicalBucklingBC, constrained_position_idx=(0, -1), constrained_director_idx=(0, -1),
+                             twisting_time=500.0, slack=SLACK, number_of_rotations=TURNS)
+    snaps: list = []
+    every = max(1, int(round(100.0 / dt)))
+
+    class Snap(ea.CallBackBaseClass):
+        def make_callback(self, system, time, current_step: int):
+            if current_step % every == 0:
+                snaps.append((float(time), system.position_collection.T.copy()))
+
+    sim.collect_diagnostics(rod).using(Snap)
+    sim.finalize()
+    rod.velocity_collection[..., n // 2] += np.array([0.0, 1e-6, 0.0])
+    steps = int(round(t_final / dt))
+    t0 = time.perf_counter()
+    ea.integrate(ea.PositionVerlet(), sim, t_final, steps, progress_bar=False)
+    wall = time.perf_counter() - t0
+    x = rod.position_collection.T.copy()
+    Q0 = rod.director_collection[:, :, 0]
+    axis = (x[-1] - x[0]) / np.linalg.norm(x[-1] - x[0])
+    tension = float(axis @ (Q0.T @ rod.internal_stress[:, 0]))
+    # the example turns its start by +27 pi and its end by -27 pi (the mirror image of the DER scene's rotation):
+    # the twisting moment is compared in magnitude
+    torque = abs(float(rod.internal_couple[2, 0]))
+    m = _metrics(x)
+    drift = [float(np.max(np.linalg.norm(p - x, axis=1))) for _, p in snaps]
+    row = {"code": "PyElastica 1.0", "n": n, "t_final": t_final, "steps": steps, "wall_s": wall,
+           "us_per_step": 1e6 * wall / steps, **{k: m.get(k) for k in _KEYS},
+           "end_tension_N": tension, "end_torque_Nm": torque,
+           "snapshot_times": [t for t, _ in snaps], "snapshot_max_distance_to_final_m": drift}
+    row["tension_rel_error"] = tension / m["tension_theory_N"] - 1.0
+    row["torque_rel_error"] = torque / m["torque_theory_Nm"] - 1.0
+    from coilbench.paths import save_npz
+    out.mkdir(parents=True, exist_ok=True)
+    save_npz(out / f"pyelastica-n{n}.npz", positions=x)
+    _store(out, f"pyelastica-n{n}-t{t_final:g}", row)
+    print(_line(row), flush=True)
+
+
+# ---------------------------------------------------------------------------------------------- table
+
+_KEYS = ("envelope_l1", "envelope_l2", "envelope_linf", "buckle_offset_m", "theta_max_error_rad",
+         "lateral_max_error_m", "end_tension_N", "tension_rel_error", "end_torque_Nm", "torque_rel_error",
+         "tension_theory_N", "torque_theory_Nm")
+
+
+def _line(row) -> str:
+    f = {k: row.get(k) for k in _KEYS}
+    return (f"{row['code']:15s} n={row['n']:4d}{'' if row.get('clamp_offset', True) else ' (ends at the rod ends)'}: "
+            f"l1 {f['envelope_l1']:.3e} l2 {f['envelope_l2']:.3e} linf {f['envelope_linf']:.3e}  "
+            f"T {f['end_tension_N']:.4f} ({100 * f['tension_rel_error']:+.2f} %)  "
+            f"M {f['end_torque_Nm']:.4f} ({100 * f['torque_rel_error']:+.2f} %)  wall {row['wall_s']:.1f} s")
+
+
+def part_table(out: Path) -> str:
+    res = _results(out)
+    rows = []
+    for key in sorted(res, key=lambda k: (res[k]["code"], not res[k].get("clamp_offset", True), res[k]["n"])):
+        r = res[key]
+        label = r["code"] + ("" if r.get("clamp_offset", True) else ", ends at rod ends")
+        rows.append([label, r["n"], r["envelope_l1"], r["envelope_l2"], r["envelope_linf"], r["buckle_offset_m"],
+                     r["end_tension_N"], 100 * r["tension_rel_error"], r["end_torque_Nm"], 100 * r["torque_rel_error"],
+                     r["lateral_max_error_m"], r.get("newton_iterations", "-"), r["wall_s"]])
+    txt = markdown_table(["run", "n", "l1", "l2", "linf", "buckle offset [m]", "T [N]", "T err %", "M [N m]",
+                          "M err %", "rho err [m]", "Newton its", "wall [s]"], rows, nd=4)
+    print(txt)
+    return txt
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("part", choices=("der", "pyelastica", "table"))
+    ap.add_argument("--n", type=int, nargs="+", default=None)
+    ap.add_argument("--t-final", type=float, default=1000.0)
+    ap.add_argument("--out", type=Path, default=runs_dir("helix-buckling"))
+    a = ap.parse_args(argv)
+    if a.part == "der":
+        part_der(a.n or [100, 200, 400, 800], a.out)
+    elif a.part == "pyelastica":
+        for n in a.n or [100]:
+            part_pyelastica(n, a.t_final, a.out)
+    part_table(a.out)
+
+
+if __name__ == "__main__":
+    main()
