@@ -172,3 +172,23 @@ def test_presets_listing_matches_the_scenes(capsys):
     for line, name in zip(out, preset_names()):
         sc = load_scene(name)
         assert line.split()[0] == name and f"[{sc.kind}, {sc.backend}]" in line and sc.description in line
+
+
+# ------------------------------------------------------------------------------------------ DER time step
+
+def test_der_refuses_a_feed_of_a_segment_or_more_per_step(tmp_path, capsys):
+    """belt-meander at numerics.dt = 0.5 s feeds 11.5 mm of rod per step with 10 mm segments: it failed with a
+    ZeroDivisionError after 0 steps (the top free edge folded); it is refused up front, with the bound."""
+    out = tmp_path / "x"
+    err = _err(["run", "belt-meander", "--set", "numerics.dt=0.5", "--set", "run.duration=10", "--out", str(out)],
+               capsys)
+    assert "numerics.dt: must be < numerics.dl / deploy.speed = 0.4347826086956522 [s] for --backend der" in err
+    assert "got 0.5" in err and not out.exists()
+    from coilbench.backends import der
+    from coilbench.schema import ConfigError
+    sc = load_scene("belt-meander", {"numerics.dt": 0.4347826086956522})   # exactly one segment per step
+    with pytest.raises(ConfigError, match="numerics.dt: must be <"):
+        der.check(sc)
+    der.check(load_scene("belt-meander", {"numerics.dt": 0.43}))
+    der.check(load_scene("belt-meander", {"numerics.dt": 0.5, "numerics.dl": 0.012}))  # 11.5 mm < 12 mm
+    der.check(load_scene("cantilever", {"numerics.dt": 5.0}))                          # static: no feed

@@ -30,6 +30,27 @@ def available() -> str | None:
     return None
 
 
+def check(scene) -> None:
+    """Refuse, before any work, what the DER cannot run (the runner calls this first).
+
+    Belt scenes: each step moves the nozzle's clamped nodes down by deploy.speed * numerics.dt, and the injector adds
+    at most one segment of numerics.dl per step. A feed of a segment or more per step puts the clamp on or below the
+    free node under it: the top free edge folds back on itself (consecutive tangents antiparallel, where the
+    curvature binormal 2 e x f / (1 + e . f) divides by zero) before Newton's first iterate, so numerics.dt must
+    stay below numerics.dl / deploy.speed."""
+    if scene.kind != "belt":
+        return
+    from ..schema import exact_number
+    p = scene.params
+    limit = p["numerics.dl"] / p["deploy.speed"]
+    if p["numerics.dt"] >= limit:
+        raise ConfigError(
+            f"numerics.dt: must be < numerics.dl / deploy.speed = {exact_number(limit)} [s] for --backend der (the "
+            f"nozzle feeds deploy.speed * numerics.dt of rod per step and the injector adds at most one segment of "
+            f"numerics.dl per step; a longer feed folds the rod at the nozzle); lower numerics.dt or raise "
+            f"numerics.dl, got {p['numerics.dt']!r}")
+
+
 def _material(p, kappa_n=None):
     from solvers.der import RodMaterial
     return RodMaterial(radius=p["rod.radius"], density=p["rod.density"], young=p["rod.young"],
