@@ -20,6 +20,7 @@ Tables
 Peer benchmarks (several solvers on one problem at a ladder of resolutions)
     peer_ladder(runners, levels, error)      every contestant at every level, failures kept as rows
     peer_cost_summary(rows, accuracies)      the table, and the cheapest level within each accuracy
+    add_peer_arguments(ap), peer_request(a)  their command-line options, checked
 
 CPU time is :func:`time.process_time` (every thread of this process), wall time :func:`time.perf_counter`.
 """
@@ -32,7 +33,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 __all__ = ["repo_root", "runs_dir", "cable_python", "single_thread", "warm_numba", "warmed_belt_simulation",
-           "Stopwatch", "timed", "fmt", "markdown_table", "peer_ladder", "peer_cost_summary"]
+           "Stopwatch", "timed", "fmt", "markdown_table", "peer_ladder", "peer_cost_summary",
+           "add_peer_arguments", "peer_request"]
 
 _THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
@@ -243,3 +245,32 @@ def peer_cost_summary(rows: list[dict], accuracies: Sequence[float], *, referenc
                 lines.append(f"- {name}: N = {b['n_segments']}, {b['cpu_s']:.3g} s CPU ({b['wall_s']:.3g} s wall){ratio}")
         cost[str(acc)] = {k: (None if v is None else {"n": v["n_segments"], "cpu_s": v["cpu_s"]}) for k, v in best.items()}
     return text + "\n".join(lines) + "\n", cost
+
+
+PEERS = ("der", "pyelastica", "mujoco4")
+
+
+def add_peer_arguments(ap, *, out: str = "runs/peers") -> None:
+    """The command-line options of a peer benchmark: --accuracy, --quick, --levels, --peers, --t-relax,
+    --damping, --out; read them back with :func:`peer_request`."""
+    ap.add_argument("--accuracy", default="1e-2,1e-3", help="tip errors / L to reach [-], comma separated")
+    ap.add_argument("--quick", action="store_true", help="fewer levels")
+    ap.add_argument("--levels", default=None, help="segment counts, comma separated (overrides the ladder)")
+    ap.add_argument("--peers", default=",".join(PEERS), help=f"comma separated, of {', '.join(PEERS)}")
+    ap.add_argument("--t-relax", type=float, default=10.0, help="dynamic-relaxation time [s] (default 10)")
+    ap.add_argument("--damping", type=float, default=4.0, help="relaxation damping rate [1/s] (default 4)")
+    ap.add_argument("--out", default=out)
+
+
+def peer_request(a, *, ladder: Sequence[int], quick_ladder: Sequence[int]) -> tuple[list[float], tuple, list[str]]:
+    """(accuracies, levels, peers) from the options of :func:`add_peer_arguments`; SystemExit with a one-line
+    message for an accuracy outside (0, 1) or an unknown peer."""
+    accs = [float(v) for v in a.accuracy.split(",")]
+    if not all(0 < v < 1 for v in accs):
+        raise SystemExit(f"--accuracy: each must be in (0, 1) [-], got {a.accuracy}")
+    ns = tuple(int(v) for v in a.levels.split(",")) if a.levels else tuple(quick_ladder if a.quick else ladder)
+    peers = [p.strip() for p in a.peers.split(",") if p.strip()]
+    for p in peers:
+        if p not in PEERS:
+            raise SystemExit(f"--peers: each must be {', '.join(PEERS[:-1])} or {PEERS[-1]} [-], got {p!r}")
+    return accs, ns, peers

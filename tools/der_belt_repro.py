@@ -43,7 +43,7 @@ from coilbench.patterns.reproduction import coil_analysis, loop_analysis, meande
 from coilbench.runner import run_scene
 from coilbench.scene import load_scene
 from solvers import scales
-from solvers.closed_forms import BETA, C1, C2, D1, coil_radius_eq3, f_eps
+from solvers.closed_forms import amplitude_eq4, coil_radius_eq3, f_eps, wavelength_eq6
 
 LGB_PRESET = scales.gravito_bending_length(1.6e-3, 1.3e6, 1180.0)  # [m] L_gb of the presets' rod
 
@@ -112,29 +112,40 @@ def plot(out: Path):
         A = np.array([allr[n]["metrics"]["amplitude_bar"] for n in eps_cases])
         lam = np.array([allr[n]["metrics"]["wavelength_bar"] for n in eps_cases])
         H_bar = allr[eps_cases[0]]["derived"]["H_bar"]
-        lam0 = D1 * math.log(H_bar) + BETA
-        A0 = lam0 / C2
-        fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6))
-        ee = np.linspace(0.02, 0.5, 100)
-        a1.loglog(e, A, "o", label="DER")
-        a1.loglog(ee, A0 * np.sqrt(ee), "-", label=r"$\bar A_0\,\epsilon^{1/2}$ (Eq. 4, 6)")
-        from matplotlib.ticker import NullFormatter, ScalarFormatter
-        a1.xaxis.set_minor_formatter(NullFormatter())
-        a1.xaxis.set_major_formatter(ScalarFormatter())
-        a1.set_xticks([0.05, 0.1, 0.2, 0.4])
-        a1.set_xlabel("eps")
-        a1.set_ylabel("A / L_gb (semi-amplitude)")
-        a1.set_title("DER at 40 L_gb deposited: not steady (see report)", fontsize=8)
-        a1.legend(fontsize=8)
-        a2.plot(e, lam, "o", label="DER")
-        a2.plot(ee, A0 * np.array([f_eps(x) for x in ee]), "-", label=r"$\bar A_0 f(\epsilon)$ (Eq. S12)")
-        a2.plot(ee, A0 * (C1 * ee + C2), "--", label="Eq. 5")
-        a2.set_xlabel("eps")
-        a2.set_ylabel("lambda / L_gb")
-        a2.legend(fontsize=8)
-        fig.tight_layout()
+        fig = _eps_panels(e, A, lam, H_bar, "DER", eps_min=0.02, title="DER at 40 L_gb deposited: not steady (see report)")
         fig.savefig(out / "meander_eps.png", dpi=90)
     print(f"figures in {out}")
+
+
+def _eps_panels(e, A, lam, h_bar: float, label: str, *, eps_min: float, a_ticks=None, title: str | None = None):
+    """Fig. 4C-D: the DER's semi-amplitude A and wavelength lambda [L_gb] against eps over Eqs. 4 and 6 (A),
+    Eq. S12 and Eq. 5 (lambda) at H_bar; a_ticks: the A axis ticks. Returns the figure."""
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+    ee = np.linspace(eps_min, 0.5, 100)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6))
+    a1.loglog(e, A, "o", label=label)
+    a1.loglog(ee, amplitude_eq4(ee, h_bar), "-", label=r"$\bar A_0\,\epsilon^{1/2}$ (Eq. 4, 6)")
+    a1.xaxis.set_minor_formatter(NullFormatter())
+    a1.xaxis.set_major_formatter(ScalarFormatter())
+    a1.set_xticks([0.05, 0.1, 0.2, 0.4])
+    if a_ticks:
+        a1.yaxis.set_minor_formatter(NullFormatter())
+        a1.yaxis.set_major_formatter(ScalarFormatter())
+        a1.set_yticks(a_ticks)
+    a1.set_xlabel("eps")
+    a1.set_ylabel("A / L_gb (semi-amplitude)")
+    if title:
+        a1.set_title(title, fontsize=8)
+    a1.legend(fontsize=8)
+    a2.plot(e, lam, "o", label=label)
+    a2.plot(ee, amplitude_eq4(1.0, h_bar) * f_eps(ee), "-", label=r"$\bar A_0 f(\epsilon)$ (Eq. S12)")
+    a2.plot(ee, wavelength_eq6(ee, h_bar), "--", label="Eq. 5")
+    a2.set_xlabel("eps")
+    a2.set_ylabel("lambda / L_gb")
+    a2.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
 
 
 def _stored_cases(dirs):
@@ -167,13 +178,13 @@ def plot_eps(dirs, out: Path):
         tr = np.load(d / f"{n}.npy")
         lgb = rec["derived"]["Lgb_m"]
         m = meander_analysis(tr, lgb)
-        lam0 = D1 * math.log(rec["derived"]["H_bar"]) + BETA
-        A0 = lam0 / C2
+        h_bar = rec["derived"]["H_bar"]
         rows.append({"case": f"{d.name}/{n}", "eps": eps, "dl_bar": _case_dl(rec) / lgb,
                      "deposited_bar": float(np.sum(np.linalg.norm(np.diff(tr, axis=0), axis=1)) / lgb),
                      "A_bar": m["amplitude_bar"], "A_halves": m["amplitude_halves_bar"],
-                     "A_paper": A0 * math.sqrt(eps), "lambda_bar": m["wavelength_bar"],
-                     "lambda_S12": A0 * f_eps(eps), "lambda_eq5": A0 * (C1 * eps + C2), "tr": tr / lgb})
+                     "A_paper": float(amplitude_eq4(eps, h_bar)), "lambda_bar": m["wavelength_bar"],
+                     "lambda_S12": float(amplitude_eq4(1.0, h_bar) * f_eps(eps)),
+                     "lambda_eq5": float(wavelength_eq6(eps, h_bar)), "tr": tr / lgb})
     rows.sort(key=lambda r: r["eps"])
     for r in rows:
         print({k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items() if k != "tr"})
@@ -183,28 +194,8 @@ def plot_eps(dirs, out: Path):
         A = np.array([r["A_bar"] for r in good])
         slope, icpt = np.polyfit(np.log(e), np.log(A), 1)
         print(f"fitted A ~ eps^{slope:.3f} (A0 = {math.exp(icpt):.3f}) over eps = {e.min():.3f}..{e.max():.3f}")
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6))
-    ee = np.linspace(0.03, 0.5, 100)
-    A0 = (D1 * math.log(15.15) + BETA) / C2
-    a1.loglog([r["eps"] for r in good], [r["A_bar"] for r in good], "o", label="DER, last 40 L_gb")
-    a1.loglog(ee, A0 * np.sqrt(ee), "-", label=r"$\bar A_0\,\epsilon^{1/2}$ (Eq. 4, 6)")
-    from matplotlib.ticker import NullFormatter, ScalarFormatter
-    a1.xaxis.set_minor_formatter(NullFormatter())
-    a1.xaxis.set_major_formatter(ScalarFormatter())
-    a1.set_xticks([0.05, 0.1, 0.2, 0.4])
-    a1.yaxis.set_minor_formatter(NullFormatter())
-    a1.yaxis.set_major_formatter(ScalarFormatter())
-    a1.set_yticks([0.6, 1.0, 1.5, 2.0])
-    a1.set_xlabel("eps")
-    a1.set_ylabel("A / L_gb (semi-amplitude)")
-    a1.legend(fontsize=8)
-    a2.plot([r["eps"] for r in good], [r["lambda_bar"] for r in good], "o", label="DER, last 40 L_gb")
-    a2.plot(ee, A0 * np.array([f_eps(x) for x in ee]), "-", label=r"$\bar A_0 f(\epsilon)$ (Eq. S12)")
-    a2.plot(ee, A0 * (C1 * ee + C2), "--", label="Eq. 5")
-    a2.set_xlabel("eps")
-    a2.set_ylabel("lambda / L_gb")
-    a2.legend(fontsize=8)
-    fig.tight_layout()
+    fig = _eps_panels([r["eps"] for r in good], [r["A_bar"] for r in good], [r["lambda_bar"] for r in good], 15.15,
+                      "DER, last 40 L_gb", eps_min=0.03, a_ticks=[0.6, 1.0, 1.5, 2.0])
     fig.savefig(out / "fig4cd_meander.png", dpi=90)
     if rows:
         fig, axes = plt.subplots(len(rows), 1, figsize=(11, 1.6 * len(rows)), squeeze=False)

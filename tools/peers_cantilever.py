@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from coilbench.benchmarking import Stopwatch, peer_cost_summary, peer_ladder
+from coilbench.benchmarking import Stopwatch, add_peer_arguments, peer_cost_summary, peer_ladder, peer_request
 
 L, E, R0, RHO, NU, G = 1.0, 1.3e6, 1.6e-3, 1180.0, 0.5, 9.81
 A = math.pi * R0 ** 2
@@ -108,25 +108,10 @@ def run_mujoco(n: int, t_end: float, damping: float) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--accuracy", default="1e-2,1e-3", help="tip errors / L to reach [-], comma separated")
-    ap.add_argument("--quick", action="store_true", help="fewer levels, shorter relaxation")
-    ap.add_argument("--levels", default=None, help="segment counts, comma separated (overrides the ladder)")
-    ap.add_argument("--peers", default="der,pyelastica,mujoco4")
-    ap.add_argument("--t-relax", type=float, default=10.0, help="dynamic-relaxation time [s] (default 10)")
-    ap.add_argument("--damping", type=float, default=4.0, help="relaxation damping rate [1/s] (default 4)")
-    ap.add_argument("--out", default="runs/peers")
+    add_peer_arguments(ap)
     a = ap.parse_args()
-    accs = [float(v) for v in a.accuracy.split(",")]
-    if not all(0 < v < 1 for v in accs):
-        raise SystemExit(f"--accuracy: each must be in (0, 1) [-], got {a.accuracy}")
-    ns = (10, 20, 40) if a.quick else (20, 40, 80, 160)
-    if a.levels:
-        ns = tuple(int(v) for v in a.levels.split(","))
-    peers = [p.strip() for p in a.peers.split(",") if p.strip()]
-    for p in peers:
-        if p not in ("der", "pyelastica", "mujoco4"):
-            raise SystemExit(f"--peers: each must be der, pyelastica or mujoco4 [-], got {p!r}")
-    t_relax = 0.5 * a.t_relax if a.quick else a.t_relax
+    accs, ns, peers = peer_request(a, ladder=(20, 40, 80, 160), quick_ladder=(10, 20, 40))
+    t_relax = 0.5 * a.t_relax if a.quick else a.t_relax   # --quick: also a shorter relaxation
     ref = reference_tip()
     print(f"reference tip (extensible elastica BVP): x = {ref[0]:.6f} m, z = {ref[1]:.6f} m")
     fns = {"der": run_der, "pyelastica": lambda n: run_pyelastica(n, t_relax, a.damping),

@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from coilbench.benchmarking import Stopwatch, peer_cost_summary, peer_ladder
+from coilbench.benchmarking import Stopwatch, add_peer_arguments, peer_cost_summary, peer_ladder, peer_request
 
 L, E, R0, RHO, NU, G = 1.0, 1.3e6, 1.6e-3, 1180.0, 0.5, 9.81
 H = 0.3
@@ -269,25 +269,9 @@ def run_mujoco(n: int, t_end: float, damping: float) -> dict:
 # ------------------------------------------------------------------ main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--accuracy", default="1e-2,1e-3", help="tip errors / L to reach, comma separated")
-    ap.add_argument("--quick", action="store_true", help="fewer levels")
-    ap.add_argument("--levels", default=None, help="segment counts, comma separated (overrides the default ladder)")
-    ap.add_argument("--peers", default="der,pyelastica,mujoco4")
-    ap.add_argument("--t-relax", type=float, default=10.0, help="dynamic-relaxation time [s] (default 10)")
-    ap.add_argument("--damping", type=float, default=4.0, help="relaxation damping rate [1/s] (default 4)")
-    ap.add_argument("--out", default="runs/peers")
+    add_peer_arguments(ap)
     a = ap.parse_args(argv)
-    accs = [float(v) for v in a.accuracy.split(",")]
-    if not all(0 < v < 1 for v in accs):
-        raise SystemExit(f"--accuracy: each must be in (0, 1) [-], got {a.accuracy}")
-    if a.levels:
-        ns = tuple(int(v) for v in a.levels.split(","))
-    else:
-        ns = (25, 50, 100) if a.quick else (25, 50, 100, 200, 400)
-    peers = [p.strip() for p in a.peers.split(",") if p.strip()]
-    for p in peers:
-        if p not in ("der", "pyelastica", "mujoco4"):
-            raise SystemExit(f"--peers: each must be der, pyelastica or mujoco4 [-], got {p!r}")
+    accs, ns, peers = peer_request(a, ladder=(25, 50, 100, 200, 400), quick_ladder=(25, 50, 100))
     ref = reference()
     inext = reference(extensible=False)
     ref["inextensible_tip_shift_over_L"] = float(np.linalg.norm(inext["tip"] - ref["tip"]) / L)
