@@ -23,7 +23,7 @@ def _evaluate(rod, q, w, GJ, loads, scale):
     x, theta = Rod.split(q)
     K.update_frames(x, rod.d1, rod.tangent, rod.ref_twist, w.d1, w.d2, w.t, w.rt)
     m = rod.material
-    K.assemble(x, theta, w.d1, w.d2, w.rt, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
+    K.assemble(x, theta, w.d1, w.d2, w.rt, rod.tangent, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
                rod.twist_rest, m.EA, m.EI, GJ, w.pos, w.grad, w.ab, w.en, True)
     for mo in (loads.moments if loads is not None else []):
         g, H = R.end_moment(x, mo.edge, mo.axis, mo.moment * scale)

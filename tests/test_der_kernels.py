@@ -1,11 +1,8 @@
 """DER kernels: numba vs NumPy reference, and finite-difference checks of every gradient and Hessian.
 
 The energy used for the finite differences is E(q) with the reference frame carried from the base
-state by time-parallel transport, exactly as the Newton solver does.
-Known property (checked, not hidden): the standard DER Hessian (Bergou 2010 / Jawed primer formulas)
-omits second-order frame-transport terms proportional to the twisting moments dE/dtheta. It is exact
-(to finite-difference precision) at states with dE/dtheta = 0, and its error elsewhere is bounded by the
-twisting moment; Newton then converges linearly-fast instead of quadratically in the twist DOFs.
+state by time-parallel transport, exactly as the Newton solver does. The gradient and Hessian include the
+frame-transport (holonomy) terms, so they are exact also off the base state and at large twisting moments.
 """
 import numpy as np
 import pytest
@@ -120,25 +117,63 @@ def test_hessian_finite_difference_at_twist_equilibrium(seed):
     assert np.abs(Hfd - H).max() < 1e-6 * np.abs(H).max()
 
 
-def test_hessian_finite_difference_general_state_error_scales_with_twisting_moment():
-    """Away from twist equilibrium the omitted terms are O(dE/dtheta): the Hessian error shrinks in
-    proportion when the twisting moment is scaled down, and stays a small fraction of |H|."""
-    errs, moments = [], []
-    for f in (1.0, 0.1):
-        rod = _random_rod(3)
-        c = Constraints.for_rod(rod)
-        for i in range(rod.n_nodes):
-            c.fix_node(rod, i)
-        solve_static(rod, constraints=c, env=Environment(gravity=0.0), settings=NewtonSettings(force_tol=1e-13))
-        rod.theta[2] += 0.2 * f  # a twisting moment proportional to f
-        q0 = rod.q()
-        g, ab, _ = elastic_hessian_banded(rod)
-        H = _dense(ab, q0.size)
-        errs.append(np.abs(_fd_hessian(rod, q0) - H).max() / np.abs(H).max())
-        moments.append(np.abs(g[3::4]).max())
-    assert errs[0] < 1e-2
-    ratio = errs[0] / errs[1]
-    assert 5.0 < ratio < 20.0, (errs, moments)
+def _twisted_rod(seed, twist):
+    """A random rod with its angles relaxed at fixed positions, then theta_2 turned by twist [rad]: a twisting
+    moment of about GJ twist / l_vor at the joints of edge 2."""
+    rod = _random_rod(seed)
+    c = Constraints.for_rod(rod)
+    for i in range(rod.n_nodes):
+        c.fix_node(rod, i)
+    solve_static(rod, constraints=c, env=Environment(gravity=0.0), settings=NewtonSettings(force_tol=1e-13))
+    rod.theta[2] += twist
+    return rod
+
+
+def _off_base(rod, seed, size=1e-3):
+    """q with the positions moved off the base state by about size [m] (the frames are carried from the base)."""
+    q = rod.q()
+    pos = np.flatnonzero(np.arange(q.size) % 4 != 3)
+    q[pos] += size * np.random.default_rng(seed).normal(size=pos.size)
+    return q
+
+
+@pytest.mark.parametrize("off", [False, True])
+def test_exact_gradient_and_hessian_at_large_twisting_moment(off):
+    """At a twist of 1 rad at one joint (twisting moment ~ GJ / l_vor), at the base state and 1 mm off it: the
+    gradient matches central differences of the energy and the Hessian central differences of the gradient
+    to 1e-7 relative (measured 1e-10); the Hessian is symmetric. Without the holonomy terms the Hessian's
+    error here was 7.7e-4 relative (at the base state), the skew part of the finite-difference Jacobian."""
+    rod = _twisted_rod(3, 1.0)
+    q = _off_base(rod, 4) if off else rod.q()
+    g, ab, _ = elastic_hessian_banded(rod, q)
+    m = rod.material
+    assert np.abs(g[3::4]).max() > 0.3 * m.GJ / rod.l_vor[1:-1].max()  # a large twisting moment
+    h = 1e-7
+    E = np.eye(q.size)
+    gfd = np.array([(_energy_ref(rod, q + h * E[i]) - _energy_ref(rod, q - h * E[i])) / (2 * h) for i in range(q.size)])
+    assert np.abs(gfd - g).max() < 1e-7 * np.abs(g).max()
+    H = _dense(ab, q.size)
+    Hfd = _fd_hessian(rod, q)
+    assert np.abs(Hfd - H).max() < 1e-7 * np.abs(H).max()
+    assert np.abs(Hfd - Hfd.T).max() < 1e-7 * np.abs(H).max()
+
+
+def test_kernel_matches_reference_off_base():
+    """Kernel gradient and Hessian against reference.gradient_hessian with the holonomy terms (t_base)."""
+    rod = _twisted_rod(1, 0.7)
+    q = _off_base(rod, 2)
+    g, ab, _ = elastic_hessian_banded(rod, q)
+    x, th = Rod.split(q)
+    d1, d2, t, rt = R.update_frames(x, rod.d1, rod.tangent, rod.ref_twist)
+    m = rod.material
+    gr, Hr = R.gradient_hessian(x, th, d1, d2, rt, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
+                                rod.twist_rest, m.EA, m.EI, m.GJ, t_base=rod.tangent)
+    np.testing.assert_allclose(g, gr, atol=1e-12 * np.abs(gr).max())
+    np.testing.assert_allclose(_dense(ab, rod.n_dofs), Hr, atol=1e-12 * np.abs(Hr).max())
+    # and the holonomy terms are not negligible there
+    gs, Hs = R.gradient_hessian(x, th, d1, d2, rt, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
+                                rod.twist_rest, m.EA, m.EI, m.GJ)
+    assert np.abs(Hs - Hr).max() > 1e-5 * np.abs(Hr).max()
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])

@@ -372,11 +372,112 @@ def mirror_band(ab):
                 ab[BAND - k, j + k] = ab[BAND + k, j]
 
 
+HOLONOMY_SIGN = -1.0  # E_base(x, theta) = E_x(x, theta + HOLONOMY_SIGN psi(x)), see _holonomy (sign checked by
+# the finite-difference tests: the frame transported straight from the base lags the one carried through t)
+
+
 @njit(cache=True)
-def assemble(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_rest, twist_rest,
+def _holonomy(x, t_base, om, Ps, want_hessian):
+    """Per edge j, the gradient om[j] (3,) and Hessian Ps[j] (3, 3) with respect to the edge vector
+    e = x_{j+1} - x_j of psi_j, the angle about the tangent by which the frame transported from t_base[j]
+    straight to e/|e| differs from the frame transported to the present tangent t and on from t to e/|e|
+    (the holonomy of the geodesic triangle (t_base, t, e/|e|): psi = 2 atan2(N, D), N = t_base . (t x t'),
+    D = 1 + t_base.t + t.t' + t'.t_base), evaluated at t' = t, where psi = 0:
+        om = g / |e|, g = (t_base x t) / (1 + c), c = t_base . t;
+        Ps = [P H P - (t g^T + g t^T)] / |e|^2, H = -(b s^T + s b^T) / (2 (1 + c)^2), b = t_base x t,
+        s = t + t_base, P = I - t t^T.
+    Returns False when every edge is at its base tangent (om = Ps = 0)."""
+    any_off = False
+    ne = x.shape[0] - 1
+    t = np.empty(3)
+    b = np.empty(3)
+    Pu = np.empty(3)
+    for j in range(ne):
+        le = 0.0
+        for k in range(3):
+            t[k] = x[j + 1, k] - x[j, k]
+            le += t[k] * t[k]
+        le = np.sqrt(le)
+        for k in range(3):
+            t[k] /= le
+        t0 = t_base[j]
+        c = t0[0] * t[0] + t0[1] * t[1] + t0[2] * t[2]
+        b[0] = t0[1] * t[2] - t0[2] * t[1]
+        b[1] = t0[2] * t[0] - t0[0] * t[2]
+        b[2] = t0[0] * t[1] - t0[1] * t[0]
+        if b[0] == 0.0 and b[1] == 0.0 and b[2] == 0.0:
+            for k in range(3):
+                om[j, k] = 0.0
+                for m in range(3):
+                    Ps[j, k, m] = 0.0
+            continue
+        any_off = True
+        il = 1.0 / le
+        ic = 1.0 / (1.0 + c)
+        for k in range(3):
+            om[j, k] = b[k] * ic * il
+        if want_hessian:
+            for k in range(3):
+                Pu[k] = t0[k] - c * t[k]  # P s
+            h = -0.5 * ic * ic
+            for k in range(3):
+                for m in range(3):
+                    gk = b[k] * ic
+                    gm = b[m] * ic
+                    Ps[j, k, m] = (h * (b[k] * Pu[m] + Pu[k] * b[m]) - (t[k] * gm + gk * t[m])) * il * il
+    return any_off
+
+
+@njit(cache=True)
+def _gauge(g11, H11, om_e, om_f, Ps_e, Ps_f, wa, wb, A, want_hessian):
+    """Transform one joint's gradient g11 (11,) and Hessian H11 (11, 11) (in place) from the frame transported
+    from the present tangents to the frame transported from the base tangents: the joint's energy is
+    F(x, theta_e + s psi_e(x), theta_f + s psi_f(x)) (s = HOLONOMY_SIGN), so with the Jacobian
+    J = I + s (u_theta_e wa^T + u_theta_f wb^T) (wa, wb: om_e, om_f placed on the joint's nodes)
+        gradient J^T g,  Hessian J^T H J + s (g_theta_e Psi_e + g_theta_f Psi_f)."""
+    s = HOLONOMY_SIGN
+    for k in range(11):
+        wa[k] = 0.0
+        wb[k] = 0.0
+    for k in range(3):
+        wa[k] = -om_e[k]      # e = x_i - x_{i-1}
+        wa[4 + k] = om_e[k]
+        wb[4 + k] = -om_f[k]  # f = x_{i+1} - x_i
+        wb[8 + k] = om_f[k]
+    ge = g11[3]
+    gf = g11[7]
+    if want_hessian:
+        for r in range(11):
+            for c in range(11):
+                A[r, c] = H11[r, c] + s * (H11[r, 3] * wa[c] + H11[r, 7] * wb[c])
+        for r in range(11):
+            for c in range(11):
+                H11[r, c] = A[r, c] + s * (wa[r] * A[3, c] + wb[r] * A[7, c])
+        for k in range(3):
+            for m in range(3):
+                pe = s * ge * Ps_e[k, m]
+                pf = s * gf * Ps_f[k, m]
+                H11[k, m] += pe
+                H11[4 + k, 4 + m] += pe + pf
+                H11[k, 4 + m] -= pe
+                H11[4 + k, m] -= pe
+                H11[8 + k, 8 + m] += pf
+                H11[4 + k, 8 + m] -= pf
+                H11[8 + k, 4 + m] -= pf
+    for k in range(11):
+        g11[k] += s * (ge * wa[k] + gf * wb[k])
+
+
+@njit(cache=True)
+def assemble(x, theta, d1, d2, ref_twist, t_base, l_rest, l_vor, kappa1_rest, kappa2_rest, twist_rest,
              EA, EI, GJ, pos, grad, ab, energies, want_hessian, skip_fixed=False):
     """Elastic energies, gradient (4 n_nodes - 1,) and the lower band of the banded Hessian (2*BAND+1, n_free)
     (ab[BAND + k, j] = H[j + k, j], k = 0..BAND; :func:`mirror_band` fills the upper band).
+
+    The energy is that of q = (x, theta) with the reference frame (d1, d2) time-parallel transported from
+    the base state whose unit tangents are t_base (n_edges, 3) (:func:`update_frames`), and the gradient and
+    Hessian are its exact derivatives: at x off the base, the frame's transport adds the holonomy terms of
+    :func:`_gauge` (they vanish at the base, where the standard DER formulas are exact).
 
     l_rest (n_edges,) [m] rest edge lengths; l_vor (n_nodes,) [m] Voronoi rest lengths (interior nodes);
     kappa1_rest, kappa2_rest (n_nodes,) [-] integrated rest curvatures; twist_rest (n_nodes,) [rad].
@@ -426,6 +527,13 @@ def assemble(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_res
                     Hs[a, 4 + b] = -kab
                     Hs[4 + a, b] = -kab
             _add_banded(ab, pos, 4 * j, Hs, 7)
+    # holonomy of the frame transport from t_base, per edge (see _gauge)
+    om = np.empty((ne, 3))
+    Ps = np.empty((ne, 3, 3))
+    gauge = _holonomy(x, t_base, om, Ps, want_hessian)
+    wa = np.empty(11)
+    wb = np.empty(11)
+    A = np.empty((11, 11))
     # bending and twisting
     g11 = np.empty(11)
     H11 = np.empty((11, 11))
@@ -466,6 +574,8 @@ def assemble(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_res
                     H8[a, b] = v
                     H8[b, a] = v
         _map_joint_sparse(g8, H8, g11, H11, tmp, want_hessian)
+        if gauge:
+            _gauge(g11, H11, om[i - 1], om[i], Ps[i - 1], Ps[i], wa, wb, A, want_hessian)
         for a in range(11):
             grad[4 * i - 4 + a] += g11[a]
         if want_hessian:

@@ -152,7 +152,7 @@ def evaluate(q, d1_old, t_old, rt_old, l_rest, l_vor, k1r, k2r, twr, EA, EI, GJ,
     for j in range(n - 1):
         theta[j] = q[4 * j + 3]
     update_frames(x, d1_old, t_old, rt_old, d1, d2, t, rt)
-    assemble(x, theta, d1, d2, rt, l_rest, l_vor, k1r, k2r, twr, EA, EI, GJ, pos, grad, ab, en, want_hessian,
+    assemble(x, theta, d1, d2, rt, t_old, l_rest, l_vor, k1r, k2r, twr, EA, EI, GJ, pos, grad, ab, en, want_hessian,
              skip_fixed)
     if m_edges.size:
         end_moments(x, m_edges, m_axes, m_vals, m_scale, grad, ab, pos, want_hessian)

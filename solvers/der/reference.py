@@ -129,9 +129,31 @@ def _joint(e, f, m1e, m2e, m1f, m2f):
     return k1, k2, g1, g2, H1, H2, gm, Hm
 
 
+HOLONOMY_SIGN = -1.0  # E_base(x, theta) = E_x(x, theta + HOLONOMY_SIGN psi(x)); see holonomy
+
+
+def holonomy(e, t_base):
+    """Gradient (3,) and Hessian (3, 3) with respect to the edge vector e (3,) of the angle psi by which the frame
+    transported from the unit t_base straight to a tangent t' differs from the frame transported to t = e/|e|
+    and on to t', at t' = t (psi = 2 atan2(t_base . (t x t'), 1 + t_base.t + t.t' + t'.t_base), the holonomy
+    of the geodesic triangle)."""
+    le = np.linalg.norm(e)
+    t = e / le
+    c = t_base @ t
+    b = np.cross(t_base, t)
+    g = b / (1 + c)
+    P = np.eye(3) - np.outer(t, t)
+    Ht = -(np.outer(b, t + t_base) + np.outer(t + t_base, b)) / (2 * (1 + c) ** 2)
+    return g / le, (P @ Ht @ P - np.outer(t, g) - np.outer(g, t)) / le ** 2
+
+
 def gradient_hessian(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, kappa2_rest, twist_rest,
-                     EA, EI, GJ):
-    """Reference gradient (4 n - 1,) and dense Hessian (4 n - 1, 4 n - 1) of the elastic energy."""
+                     EA, EI, GJ, t_base=None):
+    """Reference gradient (4 n - 1,) and dense Hessian (4 n - 1, 4 n - 1) of the elastic energy, the
+    reference frame (d1, d2) being transported from the base tangents t_base (n_edges, 3) (default: the
+    tangents of x, the base state itself). Off the base each joint's energy is F(x, theta_e + s psi_e(x),
+    theta_f + s psi_f(x)) with psi the holonomy (s = HOLONOMY_SIGN), so its derivatives are J^T g and
+    J^T H J + s sum_e g_theta_e Psi_e, J = d(x, theta + s psi)/d(x, theta)."""
     n = x.shape[0]
     N = 4 * n - 1
     g = np.zeros(N)
@@ -169,8 +191,21 @@ def gradient_hessian(x, theta, d1, d2, ref_twist, l_rest, l_vor, kappa1_rest, ka
             g8 = g8 + ct * mt * gm
             H8 = H8 + ct * (np.outer(gm, gm) + mt * Hm)
         sl = slice(4 * i - 4, 4 * i + 7)
-        g[sl] += T @ g8
-        H[sl, sl] += T @ H8 @ T.T
+        g11, H11 = T @ g8, T @ H8 @ T.T
+        if t_base is not None:
+            (oe, Pe), (of, Pf) = holonomy(x[i] - x[i - 1], t_base[i - 1]), holonomy(x[i + 1] - x[i], t_base[i])
+            wa, wb = np.zeros(11), np.zeros(11)
+            wa[0:3], wa[4:7] = -oe, oe
+            wb[4:7], wb[8:11] = -of, of
+            J = np.eye(11) + HOLONOMY_SIGN * (np.outer(np.eye(11)[3], wa) + np.outer(np.eye(11)[7], wb))
+            Q = np.zeros((11, 11))
+            for (r, c, sg) in ((0, 0, 1), (4, 4, 1), (0, 4, -1), (4, 0, -1)):
+                Q[r:r + 3, c:c + 3] += sg * g11[3] * Pe
+            for (r, c, sg) in ((4, 4, 1), (8, 8, 1), (4, 8, -1), (8, 4, -1)):
+                Q[r:r + 3, c:c + 3] += sg * g11[7] * Pf
+            g11, H11 = J.T @ g11, J.T @ H11 @ J + HOLONOMY_SIGN * Q
+        g[sl] += g11
+        H[sl, sl] += H11
     return g, H
 
 
