@@ -174,11 +174,14 @@ def run_helix(scene, *, recorder=None, progress=None) -> RunResult:
         case = HelixCase(length=p["helix.length"], slack=p["helix.slack"], turns=p["helix.turns"],
                          n_segments=int(p["helix.n_segments"]), clamp_offset=bool(p["helix.clamp_offset"]),
                          force_tol=p["helix.newton_tol"], max_iter=int(p["helix.newton_max_iter"]))
-        from solvers.closed_forms import LocalizedHelix
+    except DERParameterError as exc:
+        raise ConfigError(f"helix: {exc}") from None
+    from solvers.closed_forms import LocalizedHelix
+    try:
         LocalizedHelix(length=case.length, bending=mat.EI, twisting=mat.GJ, slack=case.slack,
                        rotation=2.0 * math.pi * case.turns)
-    except (DERParameterError, ValueError) as exc:
-        raise ConfigError(f"helix: {exc}") from None
+    except ValueError as exc:
+        raise ConfigError(f"helix.turns: must reach a localized helix ({exc}) [-], got {case.turns!r}") from None
     if progress:
         progress(0.0, f"static Newton, {case.n_segments} segments")
     sol = solve(mat, case)
@@ -204,9 +207,16 @@ def belt_params(scene, t_start: float = 0.0):
     scene's belt.switch_time is counted from it."""
     from solvers.der.belt import BeltParams
     p = scene.params
-    if p["belt.friction"] != "none":
-        raise ConfigError(f"belt.friction: must be 'none' for --backend der (the paper's frictionless sliding "
-                          f"then sticking; Coulomb stick/slip is not implemented) [-], got {p['belt.friction']!r}")
+    if p["belt.friction"] == "coulomb" and p["belt.speed"] > p["deploy.speed"]:
+        raise ConfigError(f"belt.speed: must be <= deploy.speed = {p['deploy.speed']:g} [m/s] for --backend der "
+                          f"(also with belt.friction = 'coulomb'), got {p['belt.speed']!r}")
+    if p["belt.friction"] == "coulomb" and (p["run.quasi_static"] or p["run.planar"]):
+        raise ConfigError("belt.friction: must be 'none' with run.quasi_static or run.planar for --backend der "
+                          f"[-], got {p['belt.friction']!r}")
+    lo, hi = p["belt.vibration_band_lo"], p["belt.vibration_band_hi"]
+    if p["belt.vibration"] > 0 and not lo < hi <= 0.25 / p["numerics.dt"]:
+        raise ConfigError(f"belt.vibration_band_hi: must be in ({lo:g}, {0.25 / p['numerics.dt']:g}] [Hz] "
+                          f"(above belt.vibration_band_lo, at most 1 / (4 numerics.dt)), got {hi!r}")
     bp = BeltParams(height=p["deploy.height"], speed=p["deploy.speed"], belt_speed=p["belt.speed"],
                     dl=p["numerics.dl"], dt=p["numerics.dt"], stick_speed=p["belt.stick_speed"],
                     alpha=p["belt.alpha"], seed=int(p["run.seed"]), perturbation=p["run.perturbation"],
@@ -217,7 +227,9 @@ def belt_params(scene, t_start: float = 0.0):
                     quasi_static_inertia=float(p["run.quasi_static_inertia"]),
                     planar=bool(p["run.planar"]),
                     belt_speed_after=p["belt.speed_after"],
-                    switch_time=None if p["belt.switch_time"] is None else t_start + p["belt.switch_time"])
+                    switch_time=None if p["belt.switch_time"] is None else t_start + p["belt.switch_time"],
+                    friction=p["belt.friction"], mu=float(p["belt.mu"]), belt_vibration=float(p["belt.vibration"]),
+                    belt_vibration_band=(float(lo), float(hi)), belt_vibration_modes=int(p["belt.vibration_modes"]))
     return _material(p), bp
 
 

@@ -1,0 +1,127 @@
+"""Helical buckling of a clamped, twisted rod (the helix-buckling scene) against the localized helix.
+
+PyElastica's case (L = 100 m, B = 1.345 N m^2, C = 0.789 N m^2, slack 3 m, 27 turns; closed form T = 0.3902 N,
+M = 1.3254 N m). Tolerances:
+- the analysis of the closed form's own centreline, sampled at n edges, is second-order small (its discretisation
+  floor: envelope l1 < 1e-3 at n = 100, ratio ~4 per halving of the edge);
+- the DER at n = 400 and 800: second order in n for the envelope, the tension and the largest tangent angle, and
+  T Richardson-extrapolated from them within 0.3 % of the closed form, M within 0.05 %. The DER's error constant is
+  large here (T +5.4 % at n = 400): its bending energy sees the curvature through the material frames averaged over
+  two edges that are twisted relative to each other by tau dl (0.42 rad at n = 400), see solvers/der/NOTES.md;
+- a start perturbed by 30 % converges to the same equilibrium (the result is the Newton's, not the start's).
+"""
+import math
+
+import numpy as np
+import pytest
+
+import coilbench
+from coilbench.analysis import helix_analysis
+from coilbench.schema import ConfigError
+from solvers.closed_forms import LocalizedHelix
+from solvers.der import RodMaterial
+from solvers.der.helix import HelixCase, build, closed_form_centreline, solve
+
+L, B, C, D, TURNS = 100.0, 1.345, 0.789, 3.0, 27.0
+MAT = RodMaterial.from_stiffnesses(EA=1e5, EI=B, GJ=C, mass_per_length=1.0)
+CF = LocalizedHelix(length=L, bending=B, twisting=C, slack=D, rotation=2 * math.pi * TURNS)
+
+
+def _metrics(sol):
+    return helix_analysis(sol.rod.x, length=L, bending=B, twisting=C, slack=D, turns=TURNS, end_tension=sol.tension,
+                          end_torque=sol.torque)
+
+
+@pytest.fixture(scope="module")
+def ladder():
+    return {n: solve(MAT, HelixCase(length=L, slack=D, turns=TURNS, n_segments=n)) for n in (400, 800)}
+
+
+def test_closed_form_centreline_has_the_case_geometry():
+    s = np.linspace(-0.5 * L, 0.5 * L, 20001)
+    x = closed_form_centreline(CF, s)
+    ds = np.linalg.norm(np.diff(x, axis=0), axis=1) / np.diff(s)
+    assert np.allclose(ds, 1.0, atol=1e-8)                                  # s is the arclength
+    assert x[-1, 2] - x[0, 2] == pytest.approx(L - D, rel=1e-9)           # the slack
+    t = np.diff(x, axis=0)
+    phi = np.arccos(t[:, 2] / np.linalg.norm(t, axis=1))
+    assert phi.max() == pytest.approx(float(CF.envelope(0.0)), abs=1e-6)  # the envelope's maximum
+
+
+def test_analysis_of_the_sampled_closed_form_is_second_order():
+    l1 = []
+    for n in (100, 200):
+        s = np.linspace(-0.5 * L, 0.5 * L, n + 1)
+        m = helix_analysis(closed_form_centreline(CF, s), length=L, bending=B, twisting=C, slack=D, turns=TURNS)
+        l1.append(m["envelope_l1"])
+        assert abs(m["buckle_offset_m"]) < 1e-3
+    assert l1[0] < 1e-3
+    assert 3.5 < l1[0] / l1[1] < 4.5
+
+
+def test_start_state_turns_the_clamps_by_the_prescribed_rotation():
+    """The start's end angle = the prescribed rotation less the writhe (the parallel-transport rotation):
+    the twist sum equals the closed form's M L / C within the start's discretisation."""
+    rod, c, cf = build(MAT, HelixCase(length=L, slack=D, turns=TURNS, n_segments=800))
+    _, _, tw = rod.curvatures()
+    assert tw.sum() == pytest.approx(cf.moment * L / cf.C, rel=1e-3)
+    assert c.value[4 * (rod.n_edges - 1) + 3] == rod.theta[-1]
+    assert np.flatnonzero(c.fixed).size == 14                               # two clamps of 7 DOFs
+
+
+def test_der_converges_to_the_localized_helix(ladder):
+    m = {n: _metrics(s) for n, s in ladder.items()}
+    for n, s in ladder.items():
+        assert s.report.status == "converged", s.report.message
+        assert s.moved > 1e-3                                               # Newton moved from the start
+        assert abs(m[n]["buckle_offset_m"]) < 1e-3                          # symmetric: buckle at the centre
+    e4, e8 = m[400], m[800]
+    assert e4["envelope_l1"] < 0.01 and e8["envelope_l1"] < 3e-3
+    for key in ("envelope_l1", "tension_rel_error", "theta_max_error_rad", "lateral_max_error_m"):
+        assert 3.0 < e4[key] / e8[key] < 5.5, key                          # second order
+    t_extrap = ladder[800].tension + (ladder[800].tension - ladder[400].tension) / 3.0
+    assert t_extrap == pytest.approx(CF.tension, rel=3e-3)
+    assert ladder[800].torque == pytest.approx(CF.moment, rel=5e-4)
+    assert abs(ladder[800].tension_mismatch) < 1e-9 and abs(ladder[800].torque_mismatch) < 1e-9
+
+
+def test_perturbed_start_reaches_the_same_equilibrium(ladder):
+    sol = solve(MAT, HelixCase(length=L, slack=D, turns=TURNS, n_segments=400, start_scale=1.3))
+    assert sol.report.status == "converged"
+    assert sol.moved > 0.3
+    assert np.max(np.linalg.norm(sol.rod.x - ladder[400].rod.x, axis=1)) < 1e-6
+    assert sol.tension == pytest.approx(ladder[400].tension, rel=1e-6)     # Newton tolerance 1e-9 N
+
+
+def test_scene_runs_through_the_runner(tmp_path):
+    run = coilbench.run("helix-buckling", backend="der", out=tmp_path, set={"helix.n_segments": 400})
+    assert run.summary["status"] == "ok"
+    m = run.summary["metrics"]
+    assert m["tension_theory_N"] == pytest.approx(0.3902, abs=1e-4)
+    assert m["torque_theory_Nm"] == pytest.approx(1.3254, abs=1e-4)
+    assert m["tension_rel_error"] == pytest.approx(m["end_tension_N"] / m["tension_theory_N"] - 1.0)
+    assert m["envelope_l1"] < 0.01 and m["newton_iterations"] > 0
+    with np.load(tmp_path / "final_state.npz") as z:
+        assert z["positions"].shape == (402, 3)                             # n + 1 edges: the clamps' half edges
+
+
+def test_coarse_rod_without_a_localized_helix_is_reported_not_compared(tmp_path):
+    """At n = 100 the DER has no localized helix (its bending at tau dl = 1.7 rad per edge is far too soft): the
+    run diverges, and the analysis compares nothing (its state would be the start, the closed form itself)."""
+    run = coilbench.run("helix-buckling", backend="der", out=tmp_path, set={"helix.n_segments": 100,
+                                                                            "helix.newton_max_iter": 60})
+    assert run.summary["status"] == "diverged"
+    assert "helix.n_segments" in run.summary["message"]
+    assert run.summary["metrics"]["envelope_l1"] is None
+    assert run.summary["metrics"]["tension_theory_N"] == pytest.approx(0.3902, abs=1e-4)
+
+
+@pytest.mark.parametrize("sets, match", [
+    ({"helix.slack": 60.0}, r"helix.slack: must be < helix.length/2 = 50 \[m\]"),
+    ({"helix.turns": 40.0}, r"helix.turns: must reach a localized helix \(rotation: no localized helix for R = 251.3.* rad "
+                            r"at slack 3.0 m \(reachable: 0 to 230.4.* rad\)\) \[-\], got 40.0"),
+    ({"helix.n_segments": 4}, r"helix.n_segments"),
+])
+def test_bad_scene_values_are_refused(tmp_path, sets, match):
+    with pytest.raises(ConfigError, match=match):
+        coilbench.run("helix-buckling", backend="der", out=tmp_path, set=sets)
