@@ -212,3 +212,13 @@ def test_peer_ladder_keeps_failures_and_the_cost_summary_picks_the_cheapest_leve
     assert cost["0.005"] == {"der": {"n": 20, "cpu_s": 2.0}, "other": None, "broken": None}
     assert "- other: N = 20, 10 s CPU (20 s wall), 10 x the DER's CPU time" in text
     assert "| der | 10 | ok | 1 | 2 | 0.05 | m/n |" in text and "- broken: not reached at any level" in text
+
+
+def test_crosscheck_table_says_when_the_cable_environment_is_missing(tmp_path):
+    from coilbench.studies.crosscheck_table import run_table
+    table = run_table(["meander"], ["der"], tmp_path, duration=0.05, refine=1.0, cable=True,
+                      cable_python=tmp_path / "no-such-python")
+    assert [(r["backend"], r["status"]) for r in table.rows] == [
+        ("der", "ok"), ("mujoco-cable", f"skipped ({tmp_path / 'no-such-python'} missing)")]
+    assert table.comparisons == []   # nothing to compare the DER with
+    assert "| meander | mujoco-cable | 5 | - | skipped" in (tmp_path / "table.md").read_text()

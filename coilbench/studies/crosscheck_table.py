@@ -77,7 +77,8 @@ def _same_params(summary: dict, scene) -> bool:
 
 def _run_cable(scene, out: Path, python: Path) -> dict | None:
     """mujoco-cable in the second environment: ``python -m coilbench run`` with the scene's numerics, run,
-    deploy and belt keys as --set. Returns the run's summary, or None if it wrote none."""
+    deploy and belt keys as --set, its output in ``out/cable.log``. Returns the run's summary, or None if it
+    wrote none."""
     from ..scene import toml_value
     sets = []
     for k, v in scene.params.items():
@@ -85,7 +86,9 @@ def _run_cable(scene, out: Path, python: Path) -> dict | None:
             sets += ["--set", f"{k}={toml_value(v)}"]
     cmd = [str(python), "-m", "coilbench", "run", scene.source.split(":", 1)[-1], "--backend", CABLE_BACKEND,
            "--out", str(out), "-q", *sets]
-    subprocess.run(cmd, check=False)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "cable.log", "w") as log:
+        subprocess.run(cmd, check=False, stdout=log, stderr=subprocess.STDOUT)
     f = out / "summary.json"
     return json.loads(f.read_text()) if f.exists() else None
 
@@ -98,7 +101,8 @@ def _row(point: str, scene, dl: float, run) -> dict:
     lgb = scene.derived()["Lgb_m"]
     cxy = (extras.get("contact_xy_m") or {}).get(run.backend)
     s = run.summary
-    return {"point": point, "backend": run.backend, "dl_m": dl, "duration_s": scene["run.duration"],
+    return {"point": point, "backend": run.backend, "dl_m": dl,
+            "duration_s": s.get("params", {}).get("run.duration", scene["run.duration"]),
             "status": run.status, "pattern": m.get("pattern"),
             "amplitude_bar": m.get("amplitude_bar"), "wavelength_bar": m.get("wavelength_bar"),
             "coil_radius_bar": m.get("coil_radius_bar"), "loop_radius_bar": m.get("loop_radius_bar"),
