@@ -234,3 +234,12 @@ def test_spacetime_png_of_a_belt_moving_left_keeps_the_loop_senses(tmp_path, cap
     c = json.loads(capsys.readouterr().out)
     assert c["label"] == "translated coiling"
     assert (c["features"]["loops_left"], c["features"]["loops_right"]) == (4, 0)
+
+
+def test_trace_warns_when_the_calibration_disagrees_with_the_video(video, tmp_path, capsys):
+    # the fixture's belt moves 3 px/frame; a calibration of 2 px/frame is said on stderr, the run goes on
+    assert _trace(video, tmp_path / "o", "--belt-direction", "right", calib=("--belt-speed", "0.02", "--fps", "10")) == 0
+    err = capsys.readouterr().err
+    assert "coilbench: warning: the belt moves 2.9" in err and "px/frame in the video, the calibration says 2 px/frame" in err
+    assert _trace(video, tmp_path / "o", "--belt-direction", "right") == 0
+    assert capsys.readouterr().err == ""
