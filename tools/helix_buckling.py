@@ -18,6 +18,8 @@ pyelastica  PyElastica 1.0 (``pip install pyelastica==1.0.0``, the ``bench`` ext
             --t-final (the example's 10500 costs about 3000 s at n = 100 on one core; 1000 is the default, with
             snapshots every 100 time units to show how settled the end state is). End tension and torque are read
             from the rod's internal stress and couple at the first element and Voronoi point.
+            Then the diagnosis: the DER's bending energy of a twisted arc, and the closed form with the bending
+            stiffness that energy implies (B cos^2(tau dl / 2)) beside the DER's tension.
 table       the markdown table of everything in --out (results.json).
 """
 from __future__ import annotations
@@ -60,15 +62,49 @@ def part_der(ns, out: Path) -> None:
     for clamp_offset in (True, False):
         for n in ns:
             sets = {"helix.n_segments": n, "helix.clamp_offset": clamp_offset}
-            t0 = time.perf_counter()
             run = coilbench.run("helix-buckling", backend="der", out=out / f"der-n{n}-offset{int(clamp_offset)}",
                                 set=sets)
-            wall = time.perf_counter() - t0
+            wall = run.summary["wall_time_s"]
             m = run.summary["metrics"]
             row = {"code": "DER", "n": n, "clamp_offset": clamp_offset, "wall_s": wall, "status": run.summary["status"],
                    **{k: m.get(k) for k in _KEYS + ("newton_iterations",)}}
             _store(out, f"der-n{n}-offset{int(clamp_offset)}", row)
             print(_line(row), flush=True)
+
+
+def part_diagnosis(ns, out: Path) -> None:
+    """The DER's bending energy under twist: a quarter circle of radius 10 m at n = 200 edges, twisted uniformly
+    by m rad per edge, against the untwisted one (the continuum's isotropic bending energy does not depend on the
+    twist); and the closed form with B cos^2(tau dl / 2), tau = M / C, beside the DER's T at each n."""
+    import math
+    from solvers.closed_forms import LocalizedHelix
+    from solvers.der import Rod, RodMaterial
+    mat = RodMaterial.from_stiffnesses(EA=1e5, EI=B, GJ=C, mass_per_length=1.0)
+    ang = np.linspace(0.0, 0.5 * math.pi, 201)
+    x = np.column_stack([10 * np.cos(ang), 10 * np.sin(ang), 0 * ang])
+    rows = []
+    for m in (0.0, 0.21, 0.42, 0.84, 1.68):
+        rod = Rod(x, material=mat)
+        e0 = rod.elastic_energies()[1]
+        rod.theta = m * np.arange(rod.n_edges)
+        rows.append({"twist_per_edge_rad": m, "bend_energy_ratio": float(rod.elastic_energies()[1] / e0),
+                     "cos2_half": math.cos(0.5 * m) ** 2})
+        print(f"  twisted arc: {m:.2f} rad per edge, bending energy x {rows[-1]['bend_energy_ratio']:.5f} "
+              f"(cos^2(m/2) = {rows[-1]['cos2_half']:.5f})")
+    cf = LocalizedHelix(length=L, bending=B, twisting=C, slack=SLACK, rotation=2 * math.pi * TURNS)
+    res = _results(out)
+    model = []
+    for n in ns:
+        f = math.cos(0.5 * cf.moment / C * L / n) ** 2
+        try:
+            t = LocalizedHelix(length=L, bending=B * f, twisting=C, slack=SLACK, rotation=2 * math.pi * TURNS).tension
+        except ValueError:
+            t = None
+        der = res.get(f"der-n{n}-offset1", {}).get("end_tension_N")
+        model.append({"n": n, "tau_dl_rad": cf.moment / C * L / n, "B_factor": f, "T_model_N": t, "T_der_N": der})
+        print(f"  n = {n}: tau dl = {model[-1]['tau_dl_rad']:.3f} rad, B x {f:.4f}: closed form T = "
+              f"{'none (no localized helix)' if t is None else f'{t:.4f}'} N; DER T = {der} N")
+    _store(out, "diagnosis", {"twisted_arc": rows, "softened_closed_form": model})
 
 
 # ---------------------------------------------------------------------------------------------- PyElastica
@@ -140,22 +176,26 @@ _KEYS = ("envelope_l1", "envelope_l2", "envelope_linf", "buckle_offset_m", "thet
 
 
 def _line(row) -> str:
-    f = {k: row.get(k) for k in _KEYS}
+    def g(k, fmt, scale=1.0):
+        v = row.get(k)
+        return "-" if v is None else format(scale * v, fmt)
     return (f"{row['code']:15s} n={row['n']:4d}{'' if row.get('clamp_offset', True) else ' (ends at the rod ends)'}: "
-            f"l1 {f['envelope_l1']:.3e} l2 {f['envelope_l2']:.3e} linf {f['envelope_linf']:.3e}  "
-            f"T {f['end_tension_N']:.4f} ({100 * f['tension_rel_error']:+.2f} %)  "
-            f"M {f['end_torque_Nm']:.4f} ({100 * f['torque_rel_error']:+.2f} %)  wall {row['wall_s']:.1f} s")
+            f"{row.get('status', 'ok')}; l1 {g('envelope_l1', '.3e')} l2 {g('envelope_l2', '.3e')} "
+            f"linf {g('envelope_linf', '.3e')}  T {g('end_tension_N', '.4f')} ({g('tension_rel_error', '+.2f', 100)} %)  "
+            f"M {g('end_torque_Nm', '.4f')} ({g('torque_rel_error', '+.2f', 100)} %)  wall {row['wall_s']:.1f} s")
 
 
 def part_table(out: Path) -> str:
     res = _results(out)
     rows = []
-    for key in sorted(res, key=lambda k: (res[k]["code"], not res[k].get("clamp_offset", True), res[k]["n"])):
+    keys = [k for k in res if "code" in res[k]]
+    for key in sorted(keys, key=lambda k: (res[k]["code"], not res[k].get("clamp_offset", True), res[k]["n"])):
         r = res[key]
         label = r["code"] + ("" if r.get("clamp_offset", True) else ", ends at rod ends")
+        pct = [None if r[k] is None else 100 * r[k] for k in ("tension_rel_error", "torque_rel_error")]
         rows.append([label, r["n"], r["envelope_l1"], r["envelope_l2"], r["envelope_linf"], r["buckle_offset_m"],
-                     r["end_tension_N"], 100 * r["tension_rel_error"], r["end_torque_Nm"], 100 * r["torque_rel_error"],
-                     r["lateral_max_error_m"], r.get("newton_iterations", "-"), r["wall_s"]])
+                     r["end_tension_N"], pct[0], r["end_torque_Nm"], pct[1], r["lateral_max_error_m"],
+                     r.get("newton_iterations", "-"), r["wall_s"]])
     txt = markdown_table(["run", "n", "l1", "l2", "linf", "buckle offset [m]", "T [N]", "T err %", "M [N m]",
                           "M err %", "rho err [m]", "Newton its", "wall [s]"], rows, nd=4)
     print(txt)
@@ -171,6 +211,7 @@ def main(argv=None) -> None:
     a = ap.parse_args(argv)
     if a.part == "der":
         part_der(a.n or [100, 200, 400, 800], a.out)
+        part_diagnosis(a.n or [100, 200, 400, 800], a.out)
     elif a.part == "pyelastica":
         for n in a.n or [100]:
             part_pyelastica(n, a.t_final, a.out)
