@@ -64,7 +64,7 @@ def _cmd(args) -> int:
     S.write_matrix(res, out)
     print(S.matrix_markdown(res), end="")
     bad = [o for o in res if o.verdict not in ("stable", "refused")]
-    print(f"{len(res)} points: {sum(o.verdict == 'stable' for o in res)} stable, "
+    print(f"{len(res)} point{'' if len(res) == 1 else 's'}: {sum(o.verdict == 'stable' for o in res)} stable, "
           f"{sum(o.verdict == 'refused' for o in res)} refused, {len(bad)} unstable or WRONG; "
           f"table: {(out / 'stability.md').resolve()}")
     return 1 if bad else 0
