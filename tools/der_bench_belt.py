@@ -15,10 +15,14 @@ the fairer measure of the code's own cost.
     # time per step against deposited length (also relative to a fixed reference workload timed beside
     # it, which takes the machine's varying speed out), and resident memory, in one long run
     nice -n 10 python tools/der_bench_belt.py long --lgb 500
-    # resolution check: meander_analysis (last 40 L_gb) at several (dl, dt), relative to the first
+    # resolution check: coilbench.analysis.trace_analysis (last 40 L_gb) at several (dl, dt), relative to the first
     nice -n 10 python tools/der_bench_belt.py resolution --lgb 100 --levels 5e-3:1e-2,2.5e-3:1e-2,5e-3:5e-3
     # one run (any preset / overrides)
     nice -n 10 python tools/der_bench_belt.py run --lgb 40 --set numerics.dl=2.5e-3 --set numerics.dt=5e-3
+
+compare also analyses both deposited traces with this checkout's coilbench.analysis.trace_analysis and prints A
+and lambda (amplitude_bar, wavelength_bar) before and after. "Newton it/step" counts what each version's
+StepReport.iterations counts (residual evaluations up to 78d8c92, Newton updates after).
 
 Output: a table on stdout and JSON in --out (default runs/der_bench_belt_MODE.json).
 """
@@ -191,9 +195,11 @@ def main(argv=None):
     elif a.mode == "compare":
         if not a.old:
             ap.error("compare needs --old CHECKOUT (e.g. git worktree add /tmp/der_old HEAD)")
-        new = run_worker(HERE, a.preset, a.lgb, ov)
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        traces = {k: out_path.with_name(f"{out_path.stem}_{k}_trace.npy") for k in ("after", "before")}
+        new = run_worker(HERE, a.preset, a.lgb, ov, trace_out=traces["after"])
         print(_line(new, "after"), flush=True)
-        old = run_worker(Path(a.old).resolve(), a.preset, a.lgb, ov)
+        old = run_worker(Path(a.old).resolve(), a.preset, a.lgb, ov, trace_out=traces["before"])
         print(_line(old, "before"), flush=True)
         same = (old["steps"] == new["steps"] and old["newton_iterations"] == new["newton_iterations"]
                 and old["trace_points"] == new["trace_points"])
@@ -201,6 +207,17 @@ def main(argv=None):
               f" same steps, Newton iterations and trace length: {same}")
         result.update(after=new, before=old, speedup_wall=old["wall_s"] / new["wall_s"],
                       speedup_cpu=old["cpu_s"] / new["cpu_s"], same_counts=same)
+        # both traces analysed by this checkout's one trace analysis (the run's own metrics)
+        sys.path.insert(0, str(HERE))
+        from coilbench.analysis import trace_analysis
+        metrics = {k: trace_analysis(np.load(v), new["lgb_m"]) for k, v in traces.items()}
+        for key in ("amplitude_bar", "wavelength_bar"):
+            b, f = metrics["before"].get(key), metrics["after"].get(key)
+            diff = f"{100 * (f / b - 1):+.2f} %" if (b and f is not None) else "n/a"
+            print(f"{key}: before {b}, after {f} ({diff})")
+        print(f"pattern: before {metrics['before'].get('pattern')}, after {metrics['after'].get('pattern')}")
+        result["metrics"] = {k: {m: v.get(m) for m in ("amplitude_bar", "wavelength_bar", "pattern")}
+                             for k, v in metrics.items()}
         if a.twice or a.twice_old:
             sys.path.insert(0, str(HERE))
             from coilbench.scene import load_scene  # this checkout's scene defaults
@@ -216,7 +233,7 @@ def main(argv=None):
                 result["twice_before"] = r2o
     elif a.mode == "resolution":
         sys.path.insert(0, str(HERE))
-        from solvers.der.traces import meander_analysis
+        from coilbench.analysis import trace_analysis
         rows = []
         for lev in a.levels.split(","):
             dl, dt = (float(v) for v in lev.split(":"))
@@ -224,12 +241,13 @@ def main(argv=None):
             out_path.parent.mkdir(parents=True, exist_ok=True)
             r = run_worker(HERE, a.preset, a.lgb, {**ov, "numerics.dl": dl, "numerics.dt": dt}, every=10.0,
                            trace_out=tr_path)
-            m = meander_analysis(np.load(tr_path), r["lgb_m"], last_bar=40.0)
-            r["meander"] = m
+            steady_from = max(0.0, 1.0 - 40.0 / r["deposited_lgb"])  # the last 40 L_gb
+            m = trace_analysis(np.load(tr_path), r["lgb_m"], steady_from=steady_from)
+            r["meander"] = {k: m.get(k) for k in ("amplitude_bar", "wavelength_bar", "pattern")}
             rows.append(r)
             print(_line(r, "level"), flush=True)
-            print(f"        meander_analysis (last 40 L_gb): A/L_gb = {m['amplitude_bar']}, lambda/L_gb = "
-                  f"{m['wavelength_bar']}, maxima {m['n_maxima']}", flush=True)
+            print(f"        trace_analysis (last 40 L_gb): A/L_gb = {m['amplitude_bar']}, lambda/L_gb = "
+                  f"{m['wavelength_bar']}, pattern {m['pattern']}", flush=True)
         base = rows[0]["meander"]
         for r in rows[1:]:
             m = r["meander"]

@@ -13,6 +13,11 @@ AnalyticalLinearDamper, the largest stable dt found by halving from 2e-5 s) and 
 static solve (Newton, no dynamics) is reported as well.
 
     nice python tools/der_bench_core.py [--quick] [--no-elastica]
+
+Part 3 (--static-twist [--old CHECKOUT]): Newton on a static twisted rod (20 cm, 60 edges, both ends
+clamped, the far end moved sideways by 10 % and 5 % of the length and turned by 1.5 turns over 8 load steps,
+no gravity): the Newton updates per load step and the residual after each update of the last
+load step, for this checkout and (in a subprocess) for another one, e.g. a git worktree of an older commit.
 """
 from __future__ import annotations
 
@@ -24,7 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+if "--root" in sys.argv:  # a worker of --static-twist: import the solver of that checkout
+    sys.path.insert(0, sys.argv[sys.argv.index("--root") + 1])
+sys.path.insert(1 if "--root" in sys.argv else 0, str(Path(__file__).resolve().parent.parent))
 from solvers.der import (Constraints, Environment, Loads, NewtonSettings, RodMaterial, solve_static,  # noqa: E402
                          step, straight_rod)
 
@@ -130,7 +137,63 @@ def elastica_tip_load(n_elem=50, tol=5e-3, dt=2e-5):
             "tip_rel_error": float(-rod.position_collection[2, -1] / theory - 1)}
 
 
+def static_twist(turns=1.5, n_edges=60, load_steps=8, max_updates=20):
+    """Part 3: (Newton updates per load step, residuals [N] after each update of the last load step)."""
+    import copy
+    L = 0.2
+    rod = straight_rod([0, 0, 0], [1, 0, 0], L, n_edges, material=MAT, d1=[0, 0, 1])
+    c = Constraints.for_rod(rod)
+    c.clamp_start(rod)
+    n = rod.n_nodes
+    for i in (n - 2, n - 1):
+        c.fix_node(rod, i)
+    c.fix_edge(rod, rod.n_edges - 1)
+    start = c.value.copy()
+    target = start.copy()
+    for i in (n - 2, n - 1):
+        target[4 * i + 1] += 0.1 * L
+        target[4 * i + 2] += 0.05 * L
+    target[4 * (n - 2) + 3] += 2 * np.pi * turns
+    settings = NewtonSettings(force_tol=1e-10 * MAT.EI / L ** 2, max_iter=50)
+    env = Environment(gravity=0.0)
+    iters, residuals = [], []
+    for k in range(1, load_steps + 1):
+        c.value[:] = start + k / load_steps * (target - start)
+        if k == load_steps:
+            for m in range(1, max_updates + 1):
+                trial = copy.deepcopy(rod)
+                rep = solve_static(trial, constraints=c, env=env,
+                                   settings=NewtonSettings(force_tol=settings.force_tol, max_iter=m))
+                residuals.append(float(rep.residual))
+                if rep.status == "converged":
+                    break
+        rep = solve_static(rod, constraints=c, env=env, settings=settings)
+        if rep.status != "converged":
+            raise SystemExit(f"static twist: load step {k} failed: {rep.message}")
+        iters.append(rep.iterations)
+    g = rod.curvatures()[2]
+    return {"updates_per_load_step": iters, "last_step_residuals_N": residuals, "force_tol_N": settings.force_tol,
+            "max_twist_rad": float(np.abs(g).max())}
+
+
 def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    if "--static-twist-worker" in argv:
+        print(json.dumps(static_twist()))
+        return
+    if "--static-twist" in argv:
+        import subprocess
+        rows = {"this": static_twist()}
+        if "--old" in argv:
+            old = Path(argv[argv.index("--old") + 1]).resolve()
+            out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--static-twist-worker", "--root",
+                                  str(old)], check=True, capture_output=True, text=True, cwd=str(old))
+            rows["old"] = json.loads(out.stdout.strip().splitlines()[-1])
+        for k, r in rows.items():
+            print(f"{k:>5}: Newton updates per load step {r['updates_per_load_step']} (total "
+                  f"{sum(r['updates_per_load_step'])}); last load step residuals [N] "
+                  + ", ".join(f"{v:.2e}" for v in r["last_step_residuals_N"]) + f" (tol {r['force_tol_N']:.1e})")
+        return
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer node counts and steps")
     ap.add_argument("--no-elastica", action="store_true")
