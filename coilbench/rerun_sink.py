@@ -28,6 +28,12 @@ Entity layout (read back by :mod:`coilbench.replay`; bump ``FORMAT_VERSION`` on 
 ``/series/{prefix}/{key}``             Scalars, float64
 ``/images/{name}``                     Image, uint8 (L or RGB)
 =====================================  ===============================================================
+
+Rods, strips, traces and points also carry a static colour and radius (the rod drawn at its own radius), and
+``close()`` sends the scene kind's default viewer layout (:func:`default_blueprint`) as a blueprint store of the
+same file (application id ``coilbench``); ``RecordOptions(blueprint=False)`` leaves it out. The metadata
+document and each entity's ``coilbench:kind`` tag are written to the file before the data they describe, so a
+file cut short keeps them.
 """
 from __future__ import annotations
 

@@ -42,7 +42,7 @@ def main(argv=None) -> int:
         return solver_direct(args)
 
     from coilbench import record as record_mod
-    from coilbench.cli import run_scene
+    from coilbench.runner import run_scene
     from coilbench.rerun_sink import RecordOptions
     from coilbench.replay import read_recording
     from coilbench.scene import load_scene, parse_set
@@ -78,7 +78,7 @@ def main(argv=None) -> int:
                 rec_path = out / "recording.rrd" if mode == "recorded" else None
                 t0, c0 = time.perf_counter(), time.process_time()
                 summ = run_scene(scene, args.backend, out, record=rec_path, quiet=True,
-                                 record_options=opts if mode == "recorded" else None)
+                                 record_options=opts if mode == "recorded" else None).summary
                 walls[mode].append(time.perf_counter() - t0)
                 cpus[mode].append(time.process_time() - c0)
                 if summ["status"] != "ok":

@@ -101,8 +101,9 @@ def _check_port(name: str, v: int, allow_zero: bool) -> None:
         raise ConfigError(f"{name}: must be an integer in [{lo}, 65535] [-], got {v!r}")
 
 
-def check_listen(bind: str, ports: dict[str, int]) -> None:
-    """ConfigError unless every port of ``ports`` (option name -> port) can be listened on at ``bind`` now."""
+def check_listen(bind: str, ports: dict[str, int]) -> str:
+    """The IP address ``bind`` names (it may be a host name), if every port of ``ports`` (option name -> port) can
+    be listened on there now; ConfigError otherwise."""
     import errno
     import socket
     try:
@@ -123,6 +124,7 @@ def check_listen(bind: str, ports: dict[str, int]) -> None:
             raise ConfigError(f"--bind: cannot listen on {bind} port {port} ({exc.strerror or exc})") from None
         finally:
             s.close()
+    return addr[0]
 
 
 class _Stop(Exception):
@@ -282,7 +284,7 @@ def _view(args) -> int:
         print(f"replaying {path}", flush=True)
     web = args.web or not display_available()
     if web:
-        check_listen(args.bind, {"--web-port": args.web_port, "--grpc-port": args.grpc_port})
+        bind = check_listen(args.bind, {"--web-port": args.web_port, "--grpc-port": args.grpc_port})
         if not args.web:
             print("no display ($DISPLAY and $WAYLAND_DISPLAY are unset): serving the web viewer instead; "
                   "use --export DIR to read the data without a viewer", flush=True)
@@ -291,14 +293,14 @@ def _view(args) -> int:
             print(f"note: {note}; the viewer shows those", flush=True)
         if not web:
             return _serve([str(rerun_binary()), str(readable)], args.timeout)
-        host = _url_host(args.bind)
+        host = _url_host(bind)
 
         def announce():
-            print(f"web viewer: {web_url(args.web_port, args.grpc_port, args.bind)}", flush=True)
+            print(f"web viewer: {web_url(args.web_port, args.grpc_port, bind)}", flush=True)
             print("(Ctrl-C stops the server)" if args.timeout is None else f"(stops after {args.timeout:g} s)",
                   flush=True)
 
-        cmd = web_command(readable, web_port=args.web_port, grpc_port=args.grpc_port, bind=args.bind)
+        cmd = web_command(readable, web_port=args.web_port, grpc_port=args.grpc_port, bind=bind)
         return _serve(cmd, args.timeout, announce=announce,
                       ready=lambda child: _wait_ready(child, host, [args.grpc_port, args.web_port], READY_TIMEOUT_S))
 
