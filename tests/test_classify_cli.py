@@ -115,11 +115,12 @@ def _closed_stdout(argv):
 
 
 def test_classify_and_trace_to_a_closed_pipe(good_csv, trace_folders, tmp_path):
+    # no traceback; the exit status of a process ended by SIGPIPE (128 + 13), as the CLI does for every command
     rc, err = _closed_stdout(["classify", str(good_csv), "--lgb", str(LGB)])
-    assert (rc, err) == (0, "")
+    assert (rc, err) == (141, "")
     rc, err = _closed_stdout(["trace", str(trace_folders / "scan.avi"), "--column", "100", "--px-per-m", "1000",
                               "--belt-speed", "0.03", "--fps", "10", "--lgb", str(LGB), "--out", str(tmp_path / "o")])
-    assert (rc, err) == (0, "")
+    assert (rc, err) == (141, "")
     assert (tmp_path / "o" / "metrics.json").is_file()
 
 

@@ -5,25 +5,10 @@ top view with square pixels, such as the spacetime.png of ``coilbench trace``, w
 label, confidence and the deciding features; --json prints them as JSON."""
 from __future__ import annotations
 
-import os
-import sys
 from pathlib import Path
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 CSV_HEADER = ("x_m", "y_m")
-
-
-def print_lines(lines) -> None:
-    """Print ``lines`` to stdout. A reader that closes the pipe early (``| head -1``) is not an error:
-    the rest of the output is dropped and stdout is pointed at the null device, so that Python's final
-    flush does not fail either."""
-    try:
-        for line in lines:
-            print(line)
-        sys.stdout.flush()
-    except BrokenPipeError:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
 
 
 def _positive_or_none(name: str, value, unit: str):
@@ -141,13 +126,13 @@ def _handler(args) -> int:
     tr, lgb = _load(Path(args.path), args)
     c = classify_trace(tr, lgb, steady_from=sf)
     if args.json:
-        print_lines([json.dumps(_jsonable(c.as_dict()), indent=2)])
+        print(json.dumps(_jsonable(c.as_dict()), indent=2))
         return 0
     lines = [f"{c.label}  (confidence {c.confidence:.2f})", f"  rule: {c.features['rule']}"]
     for k, v in c.features.items():
         if k != "rule" and v is not None:
             lines.append(f"  {k} = {v:.4g}" if isinstance(v, float) else f"  {k} = {v}")
-    print_lines(lines)
+    print("\n".join(lines))
     return 0
 
 

@@ -64,7 +64,6 @@ def _handler(args) -> int:
     import cv2
     import numpy as np
 
-    from coilbench.commands.classify import print_lines
     from coilbench.linescan.extract import (Calibration, check_column, check_rod_width, extract_trace,
                                             isotropic_width, stack_columns, video_size)
     from coilbench.paths import check_out_dir, write_text
@@ -152,7 +151,7 @@ def _handler(args) -> int:
     for k in ("amplitude_bar", "wavelength_bar", "loop_count", "inversions"):
         lines.append(f"  {k} = {m[k]}" + (f" [{unit}]" if k.endswith("_bar") and m[k] is not None else ""))
     lines.append(f"outputs: {out / 'spacetime.png'}, {out / 'trace.csv'}, {out / 'metrics.json'}")
-    print_lines(lines)
+    print("\n".join(lines))
     return 0
 
 
