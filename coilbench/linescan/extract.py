@@ -18,8 +18,10 @@ one reused buffer, keeping one column per frame; decoding is then most of the co
 * Background and lighting: the belt is estimated by a median filter of the space-time image much wider
   than the rod, divided out (uneven lighting) and subtracted; the rod's polarity (darker or brighter
   than the belt) is detected automatically. Noise and a fine belt texture are suppressed by a Gaussian
-  blur of the order of the rod width, and the rod is segmented with a threshold at ``k_sigma`` robust
-  standard deviations (MAD) of the background residual.
+  blur of the order of the rod width (the lighting divisor is at least a quarter of the image's grey
+  range, so that a dark belt's noise is not amplified), and the rod is segmented with a threshold at
+  ``k_sigma`` robust standard deviations (MAD) of the background residual, and at least a quarter of
+  the rod's contrast (which decides on a noise-free image, where the MAD is 0).
 * If (almost) every column holds a single run of rod pixels, the trace is a graph y(x): each column
   gives one point, the intensity-weighted centroid of its run (meanders; sub-pixel accurate).
 * Otherwise the curve folds back or crosses itself (loops), and it is followed as a ridge
@@ -34,7 +36,13 @@ one reused buffer, keeping one column per frame; decoding is then most of the co
   point), as in the experiment.
 
 Calibration: ``Calibration(px_per_m=..., belt_speed=..., fps=...)`` or ``Calibration(px_per_m=...,
-belt_px_per_frame=...)``.
+belt_px_per_frame=...)``. The isotropic image must be at least ``MIN_ISO_COLUMNS`` wide and hold at most
+``MAX_ISO_PIXELS`` (about 2 GB of working memory): :func:`isotropic_width` says so before any work.
+
+Belt motion: ``stack_columns(path, column, motion=True)`` also returns a :class:`BeltMotion`, the belt's
+displacement per frame measured by phase correlation of successive frame differences near the column
+(what does not move cancels), from which ``coilbench trace`` takes or checks the belt's direction and
+refuses a belt moving along the column.
 """
 from __future__ import annotations
 
