@@ -37,6 +37,15 @@ BELT = [
     P("belt.switch_time", None, "s", "belt scenes, DER: when the belt speed steps to belt.speed_after, counted "
       "from the start of this run (also when it continues from run.initial_state); must be < run.duration; "
       "give both keys or neither", type=float, nullable=True, lo=0.0, hi=1e5),
+    P("belt.vibration", 0.0, "m", "belt scenes, DER: RMS of a lateral (y) displacement of the belt surface, the "
+      "persistent perturbation belt vibration gives an experiment (no measured value for the paper's belt: a "
+      "conveyor's vibration is of order 1e-5 to 1e-4 m); band-limited noise over belt.vibration_band_lo.._hi as "
+      "belt.vibration_modes seeded sines (seed run.seed, its own stream); 0 = a rigid belt", lo=0.0, hi=0.1),
+    P("belt.vibration_band_lo", 0.5, "Hz", "belt scenes, DER: lowest frequency of belt.vibration", lo=0.0,
+      lo_open=True, hi=1e3),
+    P("belt.vibration_band_hi", 10.0, "Hz", "belt scenes, DER: highest frequency of belt.vibration; must be above "
+      "belt.vibration_band_lo and at most 1 / (4 numerics.dt)", lo=0.0, lo_open=True, hi=1e3),
+    P("belt.vibration_modes", 32, "-", "belt scenes, DER: number of sines of belt.vibration", lo=1, hi=4096),
 ]
 
 RUN = [

@@ -37,7 +37,7 @@ from .. import scales
 from .errors import DERParameterError, check_number
 from .params import Environment, NewtonSettings, RodMaterial
 from .rod import Rod
-from .stepper import Constraints, StepStatus, elastic_gradient, step
+from .stepper import Constraints, Loads, StepStatus, elastic_gradient, step
 from . import quasistatic as _qs
 
 _MAX_CORRECTIONS = 4
@@ -80,6 +80,35 @@ def smooth_lateral_field(n: int, amplitude: float, rng) -> np.ndarray:
     return out
 
 
+def belt_vibration_modes(seed: int, rms: float, band: tuple[float, float], n_modes: int):
+    """(amplitudes (n_modes,) [m], angular frequencies (n_modes,) [rad/s], phases (n_modes,) [rad]) of the belt
+    surface's lateral vibration y_b(t) = sum_k a_k sin(w_k t + phi_k): band-limited noise of RMS ``rms`` [m] over
+    ``band`` = (f_lo, f_hi) [Hz] as n_modes sines of equal amplitude rms sqrt(2 / n_modes), frequencies uniform in
+    the band and phases uniform in [0, 2 pi), drawn from their own seeded stream (numpy SeedSequence
+    [seed, 0x5eb]) so the start-up field of ``seed`` is unchanged. Empty arrays if rms = 0."""
+    if rms == 0.0:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    rng = np.random.default_rng([seed, 0x5EB])
+    f = rng.uniform(band[0], band[1], n_modes)
+    phase = rng.uniform(0.0, 2.0 * math.pi, n_modes)
+    return np.full(n_modes, rms * math.sqrt(2.0 / n_modes)), 2.0 * math.pi * f, phase
+
+
+def coulomb_belt_force(v_rel: np.ndarray, normal: np.ndarray, mass: np.ndarray, mu: float, dt: float) -> np.ndarray:
+    """Regularised Coulomb force (k, 2) [N] on k nodes sliding on the belt: v_rel (k, 2) [m/s] their velocity
+    relative to the belt surface, normal (k,) [N] the belt's normal reaction (negative values count as 0),
+    mass (k,) [kg] their lumped masses. F = -min(mu N, m |v_rel| / dt) v_rel / |v_rel|: the Coulomb force mu N
+    opposing the slip, capped at the force that stops the node's slip in one step dt [s] alone, so that an
+    explicit (start-of-step) friction force never reverses the slip. This is Coulomb's law regularised below
+    the slip speed mu N dt / m (about mu g dt for a node carrying its own weight); zero slip gives zero force."""
+    speed = np.hypot(v_rel[:, 0], v_rel[:, 1])
+    mag = np.minimum(mu * np.maximum(normal, 0.0), mass * speed / dt)
+    out = np.zeros_like(v_rel)
+    moving = speed > 0
+    out[moving] = -(mag[moving] / speed[moving])[:, None] * v_rel[moving]
+    return out
+
+
 @dataclass(frozen=True, kw_only=True)
 class BeltParams:
     """Deployment, belt and numerics (SI units).
@@ -97,6 +126,16 @@ class BeltParams:
     belt_speed_after [m/s] in [0, speed] and switch_time [s] (both or neither): a step of the belt speed
     from belt_speed to belt_speed_after at the first step that starts at t >= switch_time - dt/2 (t is the
     simulation's own clock, which continues across :meth:`BeltSimulation.from_state`).
+    friction 'none' (default: frictionless sliding, then sticking for good below stick_speed) or 'coulomb':
+    a node sliding on the belt feels the regularised Coulomb force of :func:`coulomb_belt_force` with
+    coefficient mu [-] (>= 0) against its slip (an explicit load, from the start of each step); it sticks when
+    its own slip speed is below stick_speed (no material-order rule), and a stuck node whose tangential
+    reaction exceeds mu times its normal reaction (or that the rod pulls up) slips again.
+    belt_vibration [m] (>= 0, default 0): RMS of a lateral (y) displacement y_b(t) of the belt surface, the
+    persistent perturbation belt vibration gives an experiment: band-limited noise over belt_vibration_band
+    = (f_lo, f_hi) [Hz] (0 < f_lo < f_hi <= 1 / (4 dt)) as belt_vibration_modes [-] seeded sines
+    (:func:`belt_vibration_modes`). Stuck nodes follow the belt surface; slip speeds and the trace are taken
+    relative to it (trace y = y - y_b(t) at deposition).
     """
     height: float
     speed: float
@@ -123,6 +162,11 @@ class BeltParams:
     quasi_static: bool = False
     quasi_static_inertia: float = 0.0
     planar: bool = False
+    friction: str = "none"
+    mu: float = 0.5
+    belt_vibration: float = 0.0
+    belt_vibration_band: tuple[float, float] = (0.5, 10.0)
+    belt_vibration_modes: int = 32
 
     def __post_init__(self):
         check_number("height", self.height, "m", lo=0.0, lo_open=True)
@@ -146,13 +190,27 @@ class BeltParams:
         if self.belt_speed_after is not None:
             check_number("belt_speed_after", self.belt_speed_after, "m/s", lo=0.0, hi=self.speed)
             check_number("switch_time", self.switch_time, "s", lo=0.0)
+        if self.friction not in ("none", "coulomb"):
+            raise DERParameterError(f"friction: must be one of 'none', 'coulomb' [-], got {self.friction!r}")
+        check_number("mu", self.mu, "-", lo=0.0)
+        if self.friction == "coulomb" and (self.quasi_static or self.planar):
+            raise DERParameterError("friction: must be 'none' with quasi_static or planar steps [-], got 'coulomb'")
+        check_number("belt_vibration", self.belt_vibration, "m", lo=0.0)
+        band = tuple(self.belt_vibration_band)
+        if len(band) != 2:
+            raise DERParameterError(f"belt_vibration_band: must be (f_lo, f_hi) [Hz], got {self.belt_vibration_band!r}")
+        check_number("belt_vibration_band f_lo", band[0], "Hz", lo=0.0, lo_open=True)
+        check_number("belt_vibration_band f_hi", band[1], "Hz", lo=band[0], lo_open=True, hi=0.25 / self.dt)
+        if not isinstance(self.belt_vibration_modes, int) or self.belt_vibration_modes < 1:
+            raise DERParameterError(f"belt_vibration_modes: must be an integer in [1, inf) [-], "
+                                    f"got {self.belt_vibration_modes!r}")
 
 
 @njit(cache=True)
-def _belt_constraints(state, x, theta, l_rest, n_inj, inj_dz, belt_dx, r0, frozen_s, fixed, value):
+def _belt_constraints(state, x, theta, l_rest, n_inj, inj_dz, belt_dx, belt_dy, r0, frozen_s, fixed, value):
     """The constraints of one belt step into fixed, value (n_dofs,): the last n_inj nodes move down by inj_dz [m]
     and their edges but the last have theta = 0 (the injector); nodes in state 1 have z = r0 [m]; nodes in
-    state 2 (stuck) move by belt_dx [m] along x; edges whose start is more than frozen_s [m] of rest arclength
+    state 2 (stuck) move by belt_dx [m] along x and belt_dy [m] along y (the belt surface's lateral vibration); edges whose start is more than frozen_s [m] of rest arclength
     behind the last stuck node keep their angle."""
     n = x.shape[0]
     for i in range(n - n_inj, n):
@@ -171,7 +229,7 @@ def _belt_constraints(state, x, theta, l_rest, n_inj, inj_dz, belt_dx, r0, froze
         elif state[i] == 2:
             fixed[4 * i:4 * i + 3] = True
             value[4 * i] = x[i, 0] + belt_dx
-            value[4 * i + 1] = x[i, 1]
+            value[4 * i + 1] = x[i, 1] + belt_dy
             value[4 * i + 2] = x[i, 2]
             ic = i
     s = 0.0
@@ -270,6 +328,19 @@ class BeltSimulation:
         self.newton_iterations = 0
         self.corrector_steps = 0
         self.n_frozen_unstuck = 0  # nodes frozen into the trace without having stuck (lifted arches)
+        self._vib = belt_vibration_modes(p.seed, p.belt_vibration, tuple(p.belt_vibration_band),
+                                         p.belt_vibration_modes)
+        self.n_slips = 0  # stuck nodes that slipped again (friction 'coulomb')
+
+    def belt_lateral(self, t: float) -> float:
+        """Lateral (y) displacement of the belt surface at time t [s]: y_b(t) [m] (0 without belt_vibration)."""
+        a, w, ph = self._vib
+        return float(a @ np.sin(w * t + ph)) if a.size else 0.0
+
+    def belt_lateral_speed(self, t: float) -> float:
+        """dy_b/dt at time t [s] [m/s]."""
+        a, w, ph = self._vib
+        return float((a * w) @ np.cos(w * t + ph)) if a.size else 0.0
 
     def _smooth_perturbation(self, n_nodes: int, rng) -> np.ndarray:
         """Seeded lateral displacement (n_nodes, 3) [m] of the initial rod: in x and in y, a sum of the first
@@ -327,8 +398,9 @@ class BeltSimulation:
     def _constraints(self, dt: float) -> Constraints:
         rod, p = self.rod, self.p
         c = Constraints.for_rod(rod)
+        dy = self.belt_lateral(self.t + dt) - self.belt_lateral(self.t) if self._vib[0].size else 0.0
         _belt_constraints(self.state, rod.x, rod.theta, rod.l_rest, self.n_inj, p.speed * dt, p.belt_speed * dt,
-                          self.mat.radius, p.alpha * self.lgb, c.fixed, c.value)
+                          dy, self.mat.radius, p.alpha * self.lgb, c.fixed, c.value)
         return c
 
     def contact_index(self) -> int:
@@ -344,10 +416,11 @@ class BeltSimulation:
         r0 = self.mat.radius
         # a step replaces the rod's arrays (it never writes into them), so references keep the start state
         saved = {k: getattr(rod, k) for k in ("x", "theta", "v", "omega", "d1", "d2", "tangent", "ref_twist")}
+        loads = self._friction_loads() if p.friction == "coulomb" else None
         for attempt in range(_MAX_CORRECTIONS + 1):
             c = self._constraints(dt)
             rep = (_qs.belt_step(self, c) if (p.quasi_static or p.planar)
-                   else step(rod, dt, constraints=c, env=self.env, settings=self.settings))
+                   else step(rod, dt, constraints=c, env=self.env, settings=self.settings, loads=loads))
             self.newton_iterations += rep.iterations
             if rep.status != StepStatus.CONVERGED:
                 return False, rep.message
@@ -370,12 +443,63 @@ class BeltSimulation:
         self.n_active_max = max(self.n_active_max, rod.n_nodes)
         return True, ""
 
+    def _belt_reactions(self, nodes: np.ndarray):
+        """(tangential (k, 2), normal (k,)) [N]: the forces the belt supplies to hold ``nodes`` (constrained
+        on the belt) in the current state, from the elastic force and the weight (the inertia of a node moving
+        with the belt is zero)."""
+        g = elastic_gradient(self.rod, twist=self.p.twist)
+        return (np.stack([g[4 * nodes], g[4 * nodes + 1]], axis=1),
+                g[4 * nodes + 2] + self.rod.node_mass[nodes] * self.p.gravity)
+
+    def _slip_velocity(self, nodes: np.ndarray) -> np.ndarray:
+        """Velocity (k, 2) [m/s] of ``nodes`` relative to the belt surface."""
+        v = self.rod.v
+        return np.stack([v[nodes, 0] - self.p.belt_speed, v[nodes, 1] - self.belt_lateral_speed(self.t)], axis=1)
+
+    def _friction_loads(self) -> Loads | None:
+        """friction 'coulomb': the regularised Coulomb force on the nodes sliding on the belt (state 1), from
+        the state at the start of the step (an explicit load; see coulomb_belt_force)."""
+        zc = np.flatnonzero(self.state == 1)
+        if zc.size == 0:
+            return None
+        _, normal = self._belt_reactions(zc)
+        force = np.zeros((self.rod.n_nodes, 3))
+        force[zc, :2] = coulomb_belt_force(self._slip_velocity(zc), normal, self.rod.node_mass[zc], self.p.mu,
+                                           self.p.dt)
+        return Loads(force=force)
+
+    def _update_contacts_coulomb(self):
+        """friction 'coulomb': stick each sliding node whose slip speed is below stick_speed, then let every
+        stuck node in the model whose tangential reaction exceeds mu N (or whose normal reaction N is
+        negative) slip again (it stays on the belt, z-constrained), and free the sliding nodes the rod pulls
+        off the belt."""
+        rod, p = self.rod, self.p
+        zc = np.flatnonzero(self.state == 1)
+        if zc.size:
+            slip = self._slip_velocity(zc)
+            for i in zc[np.hypot(slip[:, 0], slip[:, 1]) < p.stick_speed]:
+                self._stick(int(i))
+        st = np.flatnonzero(self.state == 2)
+        if st.size:
+            tang, normal = self._belt_reactions(st)
+            slips = st[np.hypot(tang[:, 0], tang[:, 1]) > p.mu * np.maximum(normal, 0.0)]
+            if slips.size:
+                self.state[slips] = 1
+                self.n_slips += int(slips.size)
+        zc = np.flatnonzero(self.state == 1)
+        if zc.size:
+            _, normal = self._belt_reactions(zc)
+            self.state[zc[normal < 0]] = 0
+
     def _update_contacts(self):
         rod, p = self.rod, self.p
+        if p.friction == "coulomb":
+            self._update_contacts_coulomb()
+            return
         zc = np.flatnonzero(self.state == 1)
         if zc.size == 0:
             return
-        rel = np.hypot(rod.v[zc, 0] - p.belt_speed, rod.v[zc, 1])
+        rel = np.hypot(rod.v[zc, 0] - p.belt_speed, rod.v[zc, 1] - self.belt_lateral_speed(self.t))
         stick = zc[rel < p.stick_speed]
         if stick.size:
             top = int(stick.max())
@@ -390,7 +514,7 @@ class BeltSimulation:
 
     def _stick(self, i: int):
         self.state[i] = 2
-        self.rod.v[i] = [self.p.belt_speed, 0.0, 0.0]
+        self.rod.v[i] = [self.p.belt_speed, self.belt_lateral_speed(self.t), 0.0]
         self.rod.x[i, 2] = self.mat.radius
 
     def _inject(self):
@@ -418,9 +542,12 @@ class BeltSimulation:
         # record newly stuck nodes into the trace (node order); trace index = global node id
         # global ids: self.deposited counts stuck nodes already in the trace (they are a prefix)
         offset = self.n_dropped
+        if p.friction == "coulomb":  # deposited nodes may slip again while they are in the model
+            for i in range(min(self.deposited - offset, rod.n_nodes)):
+                self.trace[offset + i] = self._trace_point(i)
         while self.deposited - offset < n_prefix:
             i = self.deposited - offset
-            self.trace.append(np.array([rod.x[i, 0] - self.belt_travel(), rod.x[i, 1]]))
+            self.trace.append(self._trace_point(i))
             self.deposited += 1
         # remove nodes beyond the frozen-twist zone (keep two fixed edges as the clamp)
         if k >= 0:  # nodes 0..k-1 can go (node k starts a fully fixed edge)
@@ -434,7 +561,7 @@ class BeltSimulation:
                 if k > n_prefix - 2:
                     while self.deposited - offset < k:
                         i = self.deposited - offset
-                        self.trace.append(np.array([rod.x[i, 0] - self.belt_travel(), rod.x[i, 1]]))
+                        self.trace.append(self._trace_point(i))
                         self.deposited += 1
                         if self.state[i] != 2:
                             self.n_frozen_unstuck += 1
@@ -445,6 +572,11 @@ class BeltSimulation:
                 rod.drop_first(k)
                 self.state = self.state[k:]
                 self.n_dropped = offset + k
+
+    def _trace_point(self, i: int) -> np.ndarray:
+        """Node i's position in the belt frame (x - belt travel, y - y_b(t)) [m]."""
+        x = self.rod.x[i]
+        return np.array([x[0] - self.belt_travel(), x[1] - self.belt_lateral(self.t)])
 
     # ------------------------------------------------------------------ belt speed, saved state
     def belt_travel(self) -> float:
@@ -589,6 +721,8 @@ class BeltSimulation:
         check_number("duration", duration, "s", lo=0.0, lo_open=True)
         n_steps = int(round(duration / self.p.dt))
         ser = {k: [] for k in ("t", "heel_twist_bar", "n_active", "contact_x", "contact_y", "deposited_m")}
+        if self.p.friction == "coulomb":
+            ser["n_slips"] = []  # stuck nodes that slipped again so far [-]
         status, msg = BeltStatus.OK, f"ran {n_steps} steps"
         for k in range(n_steps):
             ok, why = self.advance()
@@ -605,8 +739,10 @@ class BeltSimulation:
                 ser["n_active"].append(self.rod.n_nodes)
                 cx = self.rod.x[ic, 0] - self.belt_travel() if ic >= 0 else np.nan
                 ser["contact_x"].append(cx)
-                ser["contact_y"].append(self.rod.x[ic, 1] if ic >= 0 else np.nan)
+                ser["contact_y"].append(self.rod.x[ic, 1] - self.belt_lateral(self.t) if ic >= 0 else np.nan)
                 ser["deposited_m"].append(self.deposited * self.p.dl)
+                if "n_slips" in ser:
+                    ser["n_slips"].append(self.n_slips)
             if on_step is not None:
                 on_step(self)
             if progress is not None and (k % 100 == 0):
