@@ -1,0 +1,335 @@
+"""Pattern selection (issue 20): the DER belt with and without the candidate physics, at the four Fig. 3B
+points and on a reduced scan of the meandering range.
+
+    python tools/pattern_selection.py spec      # (re)write coilbench/sweeps/selection-*.toml
+    nice -n 5 coilbench sweep coilbench/sweeps/selection-fig3b.toml --store runs/selection.sqlite --workers 2
+    nice -n 5 coilbench sweep coilbench/sweeps/selection-scan.toml --store runs/selection.sqlite --workers 2
+    python tools/pattern_selection.py report [--store runs/selection.sqlite] [--out runs/selection]
+
+Options (scene keys of the DER belt driver, solvers/der/belt.py; OPTIONS below): the baseline (today's
+model: frictionless sliding, sticking for good below belt.stick_speed, a rigid belt); ``coulomb``
+(belt.friction = 'coulomb', belt.mu = 0.5: silicone rubber on a smooth polymer belt, 0.25-1); ``vib``
+(belt.vibration = 1e-4 m RMS lateral belt displacement over 0.5-10 Hz) and, at the Fig. 3B points only,
+``vib-strong`` (1e-3 m). Every run deposits DEPOSITED L_gb besides the initial rod (run.duration =
+(DEPOSITED L_gb + H) / v); the state is read on the trace from SKIP L_gb on (the initial rod laid down and
+the first overshoot after the start-up, where the notes found the state decided, at 20-24 L_gb).
+
+The report gives, per run, the runner's pattern label (classified after 30 % of the trace; and, at the Fig. 3B
+points, the label after LABEL_SKIP L_gb as tests/test_patterns_fig3b.py classifies), A and lambda (the sinusoid fit over the trace's
+last 70 %), the loop count and straight fraction over the trace after SKIP L_gb, the state
+('straight + loops': a loop and more than half straight; 'wiggle': no loop and less than 30 % straight;
+else 'mixed'), and A, lambda against Eqs. 4 and 6 (solvers.closed_forms). It writes OUT/report.md,
+OUT/report.json and the figures docs/figures/selection_*.png (traces and the scan's A, lambda against eps).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SWEEPS = ROOT / "coilbench" / "sweeps"
+LGB = 0.0330  # L_gb [m] of the presets' rod (r0 1.6 mm, E 1.3 MPa, rho 1180 kg/m^3); the report reads each run's own
+DEPOSITED = 60.0  # L_gb deposited besides the initial rod
+SKIP = 20.0  # L_gb of trace left out when the state is read
+LABEL_SKIP = 5.0  # L_gb of trace left out by the second label (label5), as tests/test_patterns_fig3b.py does
+STRAIGHT_K = 0.2  # |curvature| L_gb below which the trace counts as straight
+OPTIONS = {
+    "baseline": {},
+    "coulomb": {"belt.friction": "coulomb", "belt.mu": 0.5},
+    "vib": {"belt.vibration": 1e-4},
+}
+FIG3B_ONLY = {"vib-strong": {"belt.vibration": 1e-3}}
+# Fig. 3B points (presets belt-meander, -stretched, -alternating, -translated): H = 50 cm, (v, vb) [m/s]
+FIG3B = {"I": (0.023, 0.020, "meandering"), "II": (0.045, 0.030, "stretched coiling"),
+         "III": (0.020, 0.010, "alternating loops"), "IV": (0.020, 0.006, "translated coiling")}
+FIG3B_SEED = 1
+SCAN_H = (15.0, 33.0)
+SCAN_EPS = (0.05, 0.1, 0.2, 0.3, 0.5)
+SCAN_SEEDS = (0, 1)
+SCAN_V = 0.02
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(float(v)) if isinstance(v, float) else str(v)
+
+
+def _point(values: dict) -> str:
+    return "[[points]]\n" + "".join(f'{json.dumps(k) if "." in k else k} = {_toml_value(v)}\n'
+                                    for k, v in values.items())
+
+
+def _duration(h_bar: float, v: float) -> float:
+    return float(round((DEPOSITED + h_bar) * LGB / v, 1))
+
+
+def write_specs() -> list[Path]:
+    head = ("# Written by tools/pattern_selection.py spec (issue 20: what selects the belt pattern). Each option is a\n"
+            "# set of DER belt scene keys (tools/pattern_selection.py OPTIONS); run.duration lays %g L_gb besides\n"
+            "# the initial rod. Resumable: coilbench sweep SPEC --store runs/selection.sqlite\n" % DEPOSITED)
+    fig = [head, "[sweep]\nname = \"selection-fig3b\"\nscene = \"belt-meander\"\nbackend = \"der\"\nmode = \"list\"\n"
+           "description = \"Fig. 3B points I-IV (H = 50 cm) with each pattern-selection option, seed %d\"\n\n"
+           "[set]\n\"run.seed\" = %d\n\n" % (FIG3B_SEED, FIG3B_SEED)]
+    h_bar = 0.5 / LGB
+    for name, opts in {**OPTIONS, **FIG3B_ONLY}.items():
+        for pid, (v, vb, _) in FIG3B.items():
+            fig.append(f"# {pid}, {name}\n" + _point({"deploy.speed": v, "belt.speed": vb,
+                                                        "run.duration": _duration(h_bar, v), **opts}) + "\n")
+    scan = [head, "[sweep]\nname = \"selection-scan\"\nscene = \"belt-meander\"\nbackend = \"der\"\nmode = \"list\"\n"
+            "description = \"meandering range at H_bar 15 and 33, eps 0.05-0.5, two seeds, each option\"\n\n"
+            "[set]\n\"deploy.speed\" = %r\n\"numerics.dl\" = 0.01\n\n" % SCAN_V]
+    for seed in SCAN_SEEDS:
+        for h in SCAN_H:
+            for eps in SCAN_EPS:
+                for name, opts in OPTIONS.items():
+                    scan.append(f"# {name}\n" + _point({"H_bar": h, "eps": eps, "run.seed": seed,
+                                                        "run.duration": _duration(h, SCAN_V), **opts}) + "\n")
+    out = []
+    for fname, text in (("selection-fig3b.toml", fig), ("selection-scan.toml", scan)):
+        path = SWEEPS / fname
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text("".join(text).rstrip() + "\n")
+        os.replace(tmp, path)
+        out.append(path)
+    return out
+
+
+def option_of(params: dict) -> str:
+    """The option name of a run from its parameters (OPTIONS, FIG3B_ONLY)."""
+    for name, opts in {**OPTIONS, **FIG3B_ONLY}.items():
+        if all(params.get(k) == v for k, v in opts.items()) and (
+                name != "baseline" or (params.get("belt.friction") == "none" and params.get("belt.vibration") == 0)):
+            if name == "vib" and params.get("belt.vibration") != 1e-4:
+                continue
+            return name
+    return "other"
+
+
+def read_trace(out_dir) -> np.ndarray:
+    return np.loadtxt(Path(out_dir) / "trace.csv", delimiter=",", skiprows=1).reshape(-1, 2)
+
+
+def trace_state(trace: np.ndarray, lgb: float) -> dict:
+    """Loops, straight fraction and state of the trace after SKIP L_gb (coilbench.patterns metrics)."""
+    from coilbench.patterns.classify import classify_trace
+    from coilbench.patterns.metrics import trace_metrics
+    length = float(np.sum(np.hypot(*np.diff(trace, axis=0).T))) / lgb
+    if length < SKIP + 10:
+        return {"length_bar": length, "loops": None, "straight": None, "state": "too short", "label5": None}
+    m = trace_metrics(trace, lgb, steady_from=SKIP / length, straight_kappa_bar=STRAIGHT_K)
+    loops, straight = int(m["loop_count"] or 0), float(m["straight_fraction"])
+    state = ("straight + loops" if loops and straight > 0.5 else "wiggle" if not loops and straight < 0.3
+             else "mixed")
+    label5 = classify_trace(trace, lgb, steady_from=LABEL_SKIP / length).label
+    return {"length_bar": length, "loops": loops, "straight": straight, "state": state, "label5": label5}
+
+
+def collect(store_path: Path) -> list[dict]:
+    from coilbench.sweep.store import ResultStore
+    from solvers.closed_forms import amplitude_eq4, wavelength_eq6
+    out = []
+    with ResultStore(store_path, create=False) as st:
+        rows = st.rows(status=["ok"])
+    for r in rows:
+        if r["sweep"] not in ("selection-fig3b", "selection-scan"):
+            continue
+        p, d, m = r["params"], r["derived"], r["metrics"]
+        lgb, eps, h = d["Lgb_m"], d["epsilon"], d["H_bar"]
+        rec = {"sweep": r["sweep"], "option": option_of(p), "seed": p["run.seed"], "H_bar": h, "eps": eps,
+               "v": p["deploy.speed"], "vb": p["belt.speed"], "pattern": m.get("pattern"),
+               "A": m.get("amplitude_bar"), "lambda": m.get("wavelength_bar"),
+               "A_eq4": float(amplitude_eq4(eps, h)), "lambda_eq6": float(wavelength_eq6(eps, h)),
+               "cpu_s": r.get("wall_time_s"), "out_dir": r["out_dir"]}
+        if r["sweep"] == "selection-fig3b":
+            rec["point"] = next(k for k, (v, vb, _) in FIG3B.items()
+                                if math.isclose(v, rec["v"]) and math.isclose(vb, rec["vb"]))
+        rec.update(trace_state(read_trace(r["out_dir"]), lgb))
+        out.append(rec)
+    return out
+
+
+def _f(x, fmt="{:.2f}"):
+    return "–" if x is None else fmt.format(x)
+
+
+def _err(a, b):
+    return "" if a is None else f" ({100 * (a / b - 1):+.0f} %)"
+
+
+def tables(recs: list[dict]) -> str:
+    order = list({**OPTIONS, **FIG3B_ONLY})
+    lines = ["## Fig. 3B points (H_bar 15.2, seed %d, %g L_gb deposited; state after %g L_gb)\n" % (FIG3B_SEED, DEPOSITED, SKIP),
+             "| point (paper) | option | label (label after 5 L_gb) | state (loops, straight) | A [L_gb] (Eq. 4) | lambda [L_gb] (Eq. 6) |",
+             "|---|---|---|---|---|---|"]
+    fig = sorted((r for r in recs if r["sweep"] == "selection-fig3b"), key=lambda r: (r["point"], order.index(r["option"])))
+    for r in fig:
+        lines.append(f"| {r['point']} ({FIG3B[r['point']][2]}, eps {r['eps']:.2f}) | {r['option']} | {r['pattern']} ({r['label5']}) | "
+                     f"{r['state']} ({r['loops']}, {_f(r['straight'])}) | {_f(r['A'])}{_err(r['A'], r['A_eq4'])} | "
+                     f"{_f(r['lambda'])}{_err(r['lambda'], r['lambda_eq6'])} |")
+    lines += ["", "## Meandering-range scan (v = 2 cm/s, dl = 1 cm, dt = 10 ms; %g L_gb deposited; state after %g L_gb)\n"
+              % (DEPOSITED, SKIP),
+              "Per (H_bar, eps, seed): label / state (loops, straight fraction) / A, lambda where the label is "
+              "meandering, with the error against Eqs. 4 and 6.\n",
+              "| H_bar | eps | seed | Eq. 4 A, Eq. 6 lambda | " + " | ".join(OPTIONS) + " |",
+              "|---|---|---|---|" + "---|" * len(OPTIONS)]
+    scan = [r for r in recs if r["sweep"] == "selection-scan"]
+    keys = sorted({(round(r["H_bar"]), round(r["eps"], 3), r["seed"]) for r in scan})
+    for key in keys:
+        cell = {r["option"]: r for r in scan if (round(r["H_bar"]), round(r["eps"], 3), r["seed"]) == key}
+        any_r = next(iter(cell.values()))
+        row = f"| {key[0]} | {key[1]:g} | {key[2]} | {any_r['A_eq4']:.2f}, {any_r['lambda_eq6']:.2f} |"
+        for o in OPTIONS:
+            r = cell.get(o)
+            if r is None:
+                row += " not run |"
+                continue
+            al = (f"; A {_f(r['A'])}{_err(r['A'], r['A_eq4'])}, lambda {_f(r['lambda'])}{_err(r['lambda'], r['lambda_eq6'])}"
+                  if r["pattern"] == "meandering" and r["A"] is not None and r["lambda"] is not None else "")
+            row += f" {r['pattern']} / {r['state']} ({r['loops']}, {_f(r['straight'])}){al} |"
+        lines.append(row)
+    # changes of state against the baseline, same point and seed
+    lines += ["", "## State changed against the baseline (same point, same seed)\n",
+              "| option | runs compared | label changed | state changed | straight + loops (option / baseline) |",
+              "|---|---|---|---|---|"]
+    def k(r):
+        return (r["sweep"], round(r["H_bar"], 3), round(r["eps"], 3), r["seed"])
+    base = {k(r): r for r in recs if r["option"] == "baseline"}
+    for o in order[1:]:
+        pairs = [(r, base[k(r)]) for r in recs if r["option"] == o and k(r) in base]
+        if not pairs:
+            continue
+        nl = sum(a["pattern"] != b["pattern"] for a, b in pairs)
+        ns = sum(a["state"] != b["state"] for a, b in pairs)
+        sl = sum(a["state"] == "straight + loops" for a, _ in pairs), sum(b["state"] == "straight + loops" for _, b in pairs)
+        lines.append(f"| {o} | {len(pairs)} | {nl} | {ns} | {sl[0]} / {sl[1]} |")
+    return "\n".join(lines) + "\n"
+
+
+def figures(recs: list[dict], fig_dir: Path) -> list[Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from solvers.closed_forms import amplitude_eq4, wavelength_eq6
+    out = []
+    order = list({**OPTIONS, **FIG3B_ONLY})
+    fig3b = [r for r in recs if r["sweep"] == "selection-fig3b"]
+    if fig3b:
+        opts = [o for o in order if any(r["option"] == o for r in fig3b)]
+        fig, axes = plt.subplots(len(opts), 4, figsize=(16, 2.2 * len(opts)), squeeze=False)
+        for r in fig3b:
+            ax = axes[opts.index(r["option"]), list(FIG3B).index(r["point"])]
+            tr = read_trace(r["out_dir"]) / LGB
+            ax.plot(tr[:, 0], tr[:, 1], lw=0.6)
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_title(f"{r['point']} {r['option']}: {r['pattern']} / {r['state']}", fontsize=8)
+            ax.tick_params(labelsize=6)
+        for ax in axes[-1]:
+            ax.set_xlabel("x_belt / L_gb", fontsize=7)
+        for ax in axes[:, 0]:
+            ax.set_ylabel("y / L_gb", fontsize=7)
+        fig.suptitle(f"Fig. 3B points (H_bar 15.2, seed {FIG3B_SEED}) with each option; the trace starts at x = 0 (right), the nozzle moves to -x in the belt frame", fontsize=10)
+        fig.tight_layout()
+        out.append(_save(fig, fig_dir / "selection_fig3b_traces.png"))
+        plt.close(fig)
+    scan = [r for r in recs if r["sweep"] == "selection-scan"]
+    for h in SCAN_H:
+        rs = sorted((r for r in scan if round(r["H_bar"]) == h),
+                    key=lambda r: (r["eps"], r["seed"], list(OPTIONS).index(r["option"])))
+        if not rs:
+            continue
+        fig, axes = plt.subplots(len(rs), 1, figsize=(14, 0.62 * len(rs) + 0.6), squeeze=False)
+        for ax, r in zip(axes[:, 0], rs):
+            tr = read_trace(r["out_dir"]) / LGB
+            s = np.concatenate([[0], np.cumsum(np.hypot(*np.diff(tr, axis=0).T))])
+            colour = "C3" if r["state"] == "straight + loops" else "C0" if r["state"] == "wiggle" else "C2"
+            ax.plot(tr[:, 0], tr[:, 1], lw=0.6, color=colour)
+            k = np.searchsorted(s, SKIP)
+            if k < len(tr):
+                ax.plot(tr[k, 0], tr[k, 1], "k|", ms=8)
+            ax.set_ylim(-4, 4)
+            ax.set_yticks([])
+            ax.tick_params(labelsize=6)
+            ax.text(1.005, 0.5, f"eps {r['eps']:.2f} s{r['seed']} {r['option']}\n{r['pattern']} / {r['state']}",
+                    transform=ax.transAxes, fontsize=6, va="center")
+        axes[-1, 0].set_xlabel("x_belt / L_gb (y range -4..4 L_gb per strip; | marks %g L_gb of trace)" % SKIP, fontsize=7)
+        fig.suptitle(f"Scan at H_bar {h:g}: red straight + loops, blue wiggle, green mixed", fontsize=9)
+        fig.tight_layout(rect=(0, 0, 0.88, 1))
+        out.append(_save(fig, fig_dir / f"selection_scan_h{h:g}_traces.png"))
+        plt.close(fig)
+    if scan:
+        fig, axes = plt.subplots(2, len(SCAN_H), figsize=(5 * len(SCAN_H), 7), squeeze=False)
+        e = np.linspace(0.02, 0.55, 100)
+        marks = {"baseline": "o", "coulomb": "s", "vib": "^"}
+        for j, h in enumerate(SCAN_H):
+            axes[0, j].plot(e, amplitude_eq4(e, h), "k-", lw=1, label="Eq. 4")
+            axes[1, j].plot(e, wavelength_eq6(e, h), "k-", lw=1, label="Eq. 6")
+            for i, o in enumerate(OPTIONS):
+                rs = [r for r in scan if round(r["H_bar"]) == h and r["option"] == o and r["A"] is not None]
+                for r in rs:
+                    filled = r["pattern"] == "meandering"
+                    x = r["eps"] * (1 + 0.03 * (i - 1))
+                    kw = dict(marker=marks.get(o, "x"), color=f"C{i}", ls="none",
+                              mfc=f"C{i}" if filled else "none", label=o if r is rs[0] else None)
+                    axes[0, j].plot(x, r["A"], **kw)
+                    if r["lambda"] is not None:
+                        axes[1, j].plot(x, r["lambda"], **kw)
+            axes[0, j].set_title(f"H_bar {h:g}", fontsize=9)
+            axes[0, j].set_ylabel("A / L_gb")
+            axes[1, j].set_ylabel("lambda / L_gb")
+            axes[1, j].set_xlabel("eps")
+            axes[1, j].set_ylim(0, 25)
+            axes[0, j].legend(fontsize=7)
+        fig.suptitle("Sinusoid fit (last 70 % of the trace): filled = labelled meandering, open = other labels",
+                     fontsize=9)
+        fig.tight_layout()
+        out.append(_save(fig, fig_dir / "selection_scan_A_lambda.png"))
+        plt.close(fig)
+    return out
+
+
+def _save(fig, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    os.replace(tmp, path)
+    return path
+
+
+def report(store: Path, out: Path) -> None:
+    recs = collect(store)
+    out.mkdir(parents=True, exist_ok=True)
+    text = tables(recs)
+    for name, data in (("report.md", text), ("report.json", json.dumps(recs, indent=1, default=float))):
+        tmp = out / (name + ".tmp")
+        tmp.write_text(data)
+        os.replace(tmp, out / name)
+    print(text)
+    for p in figures(recs, ROOT / "docs" / "figures"):
+        print(p)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    sub.add_parser("spec", help="write coilbench/sweeps/selection-*.toml")
+    rp = sub.add_parser("report", help="tables and figures from the store")
+    rp.add_argument("--store", default=str(ROOT / "runs" / "selection.sqlite"))
+    rp.add_argument("--out", default=str(ROOT / "runs" / "selection"))
+    a = ap.parse_args(argv)
+    if a.cmd == "spec":
+        for p in write_specs():
+            print(p)
+    else:
+        report(Path(a.store), Path(a.out))
+
+
+if __name__ == "__main__":
+    main()
