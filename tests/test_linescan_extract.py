@@ -217,3 +217,28 @@ def test_steep_sine_clean_and_noisy(lam_px, levels, noise, codec, tmp_path):
     assert np.ptp(xy[core, 1]) == pytest.approx(80.0, abs=1.0)
     d, _ = cKDTree(_dense(truth, step=0.05)).query(xy[core])
     assert d.max() < 2.0
+
+
+@pytest.mark.parametrize("codec", ["MJPG", "FFV1"])
+@pytest.mark.parametrize("theta_deg", [69, 83, 97])
+def test_meander_up_to_folding_white_on_black(theta_deg, codec, tmp_path):
+    # the sine-generated curve theta(s) = Theta sin(2 pi s / 200 px), noise-free, white on black: up to
+    # and past the heading at which the meander folds back (90 degrees; past it the curve is no graph and
+    # is tracked as a ridge). Peak-to-peak within 1.5 px (measured 0.26-0.46 px off), every extracted point
+    # within 3 px of the curve (measured 1.4-2.2 px)
+    from scipy.spatial import cKDTree
+    s = np.linspace(0.0, 1200.0, 6001)
+    theta = np.radians(theta_deg) * np.sin(2 * np.pi * s / 200.0)
+    xy = np.column_stack([np.cumsum(np.cos(theta)), np.cumsum(np.sin(theta))]) * (s[1] - s[0])
+    xy[:, 1] -= xy[:, 1].mean()
+    view = BeltView(px_per_m=STEEP_PPM, belt_level=0.0, rod_level=255.0)
+    path = tmp_path / "fold.avi"
+    write_video(trace_frames(xy / STEEP_PPM, view=view, belt_speed=STEEP_VB, fps=STEEP_FPS), path, fps=STEEP_FPS,
+                codec=codec)
+    ex = extract_trace(stack_columns(path, 160), Calibration(px_per_m=STEEP_PPM, belt_speed=STEEP_VB, fps=STEEP_FPS))
+    e = ex.trace * STEEP_PPM
+    e[:, 0] += xy[:, 0].max()
+    core = (e[:, 0] > 50.0) & (e[:, 0] < xy[:, 0].max() - 50.0)    # the ends are cut by the frame edges
+    assert np.ptp(e[core, 1]) == pytest.approx(np.ptp(xy[:, 1]), abs=1.5)
+    d, _ = cKDTree(xy).query(e[core])
+    assert d.max() < 3.0
