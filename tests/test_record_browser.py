@@ -27,7 +27,8 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swi
                  "--no-first-run"]
 VIEWPORT = (1024, 640)
 LOAD_WAIT_S = 20.0   # the wasm viewer loads, connects and draws in swiftshader in about this time [s]
-MAX_WAIT_S = 120.0   # on a loaded machine it may take longer: look again until then [s]
+MAX_WAIT_S = 150.0   # on a loaded machine it may take longer: look again until then [s]
+LOOK_EVERY_S = 10.0  # a capture stalls the software rasterizer, so look seldom [s]
 MIN_ROD_PIXELS = 150
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -127,7 +128,7 @@ def test_web_viewer_shows_the_rod(belt_recording, tmp_path):
                     left, right = (int(r.sum()) for r in _regions(_rod_pixels(img, ROD_COLOR)))
                     if left >= MIN_ROD_PIXELS or time.time() - t_load > MAX_WAIT_S:
                         break
-                    page.wait_for_timeout(3000)
+                    page.wait_for_timeout(LOOK_EVERY_S * 1000)
                 shot.write_bytes(png)
             finally:
                 browser.close()
