@@ -2,7 +2,7 @@
 
 Each figure takes the finished ('ok') runs of the store (optionally one sweep), plots them, overlays
 what the seed gives (the paper's fits and reference points; the seed has no tabulated data points),
-and returns the numbers it fitted. With no suitable runs it still draws the paper's curves and says so.
+and returns the numbers it fitted. A selection without suitable runs is an error and writes nothing.
 
 Names (``coilbench figure --list``):
     phase-v-vb       Fig. 3A   pattern of each run in (v, vb); boundary lines vb = (1 - eps_b) v
@@ -114,13 +114,16 @@ def _finish_panels(fig, path: Path, *panels) -> None:
     _save(fig, path)
 
 
-def _save(fig, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
+def _save(fig, path) -> None:
+    """Finish and write the figure: to ``path`` atomically, or into an open binary file (PNG)."""
     fig.tight_layout()
     if _SOURCE_NOTE["text"]:
         fig.text(0.995, 0.005, _SOURCE_NOTE["text"], ha="right", va="bottom", fontsize=6, color="0.35")
-    from .paths import save_figure
-    save_figure(fig, path, dpi=120)
+    if hasattr(path, "write"):
+        fig.savefig(path, format="png", dpi=120)
+    else:
+        from .paths import save_figure
+        save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -637,7 +640,12 @@ FIGURES: dict[str, tuple[Callable, str]] = {
 
 
 def draw(name: str, store_path, out: str | Path | None = None, *, sweep: str | None = None) -> FigureResult:
-    """Draw figure ``name`` from the 'ok' runs of the store (optionally of one sweep)."""
+    """Draw figure ``name`` from the 'ok' runs of the store (optionally of one sweep) into the PNG ``out``
+    (default STORE-NAME.png beside the store), written atomically.
+
+    ConfigError, before drawing: an unknown figure or sweep, an unwritable ``out``, no 'ok' run in the selection.
+    ConfigError after drawing, with nothing written (an existing PNG is kept): no run suits the figure."""
+    from .paths import atomic_write, check_out_file
     from .schema import ConfigError
     from .sweep.store import ResultStore
     if name not in FIGURES:
@@ -645,19 +653,29 @@ def draw(name: str, store_path, out: str | Path | None = None, *, sweep: str | N
         near = difflib.get_close_matches(name, list(FIGURES), n=1)
         hint = f"; did you mean '{near[0]}'?" if near else ""
         raise ConfigError(f"figure: unknown figure '{name}'{hint} (figures: {', '.join(FIGURES)})")
+    path = check_out_file(out if out else Path(store_path).with_name(f"{Path(store_path).stem}-{name}.png"),
+                          "--out", suffix=".png")
     store = ResultStore(store_path, create=False)
     try:
+        if sweep is not None:
+            store.require_sweep(sweep)
         rows = store.rows(sweep, status=("ok",))
     finally:
         store.close()
-    path = Path(out) if out else Path(store_path).with_name(f"{Path(store_path).stem}-{name}.png")
-    if path.suffix.lower() != ".png":
-        raise ConfigError(f"--out: figures are PNG files, got '{path}'")
+    where = f"{store_path}" + (f", sweep '{sweep}'" if sweep else "")
+    if not rows:
+        raise ConfigError(f"figure {name}: no finished ('ok') run in {where}: nothing to draw; {path} not written")
     backends = sorted({r["backend"] for r in rows})
     _SOURCE_NOTE["text"] = (f"{len(rows)} ok runs in {Path(store_path).name}" + (f" [{sweep}]" if sweep else "")
                             + (f", backend: {', '.join(backends)}" if backends else "")
                             + (" (SYNTHETIC, not physics)" if any(is_synthetic(b) for b in backends) else ""))
     try:
-        return FIGURES[name][0](rows, path)
+        with atomic_write(path, "wb") as fh:
+            res = FIGURES[name][0](rows, fh)
+            if res.n_runs == 0:  # the temporary file is dropped: a good figure is never replaced by an empty one
+                raise ConfigError(f"figure {name}: none of the {len(rows)} 'ok' runs of {where} suits it "
+                                  f"({FIGURES[name][1]}); {path} not written")
     finally:
         _SOURCE_NOTE["text"] = ""
+    res.path = path
+    return res

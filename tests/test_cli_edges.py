@@ -192,3 +192,114 @@ def test_der_refuses_a_feed_of_a_segment_or_more_per_step(tmp_path, capsys):
     der.check(load_scene("belt-meander", {"numerics.dt": 0.43}))
     der.check(load_scene("belt-meander", {"numerics.dt": 0.5, "numerics.dl": 0.012}))  # 11.5 mm < 12 mm
     der.check(load_scene("cantilever", {"numerics.dt": 5.0}))                          # static: no feed
+
+
+# ------------------------------------------------------------------------------------------ sweeps
+
+TOY = """
+[sweep]
+name = "{name}"
+scene = "belt-meander"
+backend = "{backend}"
+[set]
+"run.duration" = 0.01
+[grid]
+eps = [0.1, 0.5]
+"""
+
+
+def _spec(tmp_path, name="t", backend="sweep-toy", extra="") -> Path:
+    f = tmp_path / f"{name}.toml"
+    f.write_text(TOY.format(name=name, backend=backend) + extra)
+    return f
+
+
+@pytest.fixture()
+def toy_store(tmp_path):
+    store = tmp_path / "s.sqlite"
+    assert main(["sweep", str(_spec(tmp_path)), "--workers", "0", "--store", str(store), "--quiet"]) == 0
+    return store
+
+
+def test_sweep_store_is_checked_before_any_work(tmp_path, capsys):
+    spec = _spec(tmp_path)
+    d = tmp_path / "a-folder"
+    d.mkdir()
+    err = _err(["sweep", str(spec), "--workers", "0", "--store", str(d)], capsys)
+    assert f"--store: must be a writable file path [path], got '{d}' (an existing folder)" in err
+    f = tmp_path / "file"
+    f.write_text("x")
+    err = _err(["sweep", str(spec), "--workers", "0", "--store", str(f / "s.sqlite")], capsys)
+    assert "--store: must be a writable file path [path]" in err and "is a file, not a folder" in err
+    assert list(d.iterdir()) == [] and not (tmp_path / "s-runs").exists()
+
+
+def test_sweep_bad_scheduler_address_before_the_store_is_created(tmp_path, capsys):
+    store = tmp_path / "s.sqlite"
+    for addr in ("notaurl", "tcp://host"):
+        err = _err(["sweep", str(_spec(tmp_path)), "--scheduler", addr, "--store", str(store)], capsys)
+        assert f"--scheduler: must be a Dask scheduler address such as tcp://host:8786, got '{addr}'" in err
+        assert "missing port number" in err
+    assert not store.exists() and list(tmp_path.iterdir()) == [tmp_path / "t.toml"]
+
+
+def test_a_wrong_sweep_name_or_an_empty_selection_is_an_error(toy_store, tmp_path, capsys):
+    err = _err(["sweep", "--status", "--store", str(toy_store), "--sweep", "nope"], capsys)
+    assert f"--sweep: no sweep 'nope' in {toy_store} (sweeps: t)" in err
+    out = tmp_path / "x.csv"
+    err = _err(["sweep", "--export", str(out), "--store", str(toy_store), "--sweep", "nope"], capsys)
+    assert "--sweep: no sweep 'nope'" in err and not out.exists()
+    assert main(["sweep", "--export", str(out), "--store", str(toy_store), "--sweep", "t"]) == 0
+    assert "exported 2 runs" in capsys.readouterr().out and len(out.read_text().splitlines()) == 3
+    empty = tmp_path / "empty.sqlite"
+    from coilbench.sweep import ResultStore
+    ResultStore(empty).close()
+    err = _err(["sweep", "--export", str(tmp_path / "y.csv"), "--store", str(empty)], capsys)
+    assert "--export: no runs in" in err and not (tmp_path / "y.csv").exists()
+    err = _err(["sweep", str(_spec(tmp_path)), "--sweep", "t", "--workers", "0", "--store", str(toy_store)], capsys)
+    assert "--sweep: only used with --status or --export" in err
+
+
+def test_sweep_export_path_is_checked_before_the_store_is_read(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    err = _err(["sweep", "--export", str(f / "x.csv"), "--store", str(tmp_path / "none.sqlite")], capsys)
+    assert "--export: must be a writable file path [path]" in err
+    err = _err(["sweep", "--export", str(tmp_path / "x.xlsx"), "--store", str(tmp_path / "none.sqlite")], capsys)
+    assert "--export: the file must end in .csv or .parquet" in err
+
+
+def test_status_after_a_kill_says_the_running_rows_are_stale(toy_store, capsys):
+    from coilbench.sweep import ResultStore
+    with ResultStore(toy_store) as st:  # as a sweep killed with its runs submitted leaves them
+        st.mark_running("t", [r["run_key"] for r in st.rows("t")])
+    assert main(["sweep", "--status", "--store", str(toy_store)]) == 0
+    out = capsys.readouterr().out
+    assert "stale 2 (left 'running' by an interrupted sweep: re-run it to resume)" in out and "running 2" not in out
+
+
+def test_a_bad_backend_in_a_spec_is_named_as_the_spec_names_it(tmp_path, capsys):
+    err = _err(["sweep", str(_spec(tmp_path, backend="dre")), "--workers", "0", "--store", str(tmp_path / "s.sqlite")],
+               capsys)
+    assert "sweep.backend: unknown backend 'dre'; did you mean 'der'?" in err and "--backend" not in err
+    err = _err(["sweep", str(_spec(tmp_path, backend="whip")), "--workers", "0", "--store", str(tmp_path / "s.sqlite")],
+               capsys)
+    assert "sweep.backend whip cannot run a scene of kind 'belt'" in err
+    assert not (tmp_path / "s.sqlite").exists()
+
+
+def test_a_sweep_point_the_backend_refuses_stops_the_sweep_before_any_work(tmp_path, capsys):
+    spec = _spec(tmp_path, backend="der").read_text().replace('"run.duration" = 0.01', '"run.duration" = 1.0\n'
+                                                                '"numerics.dt" = 0.5')
+    f = tmp_path / "dt.toml"
+    f.write_text(spec)
+    err = _err(["sweep", str(f), "--workers", "0", "--store", str(tmp_path / "s.sqlite")], capsys)
+    assert "point 0 (eps=0.1): numerics.dt: must be < numerics.dl / deploy.speed" in err
+    assert not (tmp_path / "s.sqlite").exists()
+
+
+def test_non_utf8_sweep_spec_names_the_file(tmp_path, capsys):
+    f = tmp_path / "latin1.toml"
+    f.write_bytes(TOY.format(name="caf\xe9", backend="sweep-toy").encode("latin-1"))
+    err = _err(["sweep", str(f), "--workers", "0", "--store", str(tmp_path / "s.sqlite")], capsys)
+    assert str(f) in err and "not UTF-8" in err

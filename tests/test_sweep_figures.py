@@ -118,12 +118,27 @@ def test_phase_diagram_boundaries_bracket_the_true_thresholds(store, tmp_path):
             assert abs(float(v.split()[0])) < 1e-9, (k, v)
 
 
-def test_figures_from_an_empty_store_still_draw_the_paper_curves(tmp_path):
+def test_a_wrong_or_empty_selection_is_an_error_and_keeps_a_good_figure(store, tmp_path, capsys):
+    good = tmp_path / "coil.png"
+    assert figures.draw("coil-radius", store, good, sweep="static").n_runs > 0
+    before = good.read_bytes()
+    # a sweep the store does not hold
+    assert main(["figure", "coil-radius", "--store", str(store), "--sweep", "statik", "--out", str(good)]) == 2
+    err = capsys.readouterr().err
+    assert f"--sweep: no sweep 'statik' in {store}; did you mean 'static'? (sweeps: hyst, kappa, onset, static)" in err
+    # a sweep whose runs do not suit the figure (the onset sweep has no static coils)
+    assert main(["figure", "coil-radius", "--store", str(store), "--sweep", "onset", "--out", str(good)]) == 2
+    err = capsys.readouterr().err
+    assert "figure coil-radius: none of the 18 'ok' runs of" in err and f"{good} not written" in err
+    assert good.read_bytes() == before and not list(tmp_path.glob(".*.tmp"))
+    # a store without any finished run
     path = tmp_path / "empty.sqlite"
-    run_sweep(parse_spec(SPECS[0].replace('"hyst"', '"e"').replace("[0.01, 0.02, 0.04]", "[0.01]")),
-              path, workers=0, quiet=True)
-    res = figures.draw("onset-lgb-h", path, tmp_path / "x.png", sweep="no-such-sweep")
-    assert res.n_runs == 0 and _is_png(res.path)
+    spec = parse_spec(SPECS[0].replace('"hyst"', '"e"').replace("[0.01, 0.02, 0.04]", "[0.01]")
+                      .replace('"run.duration" = 0.01', '"run.duration" = 0.01\n"run.seed" = 14'))  # always fails
+    run_sweep(spec, path, workers=0, quiet=True)
+    with pytest.raises(ConfigError, match=r"figure onset-lgb-h: no finished \('ok'\) run in .*: nothing to draw"):
+        figures.draw("onset-lgb-h", path, tmp_path / "x.png")
+    assert not (tmp_path / "x.png").exists()
 
 
 def test_figure_cli_and_errors(store, tmp_path, capsys):
@@ -133,8 +148,15 @@ def test_figure_cli_and_errors(store, tmp_path, capsys):
     assert "tau exponent a" in capsys.readouterr().out
     assert main(["figure", "tau-epz", "--store", str(store)]) == 2
     assert "unknown figure 'tau-epz'; did you mean 'tau-eps'?" in capsys.readouterr().err
-    with pytest.raises(ConfigError, match=r"--out: figures are PNG files"):
+    with pytest.raises(ConfigError, match=r"--out: must be a writable .png file \[path\], got '.*t.jpg'"):
         figures.draw("tau-eps", store, tmp_path / "t.jpg")
+    # the output path is checked before the store is read or anything is drawn
+    (tmp_path / "d.png").mkdir()
+    assert main(["figure", "tau-eps", "--store", str(store), "--out", str(tmp_path / "d.png")]) == 2
+    assert "--out: must be a writable .png file [path]" in capsys.readouterr().err
+    assert main(["figure", "tau-eps", "--store", str(tmp_path / "none.sqlite"), "--out",
+                 str(tmp_path / "t.png" / "x.png")]) == 2
+    assert "--out: must be a writable .png file [path]" in capsys.readouterr().err
     with pytest.raises(ConfigError, match=r"no results store"):
         figures.draw("tau-eps", tmp_path / "none.sqlite")
 

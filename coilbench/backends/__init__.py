@@ -62,17 +62,18 @@ def is_synthetic(name: str) -> bool:
         return False
 
 
-def check_backend(name: str, scene_kind: str) -> None:
-    """Raise ConfigError if backend ``name`` cannot run a scene of ``scene_kind``."""
+def check_backend(name: str, scene_kind: str, option: str = "--backend") -> None:
+    """Raise ConfigError if backend ``name`` cannot run a scene of ``scene_kind``. option: where the name was given
+    (``--backend``, or e.g. ``sweep.backend`` in a sweep spec), quoted in the message."""
     if name not in BACKENDS:
         import difflib
         near = difflib.get_close_matches(name, list(BACKENDS), n=1)
         hint = f"; did you mean '{near[0]}'?" if near else ""
-        raise ConfigError(f"--backend: unknown backend '{name}'{hint} (backends: {', '.join(BACKENDS)})")
+        raise ConfigError(f"{option}: unknown backend '{name}'{hint} (backends: {', '.join(BACKENDS)})")
     kinds = BACKENDS[name][1]
     if scene_kind not in kinds:
         can = [b for b, (_, k, _) in BACKENDS.items() if scene_kind in k]
-        raise ConfigError(f"--backend {name} cannot run a scene of kind '{scene_kind}': it runs "
+        raise ConfigError(f"{option} {name} cannot run a scene of kind '{scene_kind}': it runs "
                           f"{', '.join(kinds)} scenes; backends for '{scene_kind}': {', '.join(can) or 'none'}")
 
 
@@ -85,13 +86,13 @@ def availability(name: str) -> str | None:
     return mod.available() if hasattr(mod, "available") else None
 
 
-def load_backend(name: str, scene_kind: str):
-    check_backend(name, scene_kind)
+def load_backend(name: str, scene_kind: str, option: str = "--backend"):
+    check_backend(name, scene_kind, option)
     try:
         mod = importlib.import_module(BACKENDS[name][0])
     except ModuleNotFoundError as exc:
-        raise ConfigError(f"--backend {name} is not available here: {exc}") from None
+        raise ConfigError(f"{option} {name} is not available here: {exc}") from None
     why = mod.available() if hasattr(mod, "available") else None
     if why:
-        raise ConfigError(f"--backend {name} is not available here: {why}")
+        raise ConfigError(f"{option} {name} is not available here: {why}")
     return mod

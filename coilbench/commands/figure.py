@@ -106,10 +106,10 @@ def _cmd_all(args) -> int:
     store = ResultStore(args.store, create=False)
     try:
         in_store = [s["name"] for s in store.sweeps()]
+        if args.sweep is not None:
+            store.require_sweep(args.sweep)
     finally:
         store.close()
-    if args.sweep is not None and args.sweep not in in_store:
-        raise ConfigError(f"--sweep: no sweep {args.sweep!r} in {args.store} (sweeps: {', '.join(in_store) or 'none'})")
     sweeps = [s for s in ([args.sweep] if args.sweep else in_store) if s in SWEEP_FIGURES]
     if not sweeps:
         raise ConfigError(f"--all: no sweep of {args.store} has a figure (sweeps with figures: "
@@ -119,12 +119,19 @@ def _cmd_all(args) -> int:
     for s in sweeps:
         for fig in SWEEP_FIGURES[s]:
             fed.setdefault(fig, []).append(s)
+    not_drawn = []
     for s in sweeps:
         for fig in SWEEP_FIGURES[s]:
             name = f"{fig}.png" if len(fed[fig]) == 1 else f"{fig}-{s}.png"
             print(f"\n[{s}]")
-            _print_result(draw(fig, args.store, out / name, sweep=s))
+            try:
+                _print_result(draw(fig, args.store, out / name, sweep=s))
+            except ConfigError as exc:   # e.g. a sweep without finished runs yet: the other figures are still drawn
+                print(f"figure {fig}: not drawn: {exc}")
+                not_drawn.append(fig)
     skipped = [s for s in in_store if s not in SWEEP_FIGURES and args.sweep is None]
     if skipped:
         print(f"\nno figure for the sweep(s) {', '.join(skipped)}")
-    return 0
+    if not_drawn:
+        print(f"\n{len(not_drawn)} figure(s) not drawn: {', '.join(not_drawn)}")
+    return 1 if not_drawn else 0

@@ -28,7 +28,7 @@ def register(sub) -> None:
     p.add_argument("--status", action="store_true", help="show the progress of the sweeps in the store")
     p.add_argument("--check", action="store_true", help="integrity check of the store")
     p.add_argument("--export", metavar="FILE", help="export the runs as .csv or .parquet")
-    p.add_argument("--sweep", metavar="NAME", help="restrict --status/--export to one sweep")
+    p.add_argument("--sweep", metavar="NAME", help="restrict --status/--export to one sweep (it must be in the store)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
 
@@ -39,7 +39,11 @@ def _bar(frac: float, width: int = 30) -> str:
 
 
 def print_status(store, sweep: str | None = None, out=None) -> None:
+    """One line per sweep of the store (or the one ``sweep``): finished/total, the counts by status, the cost left.
+    Rows left 'running' while no sweep holds the store's lock are shown as stale (their sweep was killed)."""
     out = out or sys.stdout
+    if sweep is not None:
+        store.require_sweep(sweep)
     counts = store.counts(sweep)
     busy = store.is_locked()
     holder = ""
@@ -52,7 +56,8 @@ def print_status(store, sweep: str | None = None, out=None) -> None:
         c = counts.get(s["name"], {})
         total = sum(c.values())
         fin = c.get("ok", 0) + c.get("diverged", 0)
-        detail = ", ".join(f"{k} {v}" for k, v in c.items() if v)
+        detail = ", ".join((f"stale {v} (left 'running' by an interrupted sweep: re-run it to resume)"
+                            if k == "running" and not busy else f"{k} {v}") for k, v in c.items() if v)
         walls = [r[0] for r in store.db.execute("SELECT wall_time_s FROM runs WHERE sweep=? AND status IN "
                                                  "('ok','diverged') AND wall_time_s IS NOT NULL", (s["name"],))]
         left = total - fin
@@ -67,16 +72,22 @@ def _cmd_sweep(args) -> int:
 
     from ..schema import ConfigError
     from ..sweep.store import ResultStore
+    if args.sweep is not None and not (args.status or args.export):
+        raise ConfigError("--sweep: only used with --status or --export (a SPEC names its own sweep)")
     if args.status or args.check or args.export:
         if args.spec:
             raise ConfigError("--status, --check and --export read the store; give them without a SPEC")
+        if args.export:
+            ResultStore.check_export_path(args.export)  # before the store is read
         store = ResultStore(args.store, create=False)
         try:
+            if args.sweep is not None:
+                store.require_sweep(args.sweep)
             if args.status:
                 print_status(store, args.sweep)
             if args.export:
-                path = store.export(args.export, args.sweep)
-                print(f"exported {len(store.rows(args.sweep))} runs to {path}")
+                n = store.export(args.export, args.sweep)
+                print(f"exported {n} runs to {args.export}")
             if args.check:
                 problems = store.check()
                 for pr in problems:

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from ..schema import ConfigError
-from .spec import Point, SweepSpec, expand
+from .spec import Point, SweepSpec, _fmt_values, expand
 from .store import FINISHED, MAX_ATTEMPTS, RETRYABLE, ResultStore
 
 
@@ -152,6 +152,10 @@ def run_sweep(spec: SweepSpec, store_path: str | Path, *, workers: int | None = 
         raise ConfigError("--workers and --scheduler: give one of them, not both")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 0):
         raise ConfigError(f"--workers: must be an integer >= 0 (0 = no Dask, run in this process), got {workers!r}")
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
+    from ..paths import check_out_file
+    store_path = check_out_file(store_path, "--store")
     t_start = time.perf_counter()
     output = output if output is not None else sys.stderr
     points = expand(spec)
@@ -159,7 +163,15 @@ def run_sweep(spec: SweepSpec, store_path: str | Path, *, workers: int | None = 
     from ..scene import load_scene
     base_scene = load_scene(spec.scene)
     backend = spec.backend or base_scene.backend
-    load_backend(backend, base_scene.kind)  # unavailable backend: refuse before any work
+    option = "sweep.backend" if spec.backend else f"{spec.scene}: scene.backend"
+    mod = load_backend(backend, base_scene.kind, option)  # unavailable backend: refuse before any work
+    check = getattr(mod, "check", None)  # the backend's own refusals (e.g. a time step it cannot take), up front
+    if check is not None:
+        for pt in points:
+            try:
+                check(load_scene(spec.scene, dict(pt.overrides)))
+            except ConfigError as exc:
+                raise ConfigError(f"point {pt.index} ({_fmt_values(pt.values)}): {exc}") from None
     if spec.mode == "hysteresis":
         supports = backend_supports_initial_state(backend, base_scene.kind)
     else:
@@ -167,7 +179,6 @@ def run_sweep(spec: SweepSpec, store_path: str | Path, *, workers: int | None = 
     entry = BACKENDS[backend]
     builtin = entry[0].startswith("coilbench.backends.")
 
-    store_path = Path(store_path)
     store = ResultStore(store_path)
     try:
         store.lock(spec.name)
@@ -315,6 +326,30 @@ def _run_serial(todo, task_for, prev_of, todo_keys, out_dirs, ok_keys, on_result
         on_result(res)
 
 
+_HOST_PORT_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+def check_scheduler_address(address: str) -> None:
+    """ConfigError unless ``address`` is a Dask scheduler address (``tcp://host:port``, or another of Dask's
+    schemes); checked before the store is touched. Whether a scheduler answers there is seen when connecting."""
+    try:
+        from distributed.comm.addressing import parse_address, parse_host_port
+    except ImportError:
+        raise ConfigError("--scheduler: Dask distributed is not installed (pip install 'coilbench[sweep]')") from None
+    why = None
+    try:
+        scheme, loc = parse_address(str(address))
+        if scheme in _HOST_PORT_SCHEMES:
+            host, _ = parse_host_port(loc)
+            if not host:
+                why = "no host"
+    except (ValueError, TypeError) as exc:
+        why = str(exc)
+    if why:
+        raise ConfigError(f"--scheduler: must be a Dask scheduler address such as tcp://host:8786, got {address!r} "
+                          f"({why})")
+
+
 def _connect(workers, scheduler, timeout_s):
     """(client, cluster or None): an existing scheduler, or a local cluster of ``workers`` processes."""
     try:
@@ -325,7 +360,7 @@ def _connect(workers, scheduler, timeout_s):
     if scheduler is not None:
         try:
             return Client(scheduler, timeout=f"{timeout_s}s"), None
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError(f"--scheduler: cannot reach a Dask scheduler at '{scheduler}' ({exc})") from None
     n = workers if workers is not None else default_workers()
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,

@@ -174,7 +174,8 @@ def load_spec(path_or_name: str | Path) -> SweepSpec:
     """Parse a spec file, or a packaged example by name (``coilbench/sweeps/NAME.toml``)."""
     p = Path(path_or_name)
     if p.is_file():
-        text, source, base = p.read_text(), str(p), p.parent
+        from ..scene import read_toml_text
+        text, source, base = read_toml_text(p, "sweep spec"), str(p), p.parent
     elif str(path_or_name).endswith(".toml"):
         raise ConfigError(f"sweep spec '{path_or_name}' does not exist")
     else:
@@ -385,7 +386,7 @@ def expand(spec: SweepSpec) -> list[Point]:
     base = load_scene(spec.scene)
     backend = spec.backend or base.backend
     from ..backends import check_backend
-    check_backend(backend, base.kind)
+    check_backend(backend, base.kind, "sweep.backend" if spec.backend else f"{spec.scene}: scene.backend")
     fixed_canon = resolve_values(base.params, spec.fixed, lgb_via=spec.lgb_via, where="set.")
     base_params = dict(base.params)
     base_params.update(fixed_canon)

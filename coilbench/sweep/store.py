@@ -246,6 +246,16 @@ class ResultStore:
     def sweeps(self) -> list[dict]:
         return [dict(r) for r in self.db.execute("SELECT * FROM sweeps ORDER BY created_at")]
 
+    def require_sweep(self, sweep: str, option: str = "--sweep") -> None:
+        """ConfigError unless the store holds a sweep of this name (a wrong name must not select nothing)."""
+        names = [s["name"] for s in self.sweeps()]
+        if sweep in names:
+            return
+        import difflib
+        near = difflib.get_close_matches(sweep, names, n=1)
+        hint = f"; did you mean '{near[0]}'?" if near else ""
+        raise ConfigError(f"{option}: no sweep {sweep!r} in {self.path}{hint} (sweeps: {', '.join(names) or 'none'})")
+
     def rows(self, sweep: str | None = None, *, status: Iterable[str] | None = None) -> list[dict]:
         """Runs as dicts with JSON columns decoded (values, params, derived, metrics, versions, files)."""
         q, args = "SELECT * FROM runs", []
@@ -341,17 +351,33 @@ class ResultStore:
             data.append(row)
         return cols, data
 
-    def export(self, path: str | Path, sweep: str | None = None) -> Path:
-        """Write the flat table as CSV (.csv) or Parquet (.parquet, needs pyarrow)."""
-        path = Path(path)
+    @staticmethod
+    def check_export_path(path: str | Path) -> Path:
+        """The export file as a Path if it is a writable .csv or .parquet (.pq) path; else ConfigError."""
+        from ..paths import check_out_file
+        p = Path(path)
+        if p.suffix not in (".csv", ".parquet", ".pq"):
+            raise ConfigError(f"--export: the file must end in .csv or .parquet, got '{path}'")
+        return check_out_file(p, "--export")
+
+    def export(self, path: str | Path, sweep: str | None = None) -> int:
+        """Write the flat table as CSV (.csv) or Parquet (.parquet, needs pyarrow), atomically. Returns the number
+        of runs written. ConfigError for an unwritable path, a sweep the store does not hold or no runs at all."""
+        from ..paths import atomic_write
+        path = self.check_export_path(path)
+        if sweep is not None:
+            self.require_sweep(sweep)
         cols, data = self.table(sweep)
+        if not data:
+            raise ConfigError(f"--export: no runs in {self.path}" + (f" for sweep '{sweep}'" if sweep else "")
+                              + f": nothing to export; '{path}' not written")
         if path.suffix == ".csv":
             import csv
-            with path.open("w", newline="") as fh:
+            with atomic_write(path, "w") as fh:
                 w = csv.writer(fh)
                 w.writerow(cols)
                 w.writerows(data)
-        elif path.suffix in (".parquet", ".pq"):
+        else:
             try:
                 import pyarrow as pa
                 import pyarrow.parquet as pq
@@ -366,10 +392,9 @@ class ResultStore:
                 elif len(kinds) > 1:
                     colvals = [None if v is None else str(v) for v in colvals]
                 arrays[c] = colvals
-            pq.write_table(pa.table(arrays), path)
-        else:
-            raise ConfigError(f"--export: the file must end in .csv or .parquet, got '{path}'")
-        return path
+            with atomic_write(path, "wb") as fh:
+                pq.write_table(pa.table(arrays), fh)
+        return len(data)
 
 
 def _scalar(v) -> bool:
