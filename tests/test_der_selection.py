@@ -7,7 +7,7 @@ displacement of the belt surface) and Coulomb friction on the belt.
   seeded RNG after the start). Roundoff-level changes of the Newton kernels would need these numbers refreshed.
 * Vibration: the RMS and band of y_b(t); a stuck node follows the belt surface exactly; the options keep the
   start-up field of the seed (their own random stream).
-* Coulomb friction: the regularised force law; friction limits slip (fewer re-slipped stuck nodes at larger mu).
+* Coulomb friction: the force law (kinetic, and static from rest); friction limits slip (fewer re-slipped stuck nodes at larger mu).
 * Bad values: a one-line error naming the parameter.
 """
 from __future__ import annotations
@@ -96,15 +96,18 @@ def test_stuck_nodes_follow_the_vibrating_belt_and_the_start_field_is_kept():
 
 def test_coulomb_force_law():
     mu, dt = 0.5, 0.01
-    v = np.array([[0.3, -0.4], [1e-4, 0.0], [0.0, 0.0], [0.2, 0.0]])
-    normal = np.array([2e-3, 2e-3, 2e-3, -1e-3])
-    mass = np.full(4, 1e-4)
-    f = coulomb_belt_force(v, normal, mass, mu, dt)
-    # fast slip: mu N against the slip
-    np.testing.assert_allclose(f[0], -mu * normal[0] * v[0] / 0.5, rtol=1e-14)
-    # slow slip: capped at the force that stops the node alone in one step
-    np.testing.assert_allclose(f[1], [-mass[1] * 1e-4 / dt, 0.0], rtol=1e-14)
-    assert np.all(f[2] == 0) and np.all(f[3] == 0)  # no slip; no normal load
+    v = np.array([[0.3, -0.4], [1e-4, 0.0], [0.0, 0.0], [0.2, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    normal = np.array([2e-3, 2e-3, 2e-3, -1e-3, 2e-3, 2e-3])
+    mass = np.full(6, 1e-4)
+    f_t = np.zeros((6, 2))
+    f_t[4] = [3e-3, 0.0]     # pulled by more than mu N = 1e-3 N from rest
+    f_t[5] = [0.0, -4e-4]    # pulled by less than mu N from rest
+    f = coulomb_belt_force(v, f_t, normal, mass, mu, dt)
+    np.testing.assert_allclose(f[0], -mu * normal[0] * v[0] / 0.5, rtol=1e-14)   # fast slip: mu N against it
+    np.testing.assert_allclose(f[1], [-mass[1] * 1e-4 / dt, 0.0], rtol=1e-14)     # slow slip: stopped in the step
+    assert np.all(f[2] == 0) and np.all(f[3] == 0)                              # no slip; no normal load
+    np.testing.assert_allclose(f[4], [-mu * normal[4], 0.0], rtol=1e-14)          # kinetic from rest
+    np.testing.assert_allclose(f[5], -f_t[5], rtol=1e-14)                        # static: balances the pull
 
 
 def _coulomb_run(mu: float):

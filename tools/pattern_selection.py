@@ -3,8 +3,9 @@ points and on a reduced scan of the meandering range.
 
     python tools/pattern_selection.py spec      # (re)write coilbench/sweeps/selection-*.toml
     nice -n 5 coilbench sweep coilbench/sweeps/selection-fig3b.toml --store runs/selection.sqlite --workers 2
-    nice -n 5 coilbench sweep coilbench/sweeps/selection-scan.toml --store runs/selection.sqlite --workers 2
-    python tools/pattern_selection.py report [--store runs/selection.sqlite] [--out runs/selection]
+    nice -n 5 coilbench sweep coilbench/sweeps/selection-scan.toml --store runs/selection-scan.sqlite --workers 1
+    python tools/pattern_selection.py report [--store runs/selection.sqlite --store runs/selection-scan.sqlite]
+        [--out runs/selection]
 
 Options (scene keys of the DER belt driver, solvers/der/belt.py; OPTIONS below): the baseline (today's
 model: frictionless sliding, sticking for good below belt.stick_speed, a rigid belt); ``coulomb``
@@ -49,7 +50,9 @@ FIG3B = {"I": (0.023, 0.020, "meandering"), "II": (0.045, 0.030, "stretched coil
          "III": (0.020, 0.010, "alternating loops"), "IV": (0.020, 0.006, "translated coiling")}
 FIG3B_SEED = 1
 SCAN_H = (15.0, 33.0)
-SCAN_EPS = (0.05, 0.1, 0.2, 0.3, 0.5)
+# in the order the points run (a partial campaign holds the most telling points): eps 0.15 first, where the
+# baseline is bistable at H_bar 33 (solvers/der/NOTES.md, "Stick threshold, time step and seed")
+SCAN_EPS = (0.15, 0.25, 0.35, 0.05, 0.5)
 SCAN_SEEDS = (0, 1)
 SCAN_V = 0.02
 
@@ -74,7 +77,8 @@ def _duration(h_bar: float, v: float) -> float:
 def write_specs() -> list[Path]:
     head = ("# Written by tools/pattern_selection.py spec (issue 20: what selects the belt pattern). Each option is a\n"
             "# set of DER belt scene keys (tools/pattern_selection.py OPTIONS); run.duration lays %g L_gb besides\n"
-            "# the initial rod. Resumable: coilbench sweep SPEC --store runs/selection.sqlite\n" % DEPOSITED)
+            "# the initial rod. Resumable: coilbench sweep SPEC --store STORE (tools/pattern_selection.py's docstring)\n"
+            % DEPOSITED)
     fig = [head, "[sweep]\nname = \"selection-fig3b\"\nscene = \"belt-meander\"\nbackend = \"der\"\nmode = \"list\"\n"
            "description = \"Fig. 3B points I-IV (H = 50 cm) with each pattern-selection option, seed %d\"\n\n"
            "[set]\n\"run.seed\" = %d\n\n" % (FIG3B_SEED, FIG3B_SEED)]
@@ -87,8 +91,8 @@ def write_specs() -> list[Path]:
             "description = \"meandering range at H_bar 15 and 33, eps 0.05-0.5, two seeds, each option\"\n\n"
             "[set]\n\"deploy.speed\" = %r\n\"numerics.dl\" = 0.01\n\n" % SCAN_V]
     for seed in SCAN_SEEDS:
-        for h in SCAN_H:
-            for eps in SCAN_EPS:
+        for eps in SCAN_EPS:
+            for h in SCAN_H[::-1]:
                 for name, opts in OPTIONS.items():
                     scan.append(f"# {name}\n" + _point({"H_bar": h, "eps": eps, "run.seed": seed,
                                                         "run.duration": _duration(h, SCAN_V), **opts}) + "\n")
@@ -132,12 +136,13 @@ def trace_state(trace: np.ndarray, lgb: float) -> dict:
     return {"length_bar": length, "loops": loops, "straight": straight, "state": state, "label5": label5}
 
 
-def collect(store_path: Path) -> list[dict]:
+def collect(stores: list[Path]) -> list[dict]:
     from coilbench.sweep.store import ResultStore
     from solvers.closed_forms import amplitude_eq4, wavelength_eq6
-    out = []
-    with ResultStore(store_path, create=False) as st:
-        rows = st.rows(status=["ok"])
+    out, rows = [], []
+    for path in stores:
+        with ResultStore(path, create=False) as st:
+            rows += st.rows(status=["ok"])
     for r in rows:
         if r["sweep"] not in ("selection-fig3b", "selection-scan"):
             continue
@@ -303,8 +308,8 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def report(store: Path, out: Path) -> None:
-    recs = collect(store)
+def report(stores: list[Path], out: Path) -> None:
+    recs = collect(stores)
     out.mkdir(parents=True, exist_ok=True)
     text = tables(recs)
     for name, data in (("report.md", text), ("report.json", json.dumps(recs, indent=1, default=float))):
@@ -321,14 +326,16 @@ def main(argv=None):
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("spec", help="write coilbench/sweeps/selection-*.toml")
     rp = sub.add_parser("report", help="tables and figures from the store")
-    rp.add_argument("--store", default=str(ROOT / "runs" / "selection.sqlite"))
+    rp.add_argument("--store", action="append", help="result store (repeatable; default: runs/selection.sqlite and "
+                    "runs/selection-scan.sqlite)")
     rp.add_argument("--out", default=str(ROOT / "runs" / "selection"))
     a = ap.parse_args(argv)
     if a.cmd == "spec":
         for p in write_specs():
             print(p)
     else:
-        report(Path(a.store), Path(a.out))
+        stores = a.store or [str(ROOT / "runs" / n) for n in ("selection.sqlite", "selection-scan.sqlite")]
+        report([Path(s) for s in stores if Path(s).exists()], Path(a.out))
 
 
 if __name__ == "__main__":

@@ -94,18 +94,22 @@ def belt_vibration_modes(seed: int, rms: float, band: tuple[float, float], n_mod
     return np.full(n_modes, rms * math.sqrt(2.0 / n_modes)), 2.0 * math.pi * f, phase
 
 
-def coulomb_belt_force(v_rel: np.ndarray, normal: np.ndarray, mass: np.ndarray, mu: float, dt: float) -> np.ndarray:
-    """Regularised Coulomb force (k, 2) [N] on k nodes sliding on the belt: v_rel (k, 2) [m/s] their velocity
-    relative to the belt surface, normal (k,) [N] the belt's normal reaction (negative values count as 0),
-    mass (k,) [kg] their lumped masses. F = -min(mu N, m |v_rel| / dt) v_rel / |v_rel|: the Coulomb force mu N
-    opposing the slip, capped at the force that stops the node's slip in one step dt [s] alone, so that an
-    explicit (start-of-step) friction force never reverses the slip. This is Coulomb's law regularised below
-    the slip speed mu N dt / m (about mu g dt for a node carrying its own weight); zero slip gives zero force."""
-    speed = np.hypot(v_rel[:, 0], v_rel[:, 1])
+def coulomb_belt_force(v_rel: np.ndarray, f_t: np.ndarray, normal: np.ndarray, mass: np.ndarray, mu: float,
+                       dt: float) -> np.ndarray:
+    """Coulomb force (k, 2) [N] of the belt on k nodes lying on it, one node at a time over one step dt [s]:
+    v_rel (k, 2) [m/s] their velocity relative to the belt surface, f_t (k, 2) [N] the tangential force of the
+    rod on them (elastic), normal (k,) [N] the belt's normal reaction (negative values count as 0), mass (k,)
+    [kg] their lumped masses. With the slip velocity the node would reach without friction,
+    u = v_rel + dt f_t / m, F = -min(mu N, m |u| / dt) u / |u|: the kinetic force mu N against the slip, or,
+    when less than that stops the node within the step, that smaller force (static friction; the projection
+    onto the friction cone of one lumped node). So an explicit (start-of-step) friction force never reverses
+    the slip, and a node at rest pulled by less than mu N stays at rest."""
+    u = v_rel + dt * f_t / mass[:, None]
+    speed = np.hypot(u[:, 0], u[:, 1])
     mag = np.minimum(mu * np.maximum(normal, 0.0), mass * speed / dt)
     out = np.zeros_like(v_rel)
     moving = speed > 0
-    out[moving] = -(mag[moving] / speed[moving])[:, None] * v_rel[moving]
+    out[moving] = -(mag[moving] / speed[moving])[:, None] * u[moving]
     return out
 
 
@@ -127,7 +131,7 @@ class BeltParams:
     from belt_speed to belt_speed_after at the first step that starts at t >= switch_time - dt/2 (t is the
     simulation's own clock, which continues across :meth:`BeltSimulation.from_state`).
     friction 'none' (default: frictionless sliding, then sticking for good below stick_speed) or 'coulomb':
-    a node sliding on the belt feels the regularised Coulomb force of :func:`coulomb_belt_force` with
+    a node sliding on the belt feels the Coulomb force of :func:`coulomb_belt_force` with
     coefficient mu [-] (>= 0) against its slip (an explicit load, from the start of each step); it sticks when
     its own slip speed is below stick_speed (no material-order rule), and a stuck node whose tangential
     reaction exceeds mu times its normal reaction (or that the rod pulls up) slips again.
@@ -457,15 +461,15 @@ class BeltSimulation:
         return np.stack([v[nodes, 0] - self.p.belt_speed, v[nodes, 1] - self.belt_lateral_speed(self.t)], axis=1)
 
     def _friction_loads(self) -> Loads | None:
-        """friction 'coulomb': the regularised Coulomb force on the nodes sliding on the belt (state 1), from
-        the state at the start of the step (an explicit load; see coulomb_belt_force)."""
+        """friction 'coulomb': the Coulomb force on the nodes sliding on the belt (state 1), from the state at
+        the start of the step (an explicit load; see coulomb_belt_force)."""
         zc = np.flatnonzero(self.state == 1)
         if zc.size == 0:
             return None
-        _, normal = self._belt_reactions(zc)
+        tang, normal = self._belt_reactions(zc)
         force = np.zeros((self.rod.n_nodes, 3))
-        force[zc, :2] = coulomb_belt_force(self._slip_velocity(zc), normal, self.rod.node_mass[zc], self.p.mu,
-                                           self.p.dt)
+        force[zc, :2] = coulomb_belt_force(self._slip_velocity(zc), -tang, normal, self.rod.node_mass[zc],
+                                           self.p.mu, self.p.dt)
         return Loads(force=force)
 
     def _update_contacts_coulomb(self):
