@@ -153,7 +153,8 @@ HEAVY = ("numpy", "scipy", "matplotlib", "numba", "mujoco", "cv2", "rerun", "das
 
 
 @pytest.mark.parametrize("argv", [["scenes"], ["--version"], ["--help"], ["run", "--help"], ["scenes", "--keys", "belt"],
-                                  ["sweep", "--help"], ["tradeoff", "--help"], ["figure", "--help"]])
+                                  ["sweep", "--help"], ["tradeoff", "--help"], ["figure", "--help"],
+                                  ["classify", "trace.csv", "--lgb", "0"]])
 def test_light_commands_import_no_heavy_module(argv):
     code = ("import sys\nfrom coilbench.cli import main\n"
             "try:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
@@ -303,3 +304,12 @@ def test_non_utf8_sweep_spec_names_the_file(tmp_path, capsys):
     f.write_bytes(TOY.format(name="caf\xe9", backend="sweep-toy").encode("latin-1"))
     err = _err(["sweep", str(f), "--workers", "0", "--store", str(tmp_path / "s.sqlite")], capsys)
     assert str(f) in err and "not UTF-8" in err
+
+
+def test_crosscheck_checks_its_output_folder_before_any_work(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    err = _err(["crosscheck", "belt-meander", "--backends", "der", "--out", str(f)], capsys)
+    assert f"--out: must be a writable folder [path], got '{f}' (an existing file)" in err
+    err = _err(["crosscheck", "belt-meander", "--backends", "der", "--out", str(f / "sub")], capsys)
+    assert "is a file, not a folder" in err

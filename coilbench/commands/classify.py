@@ -65,11 +65,10 @@ def read_trace_csv(path: Path):
 
 
 def _load(path: Path, args):
-    import numpy as np
-
     from coilbench.schema import ConfigError
     lgb = _positive_or_none("lgb", args.lgb, "m")
     ppm = _positive_or_none("px_per_m", args.px_per_m, "px/m")
+    import numpy as np  # after the argument checks: a bad option is refused without loading numpy
     source = None
     if path.is_dir():
         if lgb is None:
@@ -117,13 +116,13 @@ def _load(path: Path, args):
 def _handler(args) -> int:
     import json
 
-    from coilbench.patterns.classify import classify_trace
-    from coilbench.result import _jsonable
     from coilbench.schema import ConfigError
     sf = args.steady_from
     if not (isinstance(sf, float) and 0.0 <= sf < 1.0):
         raise ConfigError(f"steady_from: must be a finite number in [0, 1) [-], got {sf!r}")
     tr, lgb = _load(Path(args.path), args)
+    from coilbench.patterns.classify import classify_trace
+    from coilbench.result import _jsonable
     c = classify_trace(tr, lgb, steady_from=sf)
     if args.json:
         print(json.dumps(_jsonable(c.as_dict()), indent=2))
