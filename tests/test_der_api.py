@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 
 from solvers.der import (Constraints, DERParameterError, Environment, Loads, NewtonSettings, Rod, RodMaterial,
-                         solve_static, straight_rod)
-from solvers.der.stepper import reactions
+                         reactions, solve_static, straight_rod)
 
 NOGRAV = Environment(gravity=0.0)
 

@@ -1,9 +1,12 @@
 """Discrete elastic rods (Bergou et al. 2008, 2010), as used in the coiling study (Jawed et al. 2014, SI S7).
 
 Public API:
-    RodMaterial, Environment, NewtonSettings      frozen keyword-only parameters (SI units)
+    RodMaterial, Environment, NewtonSettings      frozen keyword-only parameters (SI units); RodMaterial or
+                                                  RodMaterial.from_stiffnesses(EA=, EI=, GJ=, mass_per_length=);
+                                                  Environment's gravity defaults to 9.81 m/s^2 (pass 0.0 for none)
     Rod, straight_rod, dof_node, dof_edge         the discrete rod and its DOF layout
-    Constraints, Loads, EndMoment                 boundary conditions and loads
+    Constraints, Loads, EndMoment                 boundary conditions (clamp_start, clamp_end, fix_*) and loads
+    Reactions, reactions                          forces and torques at the constraints (StepReport.reactions)
     step, solve_static, StepReport, StepStatus    implicit Euler + Newton (banded), static Newton
     DERParameterError                             bad input (a ValueError)
 The belt/injector driver is :mod:`solvers.der.belt`.
@@ -11,9 +14,9 @@ The belt/injector driver is :mod:`solvers.der.belt`.
 from .errors import DERParameterError
 from .params import Environment, NewtonSettings, RodMaterial
 from .rod import Rod, dof_edge, dof_node, straight_rod
-from .stepper import (Constraints, EndMoment, Loads, StepReport, StepStatus, elastic_gradient,
-                      elastic_hessian_banded, solve_static, step)
+from .stepper import (Constraints, EndMoment, Loads, Reactions, StepReport, StepStatus, elastic_gradient,
+                      elastic_hessian_banded, reactions, solve_static, step)
 
 __all__ = ["DERParameterError", "Environment", "NewtonSettings", "RodMaterial", "Rod", "dof_edge", "dof_node",
-           "straight_rod", "Constraints", "EndMoment", "Loads", "StepReport", "StepStatus", "elastic_gradient",
+           "straight_rod", "Constraints", "EndMoment", "Loads", "Reactions", "reactions", "StepReport", "StepStatus", "elastic_gradient",
            "elastic_hessian_banded", "solve_static", "step"]
