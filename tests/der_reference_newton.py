@@ -1,4 +1,4 @@
-"""Reference of the DER's compiled Newton solve (solvers.der._newton.newton_solve), for the equivalence tests.
+"""Reference of the DER's compiled Newton solve (solvers.der._kernels.newton_solve), for the equivalence tests.
 
 The same iteration written with NumPy: the kernels' assembly (checked against solvers.der.reference in
 tests/test_der_kernels.py), end moments by solvers.der.reference.end_moment, scipy's banded LU
@@ -13,7 +13,6 @@ import numpy as np
 from scipy.linalg import solve_banded
 
 from solvers.der import _kernels as K
-from solvers.der import _newton as N
 from solvers.der import reference as R
 from solvers.der import stepper as S
 from solvers.der.rod import Rod
@@ -24,7 +23,7 @@ def _evaluate(rod, q, w, GJ, loads, scale):
     K.update_frames(x, rod.d1, rod.tangent, rod.ref_twist, w.d1, w.d2, w.t, w.rt)
     m = rod.material
     K.assemble(x, theta, w.d1, w.d2, w.rt, rod.tangent, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
-               rod.twist_rest, m.EA, m.EI, GJ, w.pos, w.grad, w.ab, w.en, True)
+               rod.twist_rest, m.EA, m.EI, GJ, w.pos, w.grad, w.ab, w.en, np.empty((rod.n_edges, 3)), True)
     for mo in (loads.moments if loads is not None else []):
         g, H = R.end_moment(x, mo.edge, mo.axis, mo.moment * scale)
         w.grad += g
@@ -46,10 +45,21 @@ def newton(rod, q, q0, u0, fixed, a, b, fext, settings, loads=None, scale=1.0, m
     use_energy = not (loads is not None and loads.moments)
     q = np.array(q, dtype=float)
 
+    Mall = rod.mass
+
     def state(qq):
         _evaluate(rod, qq, w, GJ, loads, scale)
         d = qq[free] - q0[free]
-        r = a * M * d - b * M * u0[free] + w.grad[free] - fext[free]
+        # the angles' non-elastic forces act on the material frame (angle theta - psi(x)): J^T on them
+        x = Rod.split(qq)[0]
+        th = np.arange(rod.n_edges) * 4 + 3
+        n_e = a * Mall[th] * (qq[th] - q0[th]) - b * Mall[th] * u0[th] - fext[th]
+        extra = np.zeros(qq.size)
+        for e in range(rod.n_edges):
+            om = R.holonomy(x[e + 1] - x[e], rod.tangent[e])[0]
+            extra[4 * e:4 * e + 3] -= R.HOLONOMY_SIGN * n_e[e] * om
+            extra[4 * e + 4:4 * e + 7] += R.HOLONOMY_SIGN * n_e[e] * om
+        r = a * M * d - b * M * u0[free] + w.grad[free] - fext[free] + extra[free]
         res = float(np.max(np.abs(r * sf))) if r.size else 0.0
         phi = float(np.sum(w.en) - fext[free] @ qq[free] + 0.5 * a * np.sum(M * d * d)
                     - b * np.sum(M * u0[free] * d))
@@ -78,7 +88,7 @@ def newton(rod, q, q0, u0, fixed, a, b, fext, settings, loads=None, scale=1.0, m
         slope = float(r @ dq)
         descent = use_energy and slope < 0
         accepted = False
-        for ls in range(1 if chord else N.LINE_SEARCH_STEPS):
+        for ls in range(1 if chord else K.LINE_SEARCH_STEPS):
             qt = q.copy()
             qt[free] += alpha * dq
             rt, rest, phit = state(qt)
@@ -86,7 +96,7 @@ def newton(rod, q, q0, u0, fixed, a, b, fext, settings, loads=None, scale=1.0, m
                     rest < res * (1 - 1e-4 * alpha) + 1e-300 or (descent and phit <= phi + 1e-4 * alpha * slope)):
                 accepted = True
                 break
-            if ls < N.LINE_SEARCH_STEPS - 1:
+            if ls < K.LINE_SEARCH_STEPS - 1:
                 alpha *= 0.5
         if chord and not accepted:  # a fresh Newton step from q
             updates -= 1

@@ -200,10 +200,9 @@ def test_joint_kernel_matches_numpy_reference(seed):
 
 
 def test_banded_ldlt_matches_dense_solve():
-    """_newton.ldlt_band / ldlt_band_solve against reference.ldlt_band_solve on the Newton matrices of a rod
+    """_kernels.ldlt_band / ldlt_band_solve against reference.ldlt_band_solve on the Newton matrices of a rod
     (positive definite with the mass term, and indefinite: the bare Hessian of a twisted rod), down to one
     free DOF; a zero pivot is reported."""
-    from solvers.der import _newton as N
     rod = _random_rod(4, n=30)
     rng = np.random.default_rng(5)
     for free_count in (None, 1):
@@ -217,15 +216,14 @@ def test_banded_ldlt_matches_dense_solve():
             ab[K.BAND] += shift * np.abs(ab).max()
             rhs = rng.normal(size=free.size)
             L, D, out = np.zeros((free.size, K.BAND + 1)), np.zeros(free.size), np.zeros(free.size)
-            assert N.ldlt_band(ab, free.size, L, D)
-            N.ldlt_band_solve(L, D, free.size, rhs, out)
+            assert K.ldlt_band(ab, free.size, L, D)
+            K.ldlt_band_solve(L, D, free.size, rhs, out)
             ref = R.ldlt_band_solve(ab, rhs)
             assert np.abs(out - ref).max() < 1e-9 * np.abs(ref).max(), (shift, free_count)
-    assert not N.ldlt_band(np.zeros((2 * K.BAND + 1, 4)), 4, np.zeros((4, K.BAND + 1)), np.zeros(4))
+    assert not K.ldlt_band(np.zeros((2 * K.BAND + 1, 4)), 4, np.zeros((4, K.BAND + 1)), np.zeros(4))
 
 
 def test_end_moment_kernel_matches_reference():
-    from solvers.der import _newton as N
     rod = _random_rod(6, n=9)
     rng = np.random.default_rng(8)
     edges = np.array([0, 3, 7], dtype=np.int64)
@@ -235,7 +233,7 @@ def test_end_moment_kernel_matches_reference():
     pos = np.arange(rod.n_dofs, dtype=np.int64)
     g = np.zeros(rod.n_dofs)
     ab = np.zeros((2 * K.BAND + 1, rod.n_dofs))
-    N.end_moments(rod.x, edges, axes, vals, 0.7, g, ab, pos, True)
+    K.end_moments(rod.x, edges, axes, vals, 0.7, g, ab, pos, True)
     K.mirror_band(ab)
     gr, Hr = np.zeros(rod.n_dofs), np.zeros((rod.n_dofs, rod.n_dofs))
     for j, a, v in zip(edges, axes, vals):

@@ -174,7 +174,7 @@ class Rod:
         en = np.zeros(3)
         K.assemble(self.x, self.theta, self.d1, self.d2, self.ref_twist, self.tangent, self.l_rest, self.l_vor,
                    self.kappa1_rest, self.kappa2_rest, self.twist_rest, m.EA, m.EI, m.GJ if twist else 0.0,
-                   np.full(self.n_dofs, -1, dtype=np.int64), g, ab, en, False)
+                   np.full(self.n_dofs, -1, dtype=np.int64), g, ab, en, np.empty((self.n_edges, 3)), False)
         return en
 
     def kinetic_energy(self) -> float:

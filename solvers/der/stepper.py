@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _kernels as K
-from . import _newton as N
 from .errors import DERParameterError
 from .params import Environment, NewtonSettings
 from .rod import Rod
@@ -95,7 +94,7 @@ class Constraints:
 @dataclass
 class EndMoment:
     """A conservative moment M [N m] about the fixed axis (3,) acting on edge j: potential -M phi, phi the
-    angle of the edge in the plane normal to axis (planar bending loads). Kernel: _newton.end_moments."""
+    angle of the edge in the plane normal to axis (planar bending loads). Kernel: _kernels.end_moments."""
     edge: int
     axis: np.ndarray
     moment: float
@@ -211,9 +210,9 @@ def _evaluate(rod: Rod, q, w: _Work, GJ: float, want_hessian: bool, loads, scale
     """Frames, energies, gradient and (if want_hessian) banded Hessian at q into w."""
     m = rod.material
     me, ma, mv = _moment_arrays(loads)
-    N.evaluate(q, rod.d1, rod.tangent, rod.ref_twist, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
+    K.evaluate(q, rod.d1, rod.tangent, rod.ref_twist, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
                rod.twist_rest, m.EA, m.EI, GJ, w.pos, me, ma, mv, scale, w.x, w.theta, w.d1, w.d2, w.t, w.rt,
-               w.grad, w.ab, w.en, want_hessian, False)
+               w.grad, w.ab, w.en, np.empty((rod.n_edges, 3)), want_hessian, False)
 
 
 def _commit(rod: Rod, q, v, w: _Work):
@@ -225,15 +224,15 @@ def _commit(rod: Rod, q, v, w: _Work):
     rod.ref_twist = w.rt.copy()
 
 
-_FAILURES = {N.NONFINITE_RESIDUAL: "non-finite residual",
-             N.SINGULAR: "singular Newton matrix (zero pivot in its LDL^T factorisation)",
-             N.NONFINITE_UPDATE: "non-finite update", N.STAGNATED: "stagnated"}
+_FAILURES = {K.NONFINITE_RESIDUAL: "non-finite residual",
+             K.SINGULAR: "singular Newton matrix (zero pivot in its LDL^T factorisation)",
+             K.NONFINITE_UPDATE: "non-finite update", K.STAGNATED: "stagnated"}
 
 
 def newton(rod: Rod, q, q0, u0, fixed, a: float, b: float, fext, settings: NewtonSettings, loads=None,
            scale: float = 1.0, min_updates: int = 0, chord_ratio: float = 0.0):
     """Solve a M (q - q0) - b M u0 + grad E(q) - fext + end moments (times scale) = 0 over the free DOFs of
-    fixed (n_dofs,) by :func:`solvers.der._newton.newton_solve`, from q (n_dofs,) with the constrained DOFs
+    fixed (n_dofs,) by :func:`solvers.der._kernels.newton_solve`, from q (n_dofs,) with the constrained DOFs
     at their targets: the one Newton skeleton of the dynamic, quasi-static and static solves. a [1/s^2],
     b [1/s]; chord_ratio [-]: see newton_solve (0: full Newton); the reference frame is transported from the
     rod's (last accepted) frame. Returns (ok, q,
@@ -242,13 +241,13 @@ def newton(rod: Rod, q, q0, u0, fixed, a: float, b: float, fext, settings: Newto
     m = rod.material
     me, ma, mv = _moment_arrays(loads)
     q = np.array(q, dtype=float)
-    status, updates, res = N.newton_solve(
+    status, updates, res = K.newton_solve(
         q, q0, u0, rod.d1, rod.tangent, rod.ref_twist, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
         rod.twist_rest, m.EA, m.EI, m.GJ if settings.twist else 0.0, w.pos, w.free, w.is_theta, rod.mass, float(a),
         float(b), fext, me, ma, mv, float(scale), settings.force_tol, settings.max_iter, min_updates, 0.5,
         float(chord_ratio), w.x, w.theta, w.d1, w.d2, w.t, w.rt, w.grad, w.ab, w.en, w.rf, w.dq, w.qt, w.L, w.D,
         w.M, w.sf)
-    if status == N.CONVERGED:
+    if status == K.CONVERGED:
         return True, q, updates, res, w
     msg = _FAILURES.get(status, f"no convergence in {settings.max_iter} Newton iterations")
     return False, q, updates, res, msg
@@ -287,7 +286,7 @@ def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, set
         q = q0 + h * u0
         q[fixed] = tgt[fixed]
         return newton(rod, q, q0, u0, fixed, 1.0 / h ** 2 + c / h, 1.0 / h, fext, settings, loads, 1.0, 1,
-                      N.DYNAMIC_CHORD_RATIO)
+                      K.DYNAMIC_CHORD_RATIO)
 
     return step_with_cuts(rod, dt, fixed, target, settings, solve, "Newton")
 
