@@ -82,15 +82,22 @@ class LevelResult:
     wall_times_s: list[float] = field(default_factory=list)
 
     @property
-    def wall_spread_s(self) -> float:
-        """The spread of the wall times of the level's repeated runs [s]: their interquartile range from 4 runs
-        on, largest minus smallest for 2 or 3 runs, 0 for one run."""
+    def wall_range_s(self) -> tuple[float, float]:
+        """(low, high) of the wall times of the level's repeated runs [s]: the quartiles from 4 runs on, the smallest
+        and largest for 2 or 3 runs, the median twice for one run."""
         w = self.wall_times_s
         if len(w) >= 4:
             import statistics
             q1, _, q3 = statistics.quantiles(w, n=4, method="inclusive")
-            return q3 - q1
-        return max(w) - min(w) if len(w) > 1 else 0.0
+            return q1, q3
+        return (min(w), max(w)) if len(w) > 1 else (self.wall_time_s, self.wall_time_s)
+
+    @property
+    def wall_spread_s(self) -> float:
+        """The spread of the wall times of the level's repeated runs [s]: their interquartile range from 4 runs
+        on, largest minus smallest for 2 or 3 runs, 0 for one run (:attr:`wall_range_s`)."""
+        lo, hi = self.wall_range_s
+        return hi - lo
 
     @property
     def max_error(self) -> float:
@@ -542,7 +549,10 @@ def _pareto_png(results, path: Path, *, budget: float, title: str, rec=None) -> 
     known = [r for r in results if not r.is_reference and math.isfinite(r.max_error)]
     xs = [r.wall_time_s for r in known]
     ys = [max(r.max_error, 1e-16) for r in known]
-    ax.loglog(xs, ys, "o-", color="k", label="levels (max error)")
+    ax.loglog(xs, ys, "o-", color="k", label="levels (max error; bars: spread of the repeated runs)")
+    ranges = [r.wall_range_s for r in known]
+    ax.errorbar(xs, ys, xerr=[[x - lo for x, (lo, _) in zip(xs, ranges)], [hi - x for x, (_, hi) in zip(xs, ranges)]],
+                fmt="none", ecolor="0.4", elinewidth=1.0, capsize=3)
     for r, x, y in zip(known, xs, ys):
         ax.annotate(str(r.index), (x, y), textcoords="offset points", xytext=(4, 4), fontsize=8)
     refs = [r for r in results if r.is_reference]
