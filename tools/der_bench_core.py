@@ -14,8 +14,8 @@ static solve (Newton, no dynamics) is reported as well.
 
     nice python tools/der_bench_core.py [--quick] [--no-elastica]
 
-Part 3 (--static-twist [--old CHECKOUT]): Newton on a static twisted rod (20 cm, 60 edges, both ends
-clamped, the far end moved sideways by 10 % and 5 % of the length and turned by 1.5 turns over 8 load steps,
+Part 3 (--static-twist [--old CHECKOUT]): Newton on a static twisted rod (20 cm, 40 edges, both ends
+clamped, the far end moved sideways by 10 % and 5 % of the length and turned by 5 turns over 8 load steps,
 no gravity): the Newton updates per load step and the residual after each update of the last
 load step, for this checkout and (in a subprocess) for another one, e.g. a git worktree of an older commit.
 """
@@ -137,7 +137,7 @@ def elastica_tip_load(n_elem=50, tol=5e-3, dt=2e-5):
             "tip_rel_error": float(-rod.position_collection[2, -1] / theory - 1)}
 
 
-def static_twist(turns=1.5, n_edges=60, load_steps=8, max_updates=20):
+def static_twist(turns=5.0, n_edges=40, load_steps=8, max_updates=20):
     """Part 3: (Newton updates per load step, residuals [N] after each update of the last load step)."""
     import copy
     L = 0.2
