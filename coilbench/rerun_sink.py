@@ -743,10 +743,11 @@ class RerunRecorder:
             self._log_static("/world/belt/surface", rr.Boxes3D(
                 centers=[[c[0], c[1], -0.0005]], half_sizes=[[h[0], h[1], 0.0005]],
                 colors=[[90, 90, 110, 90]], fill_mode="solid"))
-        self._send_blueprint()
         counts = {e: b.written for (_, e), b in self._buffers.items()}
         self._log_static("/coilbench/end", rr.TextDocument(json.dumps({"rows": counts}, indent=1),
                                                            media_type="application/json"))
+        self._rec.flush()  # the end marker follows the data at once; the layout comes after it
+        self._send_blueprint()
         self._rec.flush()
         self._closed = True
         with warnings.catch_warnings():

@@ -27,9 +27,10 @@ N_FRAMES = 60
 
 @pytest.fixture(scope="module")
 def long_recording(tmp_path_factory):
-    """60 frames of a 40-node rod, its trace and energies, sent in blocks of 6 rows (many messages)."""
+    """60 frames of a 40-node rod, its trace and energies, sent in blocks of 6 rows (many messages); no viewer
+    layout, so that a cut at a fraction of the bytes is a cut at about that fraction of the data."""
     path = tmp_path_factory.mktemp("rec") / "long.rrd"
-    rec = RerunRecorder(path, backend="test", options=RecordOptions(block=6))
+    rec = RerunRecorder(path, backend="test", options=RecordOptions(block=6, blueprint=False))
     rng = np.random.default_rng(3)
     for i in range(N_FRAMES):
         x = np.c_[np.linspace(0, 0.3, 40), rng.normal(0, 1e-3, 40), np.linspace(0.2, 0.0, 40)]
