@@ -233,6 +233,9 @@ def test_sweep_store_is_checked_before_any_work(tmp_path, capsys):
     err = _err(["sweep", str(spec), "--workers", "0", "--store", str(f / "s.sqlite")], capsys)
     assert "--store: must be a writable file path [path]" in err and "is a file, not a folder" in err
     assert list(d.iterdir()) == [] and not (tmp_path / "s-runs").exists()
+    for argv in (["sweep", "--status"], ["sweep", "--check"], ["figure", "tau-eps", "--out", str(tmp_path / "t.png")]):
+        err = _err([*argv, "--store", str(d)], capsys)
+        assert f"--store: must be a results store file [path], got '{d}' (a folder)" in err
 
 
 def test_sweep_bad_scheduler_address_before_the_store_is_created(tmp_path, capsys):

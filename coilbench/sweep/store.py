@@ -78,6 +78,8 @@ class ResultStore:
 
     def __init__(self, path: str | Path, *, create: bool = True):
         self.path = Path(path)
+        if self.path.is_dir():
+            raise StoreError(f"--store: must be a results store file [path], got '{self.path}' (a folder)")
         if not create and not self.path.is_file():
             raise StoreError(f"--store: no results store at '{self.path}'")
         self.path.parent.mkdir(parents=True, exist_ok=True)
