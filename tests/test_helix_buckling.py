@@ -8,7 +8,9 @@ M = 1.3254 N m). Tolerances:
   T Richardson-extrapolated from them within 0.3 % of the closed form, M within 0.05 %. The DER's error constant is
   large here (T +5.4 % at n = 400): its bending energy sees the curvature through the material frames averaged over
   two edges that are twisted relative to each other by tau dl (0.42 rad at n = 400), see solvers/der/NOTES.md;
-- a start perturbed by 30 % converges to the same equilibrium (the result is the Newton's, not the start's).
+- a start with twice the lateral displacement converges to the same equilibrium (the result is the Newton's, not
+  the start's); a start shifted along the rod converges to the same buckle shifted (a nearly neutral translation),
+  which the envelope, centred on the buckle, does not see.
 """
 import math
 
@@ -86,11 +88,21 @@ def test_der_converges_to_the_localized_helix(ladder):
 
 
 def test_perturbed_start_reaches_the_same_equilibrium(ladder):
-    sol = solve(MAT, HelixCase(length=L, slack=D, turns=TURNS, n_segments=400, start_scale=1.3))
+    sol = solve(MAT, HelixCase(length=L, slack=D, turns=TURNS, n_segments=400, start_scale=2.0))
     assert sol.report.status == "converged"
-    assert sol.moved > 0.3
-    assert np.max(np.linalg.norm(sol.rod.x - ladder[400].rod.x, axis=1)) < 1e-6
+    assert sol.moved > 1.0
+    # 1e-5 m: the Newton tolerance leaves the nearly neutral translation of the buckle a little play (1.6e-6 m)
+    assert np.max(np.linalg.norm(sol.rod.x - ladder[400].rod.x, axis=1)) < 1e-5
     assert sol.tension == pytest.approx(ladder[400].tension, rel=1e-6)     # Newton tolerance 1e-9 N
+
+
+def test_shifted_start_gives_the_same_buckle_shifted(ladder):
+    sol = solve(MAT, HelixCase(length=L, slack=D, turns=TURNS, n_segments=400, start_shift=1.0))
+    assert sol.report.status == "converged"
+    m, m0 = _metrics(sol), _metrics(ladder[400])
+    assert m["buckle_offset_m"] == pytest.approx(1.0, abs=0.01)
+    assert m["envelope_l1"] == pytest.approx(m0["envelope_l1"], rel=1e-4)
+    assert sol.tension == pytest.approx(ladder[400].tension, rel=1e-6)
 
 
 def test_scene_runs_through_the_runner(tmp_path):

@@ -107,16 +107,18 @@ def build(material: RodMaterial, case: HelixCase):
     rod = Rod(x, material=material, l_rest=np.full(s.size - 1, dl))   # space-parallel frame, d1_0 = +x
     ne = rod.n_edges
     # end angle: the prescribed rotation less the rotation psi of the parallel-transported frame (the writhe);
-    # psi is known mod 2 pi, the turn is fixed by the closed form's twist M L / C
+    # psi is known mod 2 pi, the turn is the one nearest the closed form's twist M L / C (unambiguous while the
+    # start's writhe differs from the closed form's by less than pi: start_scale up to about 2)
     d1 = rod.d1[-1]
     psi = math.atan2(float(d1[1]), float(d1[0]))
     R = 2.0 * math.pi * case.turns
     twist_cf = cf.moment * L / cf.C
     k = round((twist_cf - (R - psi)) / (2.0 * math.pi))
     theta_end = R - psi + 2.0 * math.pi * k
-    if abs(theta_end - twist_cf) > 0.5 * math.pi:
-        raise DERParameterError(f"turns: the start state's twist {theta_end:.6g} rad does not match the closed form's "
-                                f"M L / C = {twist_cf:.6g} rad (writhe bookkeeping) [-], got {case.turns!r}")
+    if abs(theta_end - twist_cf) > 0.9 * math.pi:
+        raise DERParameterError(f"start_scale: the start's writhe must stay within 0.9 pi rad of the closed form's "
+                                f"(its twist {theta_end:.6g} rad against M L / C = {twist_cf:.6g} rad) [-], "
+                                f"got {case.start_scale!r}")
     arc = np.concatenate([[0.0], np.cumsum(rod.l_rest)])
     mid = 0.5 * (arc[:-1] + arc[1:])
     rod.theta = np.interp(mid, [mid[0], mid[-1]], [0.0, theta_end])
