@@ -196,7 +196,7 @@ def main(argv=None):
         if not a.old:
             ap.error("compare needs --old CHECKOUT (e.g. git worktree add /tmp/der_old HEAD)")
         out_path.parent.mkdir(parents=True, exist_ok=True)
-        traces = {k: out_path.with_name(f"{out_path.stem}_{k}_trace.npy") for k in ("after", "before")}
+        traces = {k: out_path.with_name(f"{out_path.stem}_{k}_trace.npy").resolve() for k in ("after", "before")}
         new = run_worker(HERE, a.preset, a.lgb, ov, trace_out=traces["after"])
         print(_line(new, "after"), flush=True)
         old = run_worker(Path(a.old).resolve(), a.preset, a.lgb, ov, trace_out=traces["before"])
