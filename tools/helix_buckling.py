@@ -20,7 +20,8 @@ pyelastica  PyElastica 1.0 (``pip install pyelastica==1.0.0``, the ``bench`` ext
             from the rod's internal stress and couple at the first element and Voronoi point.
             Then the diagnosis: the DER's bending energy of a twisted arc, and the closed form with the bending
             stiffness that energy implies (B cos^2(tau dl / 2)) beside the DER's tension.
-table       the markdown table of everything in --out (results.json).
+table       the markdown table of everything in --out (results.json) and OUT/envelope.png (every part ends with
+            both).
 """
 from __future__ import annotations
 
@@ -163,9 +164,56 @@ def part_pyelastica(n: int, t_final: float, out: Path) -> None:
     row["torque_rel_error"] = torque / m["torque_theory_Nm"] - 1.0
     from coilbench.paths import save_npz
     out.mkdir(parents=True, exist_ok=True)
-    save_npz(out / f"pyelastica-n{n}.npz", positions=x)
-    _store(out, f"pyelastica-n{n}-t{t_final:g}", row)
+    key = f"pyelastica-n{n}-t{t_final:g}"
+    save_npz(out / f"{key}.npz", positions=x)
+    _store(out, key, row)
     print(_line(row), flush=True)
+
+
+# ---------------------------------------------------------------------------------------------- figure
+
+def part_figure(out: Path) -> Path | None:
+    """OUT/envelope.png: the normalised envelope against the arclength from the buckle's centre, for each DER run
+    (half edges outside the clamps) and PyElastica run in OUT, over the closed form."""
+    import math
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from coilbench.analysis import helix_envelope
+    from coilbench.paths import save_figure
+    from solvers.closed_forms import LocalizedHelix
+    cf = LocalizedHelix(length=L, bending=B, twisting=C, slack=SLACK, rotation=2 * math.pi * TURNS)
+    res = _results(out)
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    u = np.linspace(-20, 20, 801)
+    ax.plot(u, 1.0 - cf.one_minus_cos(u) / cf.one_minus_cos(0.0), "k-", lw=2.5, label="localized helix (closed form)")
+    drawn = 0
+    for key in sorted(res, key=lambda k: (res[k].get("code", ""), res[k].get("n", 0))):
+        r = res[key]
+        if "code" not in r or (r["code"] == "DER" and not r.get("clamp_offset", True)):
+            continue
+        f = out / (f"{key}/final_state.npz" if r["code"] == "DER" else f"{key}.npz")
+        if r.get("envelope_l1") is None or not f.exists():
+            continue
+        with np.load(f) as z:
+            sx, _, env = helix_envelope(z["positions"])
+        s0 = 0.5 * (sx[-1] + sx[0]) + r["buckle_offset_m"]
+        ax.plot(sx - s0, env, "--" if r["code"] == "DER" else ":", marker="." if r["code"] != "DER" else None,
+                label=f"{r['code']} n = {r['n']}{_t_label(r)} (l1 {r['envelope_l1']:.2g})")
+        drawn += 1
+    if not drawn:
+        plt.close(fig)
+        return None
+    ax.set_xlim(-20, 20)
+    ax.set_xlabel("arclength from the buckle's centre s - s0 [m]")
+    ax.set_ylabel("(cos phi - cos phi_max) / (1 - cos phi_max) [-]")
+    ax.set_title("Helical buckling: L = 100 m, slack 3 m, 27 turns")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
+    path = save_figure(fig, out / "envelope.png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    print(f"figure: {path}")
+    return path
 
 
 # ---------------------------------------------------------------------------------------------- table
@@ -185,13 +233,17 @@ def _line(row) -> str:
             f"M {g('end_torque_Nm', '.4f')} ({g('torque_rel_error', '+.2f', 100)} %)  wall {row['wall_s']:.1f} s")
 
 
+def _t_label(row) -> str:
+    return f", t = {row['t_final']:g}" if "t_final" in row else ""
+
+
 def part_table(out: Path) -> str:
     res = _results(out)
     rows = []
     keys = [k for k in res if "code" in res[k]]
     for key in sorted(keys, key=lambda k: (res[k]["code"], not res[k].get("clamp_offset", True), res[k]["n"])):
         r = res[key]
-        label = r["code"] + ("" if r.get("clamp_offset", True) else ", ends at rod ends")
+        label = r["code"] + ("" if r.get("clamp_offset", True) else ", ends at rod ends") + _t_label(r)
         pct = [None if r[k] is None else 100 * r[k] for k in ("tension_rel_error", "torque_rel_error")]
         rows.append([label, r["n"], r["envelope_l1"], r["envelope_l2"], r["envelope_linf"], r["buckle_offset_m"],
                      r["end_tension_N"], pct[0], r["end_torque_Nm"], pct[1], r["lateral_max_error_m"],
@@ -216,6 +268,7 @@ def main(argv=None) -> None:
         for n in a.n or [100]:
             part_pyelastica(n, a.t_final, a.out)
     part_table(a.out)
+    part_figure(a.out)
 
 
 if __name__ == "__main__":
