@@ -296,6 +296,7 @@ def run_belt(scene, out_dir=None, *, recorder=None, progress=None) -> RunResult:
                                              "kinetic": rod.kinetic_energy()})
         rec.scalars(s.steps, s.t, "heel", {"heel_twist_bar": s.heel_twist_bar(), "n_active": float(rod.n_nodes)})
         rec.trace(s.steps, s.t, s.trace_array())
+        rec.belt(s.steps, s.t, np.array([s.belt_travel(), 0.0, 0.0]))  # the belt frame's origin in the lab
         rec.points(s.steps, s.t, "nozzle", np.array([[0.0, 0.0, bp.height]]))
         ic = s.contact_index()
         if ic >= 0:
