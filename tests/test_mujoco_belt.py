@@ -215,33 +215,98 @@ def test_cable_backend_is_refused_with_mujoco4_naming_the_fix():
         load_backend("mujoco-cable", "belt")
 
 
-def test_frozen_rod_is_carried_at_belt_speed_without_contacts():
-    """Freezing the rod more than alpha L_gb behind the contact point removes its contacts, and frozen
-    vertices keep their belt-frame position. (Whether the trace changes depends on whether the unfrozen
-    lying rod really sticks; at this small size it slides, see tools/mujoco_bench.py.)"""
-    # a short rod lying on the belt is pushed along by the heel (it slides at about (v - vb)); with
-    # vb = v there is no excess length, the lying rod sticks, and a short run freezes some of it
-    over = dict(SMALL, **{"belt.alpha": 0.5, "run.duration": 6.0, "belt.speed": 0.023, "mujoco.freeze": True})
-    sims = [BeltSim.build(derive_settings(load_scene("belt-meander", dict(over, **{"mujoco.freeze": f}))))
-            for f in (True, False)]
-    n = int(round(6.0 / sims[0].m.opt.timestep))
-    fz, free = sims
-    first = None                        # belt-frame x of the first frozen vertices, when they froze
-    for k in range(n):
-        for s in sims:
-            s.step()
-        if first is None and fz.n_frozen >= 3:
-            first = fz.positions()[:3, 0] - fz.vb * fz.t
-    assert first is not None
-    assert fz.n_frozen > 5 and free.n_frozen == 0
-    assert fz.d.ncon < free.d.ncon
-    x = fz.positions()[: fz.n_frozen]
-    assert np.allclose(x[:, 2], fz.r0 * (1 + fz.settings.freeze_lift))   # lifted clear of the belt
-    assert np.allclose(x[:3, 0] - fz.vb * fz.t, first, atol=1e-9 * fz.dl)   # carried exactly at vb
-    # the frozen part is anchored while the unfrozen lying rod next to it still creeps over the belt (soft
-    # static friction, about 4e-4 v): the boundary edge stretches. Spec: no tear (< 1 %); measured 0.23 %,
-    # above the 0.1 % design stretch of the suspended part, which is why mujoco.freeze is off by default.
-    assert fz.max_strain() < 0.01
+# the deposited rod leaves the model: a small belt scene that deposits several windows' worth in a short run
+DEPOSIT = {**BASE, "deploy.height": 0.05, "run.duration": 6.0, "mujoco.keep_behind": 0.015}
+
+
+def test_a_rebuild_that_removes_nothing_continues_the_run():
+    """The state transfer is complete (positions, velocities, twist, d.plastic's reference frames and twists, warm
+    start, nozzle targets): a run rebuilt three times on the same window follows the unrebuilt one to round-off
+    over 2 s. Rebuilt on a shorter reservoir (other constraint rows), it follows within the constraint solver's
+    tolerance (1e-10 m at once, measured, where a 1e-13 m perturbation decays; 1.2e-8 m after 2 s at the sliding
+    tip), and the reservoir edges a model adds enter with fresh reference frames."""
+    sc = load_scene("belt-meander", {**DEPOSIT, "mujoco.deposited": "keep", "run.duration": 10.0})   # (2 s run)
+    a, b, c = (BeltSim.build(derive_settings(sc)) for _ in range(3))
+    b.remove = c.remove = True
+    for k in range(int(round(2.0 / a.settings.timestep))):
+        if k in (100, 101, 400):
+            b.rebuild(lo=b.lo, hi=b.lo + b.idx.n_nodes)
+            c.rebuild(lo=c.lo)
+        for sim in (a, b, c):
+            sim.step()
+    assert b.rebuilds == c.rebuilds == 3 and b.lo == c.lo == 0 and c.idx.n_nodes < a.idx.n_nodes
+    assert np.max(np.abs(b.positions() - a.positions())) < 1e-12
+    assert np.max(np.abs(b.twist() - a.twist())) < 1e-10
+    assert np.max(np.abs(b.idx.vertex_twist(b.d) - a.idx.vertex_twist(a.d))) < 1e-10
+    assert np.max(np.abs(c.positions() - a.positions())) < 1e-4 * a.dl      # measured 1.2e-8 m = 5e-6 dl
+
+
+def test_deposited_rod_leaves_the_model_and_stays_in_the_trace():
+    """mujoco.deposited = 'remove': the model's size stays bounded while the rod is laid down (the whole rod has
+    twice as many vertices by the end), every rebuild leaves the trace where it was (the removed vertices are
+    carried exactly at vb, the kept ones copied), and the sink holds the cut edge at its length."""
+    sc = load_scene("belt-meander", DEPOSIT)
+    from coilbench.mujoco.belt import REBUILD_EDGES, RESERVOIR_MARGIN
+    sim = BeltSim.build(derive_settings(sc))
+    s = sim.settings
+    sizes, cut_strain, jumps, frozen_drift, suspended = [], 0.0, [], 0.0, 0
+    prev = None
+    for _ in range(int(round(sc["run.duration"] / s.timestep))):
+        n_before, lo_before = sim.rebuilds, sim.lo
+        tr_before = sim.trace()
+        suspended = max(suspended, sim.i_low - max(sim.contact_index(), 0))
+        sim.step()
+        sizes.append(sim.idx.n_nodes)
+        if sim.rebuilds > n_before:                  # a rebuild happened at the start of this step
+            tr = sim.trace()
+            jumps.append(float(np.max(np.linalg.norm(tr[:lo_before] - tr_before[:lo_before], axis=1)))
+                         if lo_before else 0.0)
+        if sim.lo:
+            x = sim.positions()
+            cut_strain = max(cut_strain, abs(np.linalg.norm(x[sim.lo] - x[sim.lo - 1]) / sim.dl - 1.0))
+            tr = sim.trace()
+            if prev is not None and len(prev):
+                frozen_drift = max(frozen_drift, float(np.max(np.abs(tr[: len(prev)] - prev))))
+            prev = tr[: sim.lo].copy()
+    # the window: the suspended rod, keep_behind behind it, the nozzle's equalities, the reservoir until the
+    # next rebuild and its margin
+    bound = suspended + sim.keep_behind + s.held_constrained + REBUILD_EDGES + RESERVOIR_MARGIN + 2
+    assert sim.lo >= 2 * REBUILD_EDGES and sim.rebuilds >= 4, (sim.lo, sim.rebuilds)
+    assert max(sizes) <= bound < sim.n_total, (max(sizes), bound, sim.n_total)
+    assert max(sizes[len(sizes) // 2:]) <= max(sizes[: len(sizes) // 2])      # no growth over the run
+    assert frozen_drift < 1e-12                      # removed vertices carried exactly at vb
+    assert jumps and max(jumps) < 1e-9, jumps       # a rebuild does not move the trace
+    assert cut_strain < 2 * sc["mujoco.max_stretch"], cut_strain
+    # the removed rod is in the trace and the outputs
+    x, tr = sim.positions(), sim.trace()
+    assert len(x) == sim.n_total and len(tr) > sim.lo and np.all(np.isfinite(x))
+    assert np.max(np.abs(x[: sim.lo, 2] - sim.r0)) < 0.5 * sim.r0   # lying on the belt
+    # no gap in the lying trace at the cuts (the belt-frame edge lengths of the removed rod and the kept rod next
+    # to it; nearer the contact point the rod lifts off the belt and its plan view shortens)
+    gaps = np.linalg.norm(np.diff(tr[: sim.lo + 5], axis=0), axis=1) / sim.dl - 1.0
+    assert np.max(np.abs(gaps)) < 0.01, np.max(np.abs(gaps))
+
+
+def test_removing_the_deposited_rod_leaves_the_heel_unchanged():
+    """At the default keep_behind (belt.alpha L_gb = 5 L_gb) the sink clamp stands in for the removed rod: a curved
+    rod (H = 5 cm, dl = 5 mm; 13 vertices removed by t = 15 s) keeps the whole-rod run's heel within 0.15 r0
+    (measured 0.03-0.06 r0 over 11-18 s) and its heel twist. (A keep_behind of 0.45 L_gb, inside the coil being
+    laid, moved the heel by 10-25 r0: the distance matters.)"""
+    sc = load_scene("belt-static-curved", {"deploy.height": 0.05, "numerics.dl": 5e-3, "run.duration": 15.0})
+    runs = {}
+    for dep in ("keep", "remove"):
+        sim = BeltSim.build(derive_settings(sc.with_overrides({"mujoco.deposited": dep})))
+        for _ in range(int(round(sc["run.duration"] / sim.settings.timestep))):
+            sim.step()
+        runs[dep] = sim
+    a, b = runs["keep"], runs["remove"]
+    assert b.lo >= 10 and a.lo == 0 and b.keep_behind == math.ceil(5 * sc.derived()["Lgb_m"] / 5e-3)
+    xa, xb = a.positions(), b.positions()
+    ic = a.contact_index(xa)
+    assert ic == b.contact_index(xb) and a.i_low == b.i_low
+    heel = np.linalg.norm(xa[ic: a.i_low + 1] - xb[ic: a.i_low + 1], axis=1)
+    assert heel.max() < 0.15 * a.r0, heel.max() / a.r0
+    assert abs(b.heel_twist() - a.heel_twist()) < 0.02 * max(abs(a.heel_twist()), 0.1), (a.heel_twist(), b.heel_twist())
 
 
 def test_initial_perturbation_is_the_ders_field():

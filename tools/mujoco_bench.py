@@ -1,152 +1,166 @@
 #!/usr/bin/env python3
-"""MuJoCo 4 belt backend: step cost, the saving of freezing the rod far behind the contact point, and the
-nozzle-height discretisation error. Ratios are measured in one run, side by side.
+"""MuJoCo 4 belt: the cost of the deposited rod, and what taking it out of the model changes.
 
-    python tools/mujoco_bench.py [--scene belt-meander] [--duration 20] [--dl 2.5e-3] [--out runs/bench-mujoco]
-                                 [--scaling-only]
+    python tools/mujoco_bench.py [--scene belt-meander] [--duration 60] [--variants keep,remove]
+                                 [--keep-behind 5,2] [--checkpoints 40,120] [--set KEY=VALUE ...]
+                                 [--out runs/bench-mujoco]
 
-First the step cost against the number of vertices (a free hanging rod, and the same rod lying on the belt),
-then freeze on / off side by side on the scene.
+Runs the variants side by side in one process, alternating chunks of 0.5 s of simulated time, each timed with the
+process CPU clock (and the wall clock), so that load from other processes affects them alike:
 
-Writes OUT/bench.json and prints a table. Runs with nice on a shared machine; a 20 s belt-meander run
-takes a few minutes for both settings.
+- ``keep``: mujoco.deposited = 'keep', the model holds the whole rod;
+- ``remove``: mujoco.deposited = 'remove' at each --keep-behind value [L_gb] (rod lying further behind the
+  contact point leaves the model, coilbench.mujoco.belt);
+- ``remove-free``: as ``remove`` at the first --keep-behind, with the new first vertex a free end instead of the
+  sink clamp (the alternative measured against it);
+- ``keep-perturbed``: ``keep`` with the initial perturbation's amplitude changed by 1e-4 (relative): the noise
+  floor of the metrics, how much they move under a change that is not the deposited rod's.
+
+Reports per variant the CPU and wall time per simulated second, cumulative at each checkpoint [s] and over each
+interval between checkpoints, the model's size, the rebuilds, and the run's metrics (coilbench.runner's analysis of
+the trace: pattern, amplitude, wavelength, coil radius; the backend's contact distance and heel twist), with the
+relative change of each against ``keep`` when it ran. Writes OUT/bench.json and OUT/bench.md.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import time
-from pathlib import Path
 
-import numpy as np
+from coilbench.benchmarking import fmt, markdown_table, runs_dir
 
-
-def run_pair(scene_name: str, duration: float, chunk: int = 50, dl: float = 2.5e-3) -> list[dict]:
-    """Run freeze on and off side by side in one process, alternating chunks of ``chunk`` steps, and time
-    each with the process CPU clock, so that load from other processes affects both alike."""
-    from coilbench.mujoco.belt import BeltSim
-    from coilbench.scene import load_scene
-    sims, scs = [], []
-    for freeze in (True, False):
-        sc = load_scene(scene_name, {"run.duration": duration, "mujoco.freeze": freeze, "numerics.dl": dl})
-        scs.append(sc)
-        sims.append(BeltSim.from_scene(sc))
-    n = int(round(duration / sims[0].m.opt.timestep))
-    cpu = [0.0, 0.0]
-    stats = [{"ncon": [], "nefc": [], "clamp": [], "t": [], "cost": []} for _ in sims]
-    k = 0
-    while k < n:
-        m_steps = min(chunk, n - k)
-        for j, sim in enumerate(sims):
-            c0 = time.process_time()
-            for _ in range(m_steps):
-                sim.step()
-            dc = time.process_time() - c0
-            cpu[j] += dc
-            st = stats[j]
-            st["ncon"].append(sim.d.ncon)
-            st["nefc"].append(sim.d.nefc)
-            st["clamp"].append(sim.clamp_height() - scs[j]["deploy.height"])
-            st["t"].append(sim.t)
-            st["cost"].append(1e3 * dc / m_steps)
-        k += m_steps
-    from coilbench.mujoco.run import pattern_metrics
-    rows = []
-    for j, sim in enumerate(sims):
-        st = stats[j]
-        clamp = np.array(st["clamp"])
-        x = sim.positions()
-        ic = sim.contact_index(x)
-        pm = pattern_metrics(sim.trace(x), scs[j].derived()["Lgb_m"])
-        rows.append({"freeze": j == 0, "n_nodes": sim.idx.n_nodes, "steps": sim.steps,
-                     "step_cpu_ms": 1e3 * cpu[j] / sim.steps, "n_frozen": sim.n_frozen,
-                     "step_cpu_ms_last_quarter": float(np.mean(st["cost"][3 * len(st["cost"]) // 4:])),
-                     "mean_contacts": float(np.mean(st["ncon"])), "final_contacts": int(st["ncon"][-1]),
-                     "final_rows": int(st["nefc"][-1]),
-                     "nozzle_error_max_m": float(np.max(np.abs(clamp))), "nozzle_error_mean_m": float(np.mean(clamp)),
-                     "nozzle_error_rms_m": float(np.sqrt(np.mean(np.square(clamp)))), "dl_m": sim.dl,
-                     "heel": sim.heel().tolist(), "heel_twist_rad": sim.heel_twist(),
-                     "trace": sim.trace().tolist(), "sim_time_s": sim.t,
-                     "contact_distance_m": float(np.hypot(*x[ic, :2])) if ic >= 0 else None,
-                     "pattern": pm.get("pattern"), "amplitude_bar": pm.get("amplitude_bar"),
-                     "wavelength_bar": pm.get("wavelength_bar"), "max_strain": sim.max_strain(x)})
-    return rows
+CHUNK_S = 0.5        # simulated seconds per chunk of the alternation
+METRICS = ("pattern", "amplitude_bar", "wavelength_bar", "coil_radius_bar", "loop_radius_bar",
+           "contact_distance_mean_m", "contact_y_rms_m", "heel_twist_rms_rad", "max_strain")
 
 
-def step_cost_scaling(sizes=(100, 200, 400, 800), steps: int = 300) -> list[dict]:
-    """CPU time per mj_step of a free hanging rod (no contacts, no equalities) and of the same rod lying
-    on the belt (every element in contact), against the number of vertices."""
-    import mujoco
-    from coilbench.mujoco.build import free_rod_xml, lying_rod_xml
-    from coilbench.scene import load_scene
+def variants(names, keep_behind, lgb):
+    """[(label, overrides, free_end)] of the requested variants."""
     out = []
-    for n in sizes:
-        dl = 2.5e-3
-        pts = np.zeros((n, 3))
-        pts[:, 2] = 1.0 + dl * np.arange(n)
-        m = mujoco.MjModel.from_xml_string(free_rod_xml(pts, radius=1.6e-3, density=1180.0, young=1.3e6,
-                                                        poisson=0.5, timestep=2.9e-3, gravity=9.81))
-        d = mujoco.MjData(m)
-        c0 = time.process_time()
-        mujoco.mj_step(m, d, steps)
-        free_ms = 1e3 * (time.process_time() - c0) / steps
-        sc = load_scene("belt-meander", {"numerics.dl": dl})
-        m = mujoco.MjModel.from_xml_string(lying_rod_xml(sc, direction="x", length=dl * (n - 1)))
-        d = mujoco.MjData(m)
-        mujoco.mj_step(m, d, 50)
-        c0 = time.process_time()
-        mujoco.mj_step(m, d, steps)
-        lying_ms = 1e3 * (time.process_time() - c0) / steps
-        out.append({"n_nodes": n, "free_hanging_ms": free_ms, "lying_on_belt_ms": lying_ms, "contacts": int(d.ncon)})
-        print(f"N={n:4d}: free {free_ms:.3f} ms/step, lying on the belt {lying_ms:.3f} ms/step "
-              f"({d.ncon} contacts)", flush=True)
+    for name in names:
+        if name == "keep":
+            out.append(("keep", {"mujoco.deposited": "keep"}, False))
+        elif name == "remove":
+            out += [(f"remove {kb:g} L_gb", {"mujoco.deposited": "remove", "mujoco.keep_behind": kb * lgb}, False)
+                    for kb in keep_behind]
+        elif name == "keep-perturbed":
+            out.append(("keep-perturbed", {"mujoco.deposited": "keep", "mujoco.perturbation": "PERTURBED"}, False))
+        elif name == "remove-free":
+            out.append((f"remove {keep_behind[0]:g} L_gb, free end",
+                        {"mujoco.deposited": "remove", "mujoco.keep_behind": keep_behind[0] * lgb}, True))
+        else:
+            raise SystemExit(f"--variants: each must be keep, keep-perturbed, remove or remove-free [-], got {name!r}")
     return out
 
 
+def run(scene_name, duration, names, keep_behind, checkpoints, sets):
+    import mujoco
+    from coilbench.analysis import trace_analysis
+    from coilbench.mujoco.run import BeltRun
+    from coilbench.mujoco.settings import derive_settings
+    from coilbench.scene import load_scene
+    base = load_scene(scene_name, {**sets, "run.duration": duration})
+    lgb = base.derived()["Lgb_m"]
+    runs = []
+    for label, over, free in variants(names, keep_behind, lgb):
+        if over.get("mujoco.perturbation") == "PERTURBED":
+            over["mujoco.perturbation"] = (1.0 + 1e-4) * base["run.perturbation"]
+        r = BeltRun(derive_settings(base.with_overrides({**sets, "run.duration": duration, **over})))
+        r.sim.sink_clamp = not free
+        runs.append({"label": label, "run": r, "cpu": 0.0, "wall": 0.0, "marks": [], "nodes": [], "ncon": []})
+    chunk = max(1, int(round(CHUNK_S / runs[0]["run"].s.timestep)))
+    marks = sorted(c for c in checkpoints if c <= duration)
+    live = list(runs)
+    while live:
+        for v in list(live):
+            r = v["run"]
+            c0, w0 = time.process_time(), time.perf_counter()
+            going = r.advance(chunk)
+            v["cpu"] += time.process_time() - c0
+            v["wall"] += time.perf_counter() - w0
+            v["nodes"].append(r.sim.idx.n_nodes)
+            v["ncon"].append(int(r.sim.d.ncon))
+            t = r.sim.t
+            while len(v["marks"]) < len(marks) and t >= marks[len(v["marks"])] - 1e-9:
+                v["marks"].append({"t": t, "cpu_s": v["cpu"], "wall_s": v["wall"]})
+            if not going:
+                live.remove(v)
+    print(f"MuJoCo {mujoco.__version__}, {scene_name}, {duration:g} s, dl = {runs[0]['run'].s.dl:g} m, "
+          f"dt = {runs[0]['run'].s.timestep:.4g} s", flush=True)
+    rows = []
+    for v in runs:
+        res = v["run"].result()
+        m = dict(res.metrics)
+        m.update(trace_analysis(res.trace, lgb))
+        prev = {"t": 0.0, "cpu_s": 0.0, "wall_s": 0.0}
+        per = []
+        for mk in v["marks"]:
+            dt = mk["t"] - prev["t"]
+            per.append({"t": mk["t"], "cpu_per_sim_s": mk["cpu_s"] / mk["t"], "wall_per_sim_s": mk["wall_s"] / mk["t"],
+                        "interval_cpu_per_sim_s": (mk["cpu_s"] - prev["cpu_s"]) / dt if dt > 0 else None})
+            prev = mk
+        rows.append({"variant": v["label"], "status": res.status.value, "message": res.message,
+                     "sim_time_s": res.sim_time_s, "cpu_s": v["cpu"], "wall_s": v["wall"],
+                     "cpu_per_sim_s": v["cpu"] / max(res.sim_time_s, 1e-12),
+                     "wall_per_sim_s": v["wall"] / max(res.sim_time_s, 1e-12), "checkpoints": per,
+                     "model_nodes_max": m["model_nodes_max"], "model_nodes_final": m["model_nodes_final"],
+                     "n_nodes": m["n_nodes"], "n_removed_final": m["n_removed_final"],
+                     "n_removed_slipping": m["n_removed_slipping"], "rebuilds": m["rebuilds"],
+                     "rebuild_wall_s": m["rebuild_cost_s"], "contacts_max": max(v["ncon"]),
+                     "metrics": {k: m.get(k) for k in METRICS}, "trace_points": m["trace_points"]})
+    ref = next((r for r in rows if r["variant"] == "keep"), None)
+    for r in rows:
+        r["change_vs_keep"] = None if ref is None or r is ref else {
+            k: (r["metrics"][k] / ref["metrics"][k] - 1.0) if isinstance(r["metrics"][k], float)
+            and isinstance(ref["metrics"][k], float) and ref["metrics"][k] != 0 else
+            (r["metrics"][k] == ref["metrics"][k] if k == "pattern" else None) for k in METRICS}
+    return {"mujoco": mujoco.__version__, "scene": scene_name, "duration_s": duration, "sets": sets,
+            "dl_m": runs[0]["run"].s.dl, "timestep_s": runs[0]["run"].s.timestep, "lgb_m": lgb, "rows": rows}
+
+
+def report(out: dict) -> str:
+    lines = [f"# MuJoCo {out['mujoco']}: {out['scene']}, {out['duration_s']:g} s, dl = {out['dl_m']:g} m, "
+             f"dt = {out['timestep_s']:.4g} s", ""]
+    head = ["variant", "status", "CPU s / sim s", "wall s / sim s", "model nodes max", "rebuilds", "removed",
+            "removed slipping", "contacts max"]
+    lines.append(markdown_table(head, [[r["variant"], r["status"], r["cpu_per_sim_s"], r["wall_per_sim_s"],
+                                        r["model_nodes_max"], r["rebuilds"], r["n_removed_final"],
+                                        r["n_removed_slipping"], r["contacts_max"]] for r in out["rows"]]))
+    lines += ["", "CPU s per simulated second, cumulative to the checkpoint (and over the interval ending there):", ""]
+    ts = [c["t"] for c in out["rows"][0]["checkpoints"]]
+    lines.append(markdown_table(["variant"] + [f"t = {t:.0f} s" for t in ts],
+                                [[r["variant"]] + [f"{fmt(c['cpu_per_sim_s'])} ({fmt(c['interval_cpu_per_sim_s'])})"
+                                                   for c in r["checkpoints"]] for r in out["rows"]]))
+    lines += ["", "Metrics at the end of the run (relative change against keep):", ""]
+    lines.append(markdown_table(["variant"] + list(METRICS), [
+        [r["variant"]] + [fmt(r["metrics"][k]) + ("" if not r["change_vs_keep"] or r["change_vs_keep"][k] is None
+                                                  or k == "pattern" else f" ({100 * r['change_vs_keep'][k]:+.2f} %)")
+                          for k in METRICS] for r in out["rows"]]))
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
+    from coilbench.paths import write_json, write_text
+    from coilbench.scene import parse_set
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scene", default="belt-meander")
-    ap.add_argument("--duration", type=float, default=20.0)
-    ap.add_argument("--out", default="runs/bench-mujoco")
-    ap.add_argument("--scaling-only", action="store_true", help="only the step cost against N")
-    ap.add_argument("--dl", type=float, default=2.5e-3, help="numerics.dl of the freeze pair [m]")
+    ap.add_argument("--duration", type=float, default=60.0, help="simulated time [s]")
+    ap.add_argument("--variants", default="keep,remove", help="keep, keep-perturbed, remove, remove-free (comma "
+                    "separated)")
+    ap.add_argument("--keep-behind", default="5,2", help="mujoco.keep_behind values of 'remove' [L_gb]")
+    ap.add_argument("--checkpoints", default="40,60,120,300", help="times of the cost readings [s]")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scene overrides")
+    ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    scaling = step_cost_scaling()
-    (out / "scaling.json").write_text(json.dumps(scaling, indent=2) + "\n")
-    if a.scaling_only:
-        return 0
-    rows = run_pair(a.scene, a.duration, dl=a.dl)
-    for r in rows:
-        print(f"freeze={r['freeze']!s:<5} nodes={r['n_nodes']} frozen={r['n_frozen']} step={r['step_cpu_ms']:.3f} ms "
-              f"(last quarter {r['step_cpu_ms_last_quarter']:.3f} ms) contacts(final)={r['final_contacts']} "
-              f"rows={r['final_rows']}", flush=True)
-    f, nf = rows
-    hf, hn = np.array(f["heel"]), np.array(nf["heel"])
-    from coilbench.compare import resample
-    rms = float(np.sqrt(np.mean(np.sum((resample(hf, 50) - resample(hn, 50)) ** 2, axis=1))))
-    summary = {"scene": a.scene, "duration_s": a.duration, "runs": rows,
-               "freeze_speedup": nf["step_cpu_ms"] / f["step_cpu_ms"],
-               "freeze_speedup_last_quarter": nf["step_cpu_ms_last_quarter"] / f["step_cpu_ms_last_quarter"],
-               "freeze_heel_rms_change_m": rms,
-               "nozzle_error": {k: f[k] for k in ("nozzle_error_max_m", "nozzle_error_mean_m", "nozzle_error_rms_m",
-                                                   "dl_m")}}
-    tf, tn = np.array(f["trace"]), np.array(nf["trace"])
-    k = min(len(tf), len(tn))
-    summary["freeze_trace_max_diff_m"] = float(np.max(np.linalg.norm(tf[:k] - tn[:k], axis=1))) if k else None
-    print(f"freezing: step cost x{summary['freeze_speedup']:.2f} faster over the run, "
-          f"x{summary['freeze_speedup_last_quarter']:.2f} in its last quarter; heel moved by RMS {rms:.3g} m; "
-          f"traces differ by at most {summary['freeze_trace_max_diff_m']} m")
-    print(f"nozzle height error: max {f['nozzle_error_max_m']:.3g} m, mean {f['nozzle_error_mean_m']:.3g} m, "
-          f"rms {f['nozzle_error_rms_m']:.3g} m (dl = {f['dl_m']:.3g} m; a sawtooth, rms dl/sqrt(12) = "
-          f"{f['dl_m'] / 12 ** 0.5:.3g} m)")
-    for key in ("pattern", "amplitude_bar", "wavelength_bar", "contact_distance_m", "heel_twist_rad", "max_strain"):
-        print(f"  {key}: freeze on {f[key]!r}, off {nf[key]!r}")
-    summary["metric_change"] = {k: {"freeze": f[k], "no_freeze": nf[k]} for k in
-                                ("pattern", "amplitude_bar", "wavelength_bar", "contact_distance_m",
-                                 "heel_twist_rad", "max_strain", "n_frozen", "sim_time_s")}
-    (out / "bench.json").write_text(json.dumps(summary, indent=2) + "\n")
+    out_dir = runs_dir("bench-mujoco") if a.out is None else __import__("pathlib").Path(a.out)
+    kb = [float(x) for x in a.keep_behind.split(",") if x]
+    res = run(a.scene, a.duration, [x for x in a.variants.split(",") if x], kb,
+              [float(x) for x in a.checkpoints.split(",") if x], parse_set(a.set))
+    text = report(res)
+    print(text)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json(out_dir / "bench.json", res)
+    write_text(out_dir / "bench.md", text)
     return 0
 
 

@@ -71,10 +71,26 @@ class RodLayout:
     start_points: np.ndarray
     dl: float
     i_nozzle: int
+    kappa: float = 0.0
 
     @property
     def n_nodes(self) -> int:
         return len(self.rest_points)
+
+    def window(self, lo: int, hi: int, *, i_nozzle: int) -> "RodLayout":
+        """Vertices lo .. hi-1 as a rod of their own, i_nozzle in its indices. The rest shape is the rest
+        shape's piece, placed with its first edge as the whole rod's first edge (along +z, curving towards +x,
+        at the height of vertex lo's line): a straight rest shape is unchanged, and a curved one gets the same
+        rest frames as the whole rod's first vertices, so that its rest curvature has the same material
+        components (MuJoCo derives the rest frames from the first edge of the rest shape)."""
+        if lo == 0:
+            rest = self.rest_points[:hi]
+        elif self.kappa > 0:
+            rest = arc_points(hi - lo, self.dl, self.kappa) + [0.0, 0.0, self.rest_points[0, 2] + lo * self.dl]
+        else:
+            rest = self.rest_points[lo:hi]
+        return RodLayout(rest_points=rest, start_points=self.start_points[lo:hi], dl=self.dl, i_nozzle=i_nozzle,
+                         kappa=self.kappa)
 
 
 def arc_points(n_nodes: int, dl: float, kappa: float) -> np.ndarray:
@@ -141,7 +157,7 @@ def belt_layout(s: MujocoSettings) -> RodLayout:
         rest = arc_points(n_nodes, dl, kappa) + np.array([0.0, 0.0, line[0, 2]])
     else:
         rest = line
-    return RodLayout(rest_points=rest, start_points=start, dl=dl, i_nozzle=n_free)
+    return RodLayout(rest_points=rest, start_points=start, dl=dl, i_nozzle=n_free, kappa=kappa)
 
 
 def cantilever_layout(s: MujocoSettings) -> RodLayout:
@@ -185,9 +201,19 @@ def _option(root: ET.Element, s: MujocoSettings) -> None:
     opt.set("gravity", f"0 0 {_fmt(-s.gravity)}")
 
 
-def belt_model_xml(s: MujocoSettings) -> tuple[str, RodLayout]:
-    """The belt scene's MJCF text and rod layout (nozzle equalities are added at run time as data)."""
-    layout = belt_layout(s)
+#: Vertices of a model's first edge held on the belt by the sink (a model that starts behind removed rod).
+SINK_VERTICES = 2
+
+
+def belt_model_xml(s: MujocoSettings, layout: RodLayout | None = None, *, sink: bool = False
+                   ) -> tuple[str, RodLayout]:
+    """The belt scene's MJCF text and rod layout (nozzle equalities are added at run time as data): the whole
+    rod of :func:`belt_layout`, or ``layout`` (a window of it, :meth:`RodLayout.window`).
+
+    sink: add a body 'sink' on a slide joint 'sink_x' along x (driven at the belt speed at run time) holding the
+    rod's first edge: ``connect`` equalities 'sink_0', 'sink_1' on vertices 0 and 1 and a joint equality
+    'sink_twist' on the first edge's twist, with the nozzle clamp's stiffness (a clamp moving with the belt)."""
+    layout = layout or belt_layout(s)
     root = _load_template("belt")
     _option(root, s)
     wb = root.find("worldbody")
@@ -224,6 +250,16 @@ def belt_model_xml(s: MujocoSettings) -> tuple[str, RodLayout]:
         ET.SubElement(eq, "joint", name=f"twist_hold_{k}", joint1=f"rod_twist_{e}",
                       polycoef="0 0 0 0 0", solref=f"{_fmt(-s.edge_stiffness)} {_fmt(-s.edge_damping)}",
                       solimp="0.99 0.999 0.0001")
+    if sink:
+        body = ET.SubElement(wb, "body", name="sink", pos="0 0 0", gravcomp="1")
+        ET.SubElement(body, "joint", name="sink_x", type="slide", axis="1 0 0")
+        ET.SubElement(body, "geom", name="sink", type="sphere", size="0.002", mass="1", contype="0",
+                      conaffinity="0", rgba="0.3 1 0.3 1")
+        for k in range(SINK_VERTICES):
+            ET.SubElement(eq, "connect", name=f"sink_{k}", body1=f"rod_{k}", body2="sink", anchor="0 0 0",
+                          solref=f"{_fmt(-s.edge_stiffness)} {_fmt(-s.edge_damping)}", solimp="0.99 0.999 0.0001")
+        ET.SubElement(eq, "joint", name="sink_twist", joint1="rod_twist_0", polycoef="0 0 0 0 0",
+                      solref=f"{_fmt(-s.edge_stiffness)} {_fmt(-s.edge_damping)}", solimp="0.99 0.999 0.0001")
     return _tostring(root), layout
 
 

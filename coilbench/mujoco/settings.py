@@ -32,7 +32,8 @@ class MujocoSettings:
     Belt scenes (0 for a cantilever)
         height [m]: nozzle height H. feed_speed [m/s]: v. belt_speed [m/s]: vb. lgb [m]: L_gb.
         der_friction: belt.friction (the DER's contact model, reported beside MuJoCo's Coulomb friction).
-        freeze_distance [m]: belt.alpha * L_gb, how far behind the contact point lying rod may be frozen.
+        deposited: 'remove' (rod lying more than keep_behind [m] behind the contact point leaves the model) or
+        'keep' (the model holds the whole rod); see :mod:`coilbench.mujoco.belt`.
     Cantilever scenes
         length [m]: rod.length. load: cantilever.load. tip_force [N]: cantilever.tip_force (downward).
     Numerics
@@ -44,8 +45,6 @@ class MujocoSettings:
         solver: 'Newton' or 'CG'. cone, impratio: friction cone and impedance ratio (creep of static friction).
         held_constrained: held vertices tied to the feeder by equalities.
         record_stride: steps between recorded frames.
-        freeze: freeze the rod lying more than freeze_distance behind the contact point; freeze_lift [r0]:
-        how far frozen vertices are lifted clear of the belt (so they make no contacts).
         startup_substeps, startup_time [s]: belt scenes take each step of the first startup_time as
         startup_substeps MuJoCo steps (see :func:`startup_substeps`).
     """
@@ -68,7 +67,8 @@ class MujocoSettings:
     belt_speed: float = 0.0
     lgb: float = 0.0
     der_friction: str = ""
-    freeze_distance: float = 0.0
+    deposited: str = "keep"
+    keep_behind: float = 0.0
     length: float = 0.0
     load: str = "gravity"
     tip_force: float = 0.0
@@ -83,8 +83,6 @@ class MujocoSettings:
     solver: str
     held_constrained: int
     record_stride: int
-    freeze: bool = False
-    freeze_lift: float = 0.01
     startup_substeps: int = 1
     startup_time: float = 0.0
     cone: str = "elliptic"
@@ -220,7 +218,8 @@ def derive_settings(scene) -> MujocoSettings:
     if scene.kind == "belt":
         lgb = scene.derived()["Lgb_m"]
         kind = dict(height=p["deploy.height"], feed_speed=p["deploy.speed"], belt_speed=p["belt.speed"], lgb=lgb,
-                    der_friction=p["belt.friction"], freeze_distance=p["belt.alpha"] * lgb)
+                    der_friction=p["belt.friction"], deposited=p["mujoco.deposited"],
+                    keep_behind=p["mujoco.keep_behind"] or p["belt.alpha"] * lgb)
     elif scene.kind == "cantilever":
         kind = dict(length=p["rod.length"], load=p["cantilever.load"], tip_force=p["cantilever.tip_force"])
     return MujocoSettings(
@@ -235,5 +234,4 @@ def derive_settings(scene) -> MujocoSettings:
         friction=float(mu), rolling_friction=float(p["mujoco.rolling_friction"] or mu * r0),
         torsional_friction=float(p["mujoco.torsional_friction"] or mu * r0),
         solver=p["mujoco.solver"], held_constrained=int(p["mujoco.held_constrained"]), record_stride=int(stride),
-        freeze=bool(p["mujoco.freeze"]), freeze_lift=float(p["mujoco.freeze_lift"]),
         startup_substeps=n_sub, startup_time=float(t_sub), cone=p["mujoco.cone"], impratio=float(p["mujoco.impratio"]))

@@ -53,12 +53,14 @@ SECTIONS = {"mujoco": [
     P("mujoco.perturbation", 0.0, "m", "peak of the symmetry-breaking lateral displacement of the hanging rod at "
       "t = 0: the DER's smooth seeded field (3 sine modes in x and y, run.seed), so that both backends start from "
       "the same shape; 0 = derive: run.perturbation (the DER's amplitude)", lo=0.0, hi=0.1),
-    P("mujoco.freeze", False, "-", "freeze the rod lying more than belt.alpha * L_gb behind the contact point "
-      "that sticks (slips < 1e-3 v): it is carried kinematically at vb, lifted clear of the belt by "
-      "mujoco.freeze_lift * rod.radius so that it makes no contacts, and its twist is fixed. Off by default: "
-      "the still-creeping rod next to the frozen part stretches the boundary edge (0.23 % measured)"),
-    P("mujoco.freeze_lift", 0.01, "-", "lift of frozen vertices above the belt, in units of rod.radius",
-      lo=1e-4, hi=1.0),
+    P("mujoco.deposited", "remove", "-", "belt scenes: 'remove' = rod lying more than mujoco.keep_behind behind the "
+      "contact point leaves the model (it stays in the trace and the outputs, carried at belt.speed from where it "
+      "left): the model's size stays bounded and the cost per simulated second flat over a run; 'keep' = the model "
+      "holds the whole rod (its cost grows with the rod lying on the belt). Measured in "
+      "tools/mujoco_deposit_bench.py", choices=("remove", "keep")),
+    P("mujoco.keep_behind", 0.0, "m", "belt scenes, mujoco.deposited = 'remove': the length of lying rod kept in "
+      "the model behind the contact point; 0 = derive: belt.alpha * L_gb (the DER's frozen-rod distance)",
+      lo=0.0, hi=100.0),
     P("mujoco.record_stride", 0, "-", "steps between recorded frames; 0 = derive: about 0.05 s of sim time",
       lo=0, hi=10**9),
 ]}
