@@ -956,3 +956,30 @@ def newton_solve(q, q0, u0, d1_old, t_old, rt_old, l_rest, l_vor, k1r, k2r, twr,
             if np.isfinite(res) and res < tol and updates >= min_updates:
                 return CONVERGED, updates, res
             return STAGNATED, updates, res
+
+
+@njit(cache=True)
+def predictor(q0, u0, h, fixed, target):
+    """q0 + h u0 (n_dofs,) with the fixed DOFs (bool mask) at target: the start of an implicit step."""
+    q = np.empty(q0.size)
+    for i in range(q0.size):
+        q[i] = target[i] if fixed[i] else q0[i] + h * u0[i]
+    return q
+
+
+@njit(cache=True)
+def split_state(q, q0, h):
+    """(x (n, 3), theta (n - 1,), v (n, 3), omega (n - 1,)) of q (4 n - 1,) and the velocity (q - q0) / h."""
+    n = (q.size + 1) // 4
+    x = np.empty((n, 3))
+    v = np.empty((n, 3))
+    theta = np.empty(n - 1)
+    omega = np.empty(n - 1)
+    for i in range(n):
+        for k in range(3):
+            x[i, k] = q[4 * i + k]
+            v[i, k] = (q[4 * i + k] - q0[4 * i + k]) / h
+    for j in range(n - 1):
+        theta[j] = q[4 * j + 3]
+        omega[j] = (q[4 * j + 3] - q0[4 * j + 3]) / h
+    return x, theta, v, omega

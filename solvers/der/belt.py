@@ -245,6 +245,22 @@ def _belt_constraints(state, x, theta, l_rest, n_inj, inj_dz, belt_dx, belt_dy, 
 
 
 @njit(cache=True)
+def _new_contacts(state, x, r0, n_below):
+    """The free nodes i < n_below at or below the belt contact height r0 [m] (z <= r0)."""
+    count = 0
+    for i in range(n_below):
+        if state[i] == 0 and x[i, 2] <= r0:
+            count += 1
+    out = np.empty(count, dtype=np.int64)
+    count = 0
+    for i in range(n_below):
+        if state[i] == 0 and x[i, 2] <= r0:
+            out[count] = i
+            count += 1
+    return out
+
+
+@njit(cache=True)
 def _deposit_scan(state, l_rest, limit):
     """(ic, n_prefix, k) of the node states: ic the last stuck node (-1 if none), n_prefix the length of the
     stuck prefix, k the last edge j < ic whose start lies more than limit [m] of rest arclength behind ic
@@ -428,8 +444,7 @@ class BeltSimulation:
             self.newton_iterations += rep.iterations
             if rep.status != StepStatus.CONVERGED:
                 return False, rep.message
-            new = np.flatnonzero((self.state == 0) & (rod.x[:, 2] <= r0))
-            new = new[new < rod.n_nodes - self.n_inj]
+            new = _new_contacts(self.state, rod.x, r0, rod.n_nodes - self.n_inj)
             if new.size == 0:
                 break
             # corrector: rewind and constrain z on the new contacts

@@ -22,6 +22,7 @@ import dataclasses
 
 import numpy as np
 
+from . import _kernels as K
 from . import stepper as S
 from .errors import DERParameterError
 from .stepper import Constraints, Loads, StepReport
@@ -64,8 +65,7 @@ def static_step(rod, dt: float, *, constraints: Constraints, env, settings, load
     fext = loads.vector(rod, env)
 
     def solve(q0, u0, tgt, h):
-        q = q0 + h * u0
-        q[fixed] = tgt[fixed]
+        q = K.predictor(q0, u0, h, fixed, tgt)
         return S.newton(rod, q, q0, u0, fixed, inertia / h ** 2, 0.0, fext, settings, loads, 1.0, 0)
 
     return S.step_with_cuts(rod, dt, fixed, target, settings, solve, "quasi-static Newton")

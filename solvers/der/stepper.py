@@ -218,6 +218,10 @@ def _evaluate(rod: Rod, q, w: _Work, GJ: float, want_hessian: bool, loads, scale
 def _commit(rod: Rod, q, v, w: _Work):
     rod.x, rod.theta = Rod.split(q)
     rod.v, rod.omega = Rod.split(v)
+    _commit_frames(rod, w)
+
+
+def _commit_frames(rod: Rod, w: _Work):
     rod.d1 = w.d1.copy()
     rod.d2 = w.d2.copy()
     rod.tangent = w.t.copy()
@@ -240,7 +244,7 @@ def newton(rod: Rod, q, q0, u0, fixed, a: float, b: float, fext, settings: Newto
     w = _Work(rod, fixed)
     m = rod.material
     me, ma, mv = _moment_arrays(loads)
-    q = np.array(q, dtype=float)
+    q = np.ascontiguousarray(q, dtype=float)  # solved in place
     status, updates, res = K.newton_solve(
         q, q0, u0, rod.d1, rod.tangent, rod.ref_twist, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
         rod.twist_rest, m.EA, m.EI, m.GJ if settings.twist else 0.0, w.pos, w.free, w.is_theta, rod.mass, float(a),
@@ -283,8 +287,7 @@ def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, set
     c = env.damping
 
     def solve(q0, u0, tgt, h):
-        q = q0 + h * u0
-        q[fixed] = tgt[fixed]
+        q = K.predictor(q0, u0, h, fixed, tgt)
         return newton(rod, q, q0, u0, fixed, 1.0 / h ** 2 + c / h, 1.0 / h, fext, settings, loads, 1.0, 1,
                       K.DYNAMIC_CHORD_RATIO)
 
@@ -301,7 +304,8 @@ def step_with_cuts(rod: Rod, dt: float, fixed: np.ndarray, target: np.ndarray, s
     q0 = rod.q()
     ok, q, it, res, info = newton(q0, rod.qdot(), target, dt)
     if ok:  # the common case, without the bookkeeping of the cuts
-        _commit(rod, q, (q - q0) / dt, info)
+        rod.x, rod.theta, rod.v, rod.omega = K.split_state(q, q0, dt)
+        _commit_frames(rod, info)
         return StepReport(StepStatus.CONVERGED, it, 0, res, "")
     if settings.max_cuts == 0:
         return StepReport(StepStatus.FAILED, it, 0, res, f"{label} failed after 0 step cuts (dt down to "
