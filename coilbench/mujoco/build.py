@@ -234,32 +234,28 @@ def belt_model_xml(s: MujocoSettings, layout: RodLayout | None = None, *, sink: 
     c.set("solref", f"{_fmt(s.contact_timeconst)} {_fmt(s.contact_dampratio)}")
     c.set("solimp", CONTACT_SOLIMP)
     # connect equalities for the held vertices nearest the nozzle, and twist-joint equalities for the
-    # held edges (activated / released at run time through d.eq_active)
+    # held edges (re-pointed at run time as the clamp moves up); all with the edges' stiffness
     eq = root.find("equality")
     if eq is None:
         eq = ET.SubElement(root, "equality")
+    hold = {"solref": f"{_fmt(-s.edge_stiffness)} {_fmt(-s.edge_damping)}", "solimp": "0.99 0.999 0.0001"}
     n_eq = s.held_constrained
     for k in range(n_eq):
         ET.SubElement(eq, "connect", name=f"hold_{k}", body1=f"rod_{layout.i_nozzle + k}", body2="feeder",
-                      anchor="0 0 0", solref=f"{_fmt(-s.edge_stiffness)} {_fmt(-s.edge_damping)}",
-                      solimp="0.99 0.999 0.0001")
+                      anchor="0 0 0", **hold)
     # twist hinges of the edges from the one crossing the nozzle to the top of the window: edge e joins
     # vertices e and e+1; the joint targets are re-pointed at run time as the window moves up
     for k in range(n_eq + 1):
         e = layout.i_nozzle - 1 + k
-        ET.SubElement(eq, "joint", name=f"twist_hold_{k}", joint1=f"rod_twist_{e}",
-                      polycoef="0 0 0 0 0", solref=f"{_fmt(-s.edge_stiffness)} {_fmt(-s.edge_damping)}",
-                      solimp="0.99 0.999 0.0001")
+        ET.SubElement(eq, "joint", name=f"twist_hold_{k}", joint1=f"rod_twist_{e}", polycoef="0 0 0 0 0", **hold)
     if sink:
         body = ET.SubElement(wb, "body", name="sink", pos="0 0 0", gravcomp="1")
         ET.SubElement(body, "joint", name="sink_x", type="slide", axis="1 0 0")
         ET.SubElement(body, "geom", name="sink", type="sphere", size="0.002", mass="1", contype="0",
                       conaffinity="0", rgba="0.3 1 0.3 1")
         for k in range(SINK_VERTICES):
-            ET.SubElement(eq, "connect", name=f"sink_{k}", body1=f"rod_{k}", body2="sink", anchor="0 0 0",
-                          solref=f"{_fmt(-s.edge_stiffness)} {_fmt(-s.edge_damping)}", solimp="0.99 0.999 0.0001")
-        ET.SubElement(eq, "joint", name="sink_twist", joint1="rod_twist_0", polycoef="0 0 0 0 0",
-                      solref=f"{_fmt(-s.edge_stiffness)} {_fmt(-s.edge_damping)}", solimp="0.99 0.999 0.0001")
+            ET.SubElement(eq, "connect", name=f"sink_{k}", body1=f"rod_{k}", body2="sink", anchor="0 0 0", **hold)
+        ET.SubElement(eq, "joint", name="sink_twist", joint1="rod_twist_0", polycoef="0 0 0 0 0", **hold)
     return _tostring(root), layout
 
 
