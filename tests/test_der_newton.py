@@ -14,7 +14,10 @@ from solvers.der import Constraints, Environment, NewtonSettings, RodMaterial, s
 MAT = RodMaterial(radius=1.6e-3, density=1180.0, young=1.3e6, poisson=0.5)
 
 
-def _twisted_rod_residuals(turns=5.0, n_edges=40, load_steps=8):
+def twisted_rod_residuals(turns=5.0, n_edges=40, load_steps=8):
+    """(rod at the last load step's equilibrium, residuals [N] after each update of the last load step, its
+    report, Newton updates per load step). Only the public API of solvers.der, so that
+    tools/der_bench_core.py --static-twist can run it on another checkout's solver."""
     L = 0.2
     rod = straight_rod([0, 0, 0], [1, 0, 0], L, n_edges, material=MAT, d1=[0, 0, 1])
     c = Constraints.for_rod(rod)
@@ -31,10 +34,12 @@ def _twisted_rod_residuals(turns=5.0, n_edges=40, load_steps=8):
     target[4 * (n - 2) + 3] += 2 * np.pi * turns
     tol = 1e-10 * MAT.EI / L ** 2
     env = Environment(gravity=0.0)
+    updates = []
     for k in range(1, load_steps):
         c.value[:] = start + k / load_steps * (target - start)
         rep = solve_static(rod, constraints=c, env=env, settings=NewtonSettings(force_tol=tol, max_iter=50))
         assert rep.status == "converged", rep.message
+        updates.append(rep.iterations)
     c.value[:] = target
     residuals = []
     for m in range(1, 30):
@@ -42,7 +47,8 @@ def _twisted_rod_residuals(turns=5.0, n_edges=40, load_steps=8):
         residuals.append(rep.residual)
         if rep.status == "converged":
             break
-    return rod, np.array(residuals), rep
+    updates.append(rep.iterations)
+    return rod, np.array(residuals), rep, updates
 
 
 def test_static_twisted_rod_converges_quadratically():
@@ -51,7 +57,7 @@ def test_static_twisted_rod_converges_quadratically():
     With the standard DER Hessian (78d8c92) the same solve went 6.6e-7, 6.3e-10, 4.7e-10, 2.4e-10, 1.2e-10, ...
     (C = 1446 1/N at the first step, then linear). The test asks for C <= 50 1/N on every step from below 0.1 N
     until the tolerance, and for convergence within 14 updates."""
-    rod, res, rep = _twisted_rod_residuals()
+    rod, res, rep, _ = twisted_rod_residuals()
     assert rep.status == "converged" and len(res) <= 14, res
     assert np.abs(rod.curvatures()[2]).max() > 0.5  # a strongly twisted rod
     local = np.flatnonzero(res < 0.1)

@@ -14,9 +14,9 @@ static solve (Newton, no dynamics) is reported as well.
 
     nice python tools/der_bench_core.py [--quick] [--no-elastica]
 
-Part 3 (--static-twist [--old CHECKOUT]): Newton on a static twisted rod (20 cm, 40 edges, both ends
-clamped, the far end moved sideways by 10 % and 5 % of the length and turned by 5 turns over 8 load steps,
-no gravity): the Newton updates per load step and the residual after each update of the last
+Part 3 (--static-twist [--old CHECKOUT]): Newton on the static twisted rod of tests/test_der_newton.py (20 cm,
+40 edges, both ends clamped, the far end moved sideways by 10 % and 5 % of the length and turned by 5 turns over
+8 load steps, no gravity): the Newton updates per load step and the residual after each update of the last
 load step, for this checkout and (in a subprocess) for another one, e.g. a git worktree of an older commit.
 """
 from __future__ import annotations
@@ -137,43 +137,17 @@ def elastica_tip_load(n_elem=50, tol=5e-3, dt=2e-5):
             "tip_rel_error": float(-rod.position_collection[2, -1] / theory - 1)}
 
 
-def static_twist(turns=5.0, n_edges=40, load_steps=8, max_updates=20):
-    """Part 3: (Newton updates per load step, residuals [N] after each update of the last load step)."""
-    import copy
-    L = 0.2
-    rod = straight_rod([0, 0, 0], [1, 0, 0], L, n_edges, material=MAT, d1=[0, 0, 1])
-    c = Constraints.for_rod(rod)
-    c.clamp_start(rod)
-    n = rod.n_nodes
-    for i in (n - 2, n - 1):
-        c.fix_node(rod, i)
-    c.fix_edge(rod, rod.n_edges - 1)
-    start = c.value.copy()
-    target = start.copy()
-    for i in (n - 2, n - 1):
-        target[4 * i + 1] += 0.1 * L
-        target[4 * i + 2] += 0.05 * L
-    target[4 * (n - 2) + 3] += 2 * np.pi * turns
-    settings = NewtonSettings(force_tol=1e-10 * MAT.EI / L ** 2, max_iter=50)
-    env = Environment(gravity=0.0)
-    iters, residuals = [], []
-    for k in range(1, load_steps + 1):
-        c.value[:] = start + k / load_steps * (target - start)
-        if k == load_steps:
-            for m in range(1, max_updates + 1):
-                trial = copy.deepcopy(rod)
-                rep = solve_static(trial, constraints=c, env=env,
-                                   settings=NewtonSettings(force_tol=settings.force_tol, max_iter=m))
-                residuals.append(float(rep.residual))
-                if rep.status == "converged":
-                    break
-        rep = solve_static(rod, constraints=c, env=env, settings=settings)
-        if rep.status != "converged":
-            raise SystemExit(f"static twist: load step {k} failed: {rep.message}")
-        iters.append(rep.iterations)
-    g = rod.curvatures()[2]
-    return {"updates_per_load_step": iters, "last_step_residuals_N": residuals, "force_tol_N": settings.force_tol,
-            "max_twist_rad": float(np.abs(g).max())}
+def static_twist():
+    """Part 3, the problem of tests/test_der_newton.py (read from this checkout, run on the imported solver):
+    Newton updates per load step and residuals [N] after each update of the last load step."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "test_der_newton", Path(__file__).resolve().parent.parent / "tests" / "test_der_newton.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    rod, res, rep, updates = mod.twisted_rod_residuals()
+    return {"updates_per_load_step": updates, "last_step_residuals_N": [float(v) for v in res],
+            "converged": rep.status == "converged", "max_twist_rad": float(np.abs(rod.curvatures()[2]).max())}
 
 
 def main(argv=None):
@@ -192,7 +166,7 @@ def main(argv=None):
         for k, r in rows.items():
             print(f"{k:>5}: Newton updates per load step {r['updates_per_load_step']} (total "
                   f"{sum(r['updates_per_load_step'])}); last load step residuals [N] "
-                  + ", ".join(f"{v:.2e}" for v in r["last_step_residuals_N"]) + f" (tol {r['force_tol_N']:.1e})")
+                  + ", ".join(f"{v:.2e}" for v in r["last_step_residuals_N"]) + f"; converged {r['converged']}")
         return
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer node counts and steps")
