@@ -78,8 +78,8 @@ class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
     def _get_help_string(self, action):
         text = action.help or ""
         default = action.default
-        if ("default" not in text and text and default not in (None, False, [], argparse.SUPPRESS)
-                and not action.option_strings == [] and action.nargs != 0):
+        if (text and "default" not in text and action.option_strings and action.nargs != 0
+                and default not in (None, False, [], argparse.SUPPRESS)):
             text += f" (default {default})"
         return text
 
