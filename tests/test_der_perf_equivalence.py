@@ -1,7 +1,7 @@
 """The DER's fast paths leave results unchanged: equality with the straightforward algorithm.
 
-References: ``tests/der_reference_newton.newton_dynamic`` (a Hessian at every iterate,
-``scipy.linalg.solve_banded``) and, below, the straightforward belt constraint builder (one ``fix_node`` /
+References: ``tests/der_reference_newton.newton`` (the Newton solve in NumPy, the Hessian assembled at every
+evaluation, ``scipy.linalg.solve_banded``) and, below, the straightforward belt constraint builder (one ``fix_node`` /
 ``fix_edge`` call per node and edge). Each test runs the same problem through the solver and the reference
 path and requires the same states to roundoff (the banded LDL^T and scipy's LU differ in the last bits:
 relative 1e-9 with an absolute floor of 1e-12 times the largest entry) and the same iteration counts.
