@@ -208,7 +208,7 @@ def part_figure(out: Path) -> Path | None:
     ax.set_xlabel("arclength from the buckle's centre s - s0 [m]")
     ax.set_ylabel("(cos phi - cos phi_max) / (1 - cos phi_max) [-]")
     ax.set_title("Helical buckling: L = 100 m, slack 3 m, 27 turns")
-    ax.legend(fontsize=8, loc="center right")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(alpha=0.3)
     path = save_figure(fig, out / "envelope.png", dpi=120, bbox_inches="tight")
     plt.close(fig)
