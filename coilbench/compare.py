@@ -80,15 +80,42 @@ class BackendRun:
 # ---------------------------------------------------------------------------- running
 
 def run_backends(scene, backends: list[str], out: Path, *, quiet: bool = False) -> list[BackendRun]:
+    """Run ``scene`` on each backend into ``out/BACKEND``. A backend that cannot run in this environment but has
+    an environment of its own (mujoco-cable: MuJoCo 3.x in ``.venv-cable``, :func:`coilbench.benchmarking.
+    cable_python`) runs there, in a worker process: that environment's Python runs ``coilbench run`` on the scene
+    (written to ``out/BACKEND/scene.toml``), and its outputs are read back (:func:`load_run`)."""
+    import subprocess
     from .backends import load_backend
+    from .benchmarking import cable_python, repo_root
+    from .paths import write_text
     from .runner import run_scene
     from .schema import ConfigError
+    workers = {"mujoco-cable": cable_python()}
     runs = []
     for b in backends:
         try:
             load_backend(b, scene.kind)
         except ConfigError as exc:
-            runs.append(BackendRun(backend=b, status="unavailable", message=str(exc)))
+            py = workers.get(b)
+            if py is None or not py.exists():
+                runs.append(BackendRun(backend=b, status="unavailable", message=str(exc)))
+                continue
+            d = out / b
+            d.mkdir(parents=True, exist_ok=True)
+            toml = write_text(d / "scene.toml", scene.to_toml())
+            cmd = [str(py), "-m", "coilbench", "run", str(toml.resolve()), "--backend", b, "--out", str(d.resolve()),
+                   "--quiet"]
+            if not quiet:
+                print(f"\n[crosscheck] {b}: in a worker, {py}", flush=True)
+            proc = subprocess.run(cmd, cwd=repo_root(), capture_output=True, text=True)
+            if proc.returncode != 0 or not (d / "summary.json").exists():
+                why = (proc.stderr.strip().splitlines() or [f"exit code {proc.returncode}"])[-1]
+                runs.append(BackendRun(backend=b, status="refused" if proc.returncode == 2 else "failed",
+                                       message=f"worker ({py}): {why}"))
+                continue
+            runs.append(load_run(b, d))
+            if not quiet:
+                print(f"[crosscheck] {b}: {runs[-1].status} ({runs[-1].message})", flush=True)
             continue
         run = run_scene(scene, b, out / b, quiet=quiet)
         if not quiet:

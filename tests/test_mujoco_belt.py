@@ -517,3 +517,21 @@ def test_the_edge_refuses_what_the_backend_does_not_model(backend, preset, over,
     from coilbench.mujoco.settings import check_scene
     with pytest.raises(ConfigError, match=match):
         check_scene(load_scene(preset, over), backend)
+
+
+def test_crosscheck_runs_the_cable_backend_in_its_own_environment(tmp_path):
+    """mujoco-cable cannot run beside MuJoCo 4: run_backends runs it in a worker process with .venv-cable's Python
+    (MuJoCo 3.x) and reads its outputs back; a scene the cable refuses comes back refused with its message."""
+    from coilbench.benchmarking import cable_python
+    from coilbench.compare import run_backends
+    if not cable_python().exists():
+        pytest.skip(".venv-cable (MuJoCo 3.x) is not installed")
+    sc = load_scene("belt-meander", {"deploy.height": 0.05, "run.duration": 0.3, "numerics.dl": 4e-3})
+    (r,) = run_backends(sc, ["mujoco-cable"], tmp_path, quiet=True)
+    assert r.status == "ok", r.message
+    assert r.summary["backend"] == "mujoco-cable" and r.metrics["dl_m"] == pytest.approx(4e-3)
+    assert r.positions is not None and np.all(np.isfinite(r.positions)) and r.summary["sim_time_s"] >= 0.3 - 1e-9
+    assert load_scene(str(tmp_path / "mujoco-cable" / "scene.toml")).params == sc.params
+    (c,) = run_backends(load_scene("belt-static-curved", {"run.duration": 0.3}), ["mujoco-cable"], tmp_path / "c",
+                        quiet=True)
+    assert c.status == "refused" and "rod.kappa_n: must be 0 [1/m] for --backend mujoco-cable" in c.message
