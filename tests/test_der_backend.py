@@ -71,7 +71,7 @@ class _Sink:
         return step % 50 == 0
 
     def __getattr__(self, name):
-        if name in ("rod", "scalars", "trace", "points", "strip", "image", "text", "close"):
+        if name in ("rod", "scalars", "trace", "belt", "points", "strip", "image", "text", "close"):
             def f(*a, **k):
                 self.calls.setdefault(name, []).append(a)
             return f
@@ -91,6 +91,9 @@ def test_belt_calls_the_recorder_sink_when_it_wants():
     assert any(c[2] == "heel" for c in sink.calls["scalars"])
     assert {c[2] for c in sink.calls["points"]} >= {"nozzle", "contact"}
     assert sink.calls["trace"][0][2].shape[1] == 2
+    # the belt frame's origin in the lab: x = vb t at the recorded steps
+    (step, t, origin), = sink.calls["belt"][:1]
+    assert origin[0] == pytest.approx(sc["belt.speed"] * t, rel=1e-9) and origin[1] == origin[2] == 0.0
 
 
 def test_heel_twist_is_undefined_without_twist_dofs(tmp_path):
