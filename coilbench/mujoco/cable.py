@@ -284,6 +284,7 @@ def _run_cable_belt(m, d, rod, info, s, *, recorder, progress, n_steps) -> RunRe
             status, message = Status.FAILED, f"held rod exhausted at t = {d.time:.4g} s"
             break
         hold()
+        good = (d.qpos.copy(), d.qvel.copy())
         t0 = time.perf_counter()
         mujoco.mj_step(m, d)
         wall += time.perf_counter() - t0
@@ -291,6 +292,9 @@ def _run_cable_belt(m, d, rod, info, s, *, recorder, progress, n_steps) -> RunRe
             status = Status.DIVERGED
             message = (f"MuJoCo reported an unstable state (bad qacc) at step {k}, t = {t_prev:.4g} s; "
                        "reduce mujoco.timestep")
+            # MuJoCo resets the data on a bad qacc: report the last good state and its time
+            d.qpos[:], d.qvel[:] = good
+            d.time = t_prev
             break
         t_prev = d.time
         if k % s.record_stride == 0:
