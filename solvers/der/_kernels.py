@@ -983,3 +983,25 @@ def split_state(q, q0, h):
         theta[j] = q[4 * j + 3]
         omega[j] = (q[4 * j + 3] - q0[4 * j + 3]) / h
     return x, theta, v, omega
+
+
+@njit(cache=True)
+def pack_state(x, theta, v, omega):
+    """(q, u) (4 n - 1,) of positions x, velocities v (n, 3) and angles theta, rates omega (n - 1,)."""
+    n = x.shape[0]
+    q = np.empty(4 * n - 1)
+    u = np.empty(4 * n - 1)
+    for i in range(n):
+        for k in range(3):
+            q[4 * i + k] = x[i, k]
+            u[4 * i + k] = v[i, k]
+    for j in range(n - 1):
+        q[4 * j + 3] = theta[j]
+        u[4 * j + 3] = omega[j]
+    return q, u
+
+
+@njit(cache=True)
+def copy_frames(d1, d2, t, rt):
+    """Copies of the frame arrays (d1, d2, tangent, reference twist) of a solve's work space."""
+    return d1.copy(), d2.copy(), t.copy(), rt.copy()

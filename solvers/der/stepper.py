@@ -222,10 +222,7 @@ def _commit(rod: Rod, q, v, w: _Work):
 
 
 def _commit_frames(rod: Rod, w: _Work):
-    rod.d1 = w.d1.copy()
-    rod.d2 = w.d2.copy()
-    rod.tangent = w.t.copy()
-    rod.ref_twist = w.rt.copy()
+    rod.d1, rod.d2, rod.tangent, rod.ref_twist = K.copy_frames(w.d1, w.d2, w.t, w.rt)
 
 
 _FAILURES = {K.NONFINITE_RESIDUAL: "non-finite residual",
@@ -263,11 +260,12 @@ def solve_constraints(rod: Rod, constraints: Constraints, twist: bool):
     if constraints.fixed.shape[0] != rod.n_dofs:
         raise DERParameterError(f"constraints: must cover n_dofs = {rod.n_dofs} DOFs [-], "
                                 f"got {constraints.fixed.shape[0]}")
+    if twist:  # read only by the solves
+        return constraints.fixed, constraints.value
     fixed = constraints.fixed.copy()
     target = constraints.value.copy()
-    if not twist:
-        fixed[3::4] = True
-        target[3::4] = np.where(constraints.fixed[3::4], target[3::4], rod.theta)
+    fixed[3::4] = True
+    target[3::4] = np.where(constraints.fixed[3::4], target[3::4], rod.theta)
     return fixed, target
 
 
@@ -301,8 +299,8 @@ def step_with_cuts(rod: Rod, dt: float, fixed: np.ndarray, target: np.ndarray, s
     constrained values interpolated linearly, up to settings.max_cuts times; on final failure the rod is left
     at the start of the step and a FAILED report (naming label) is returned. Shared by :func:`step` and
     :func:`solvers.der.quasistatic.static_step`."""
-    q0 = rod.q()
-    ok, q, it, res, info = newton(q0, rod.qdot(), target, dt)
+    q0, u0 = K.pack_state(rod.x, rod.theta, rod.v, rod.omega)
+    ok, q, it, res, info = newton(q0, u0, target, dt)
     if ok:  # the common case, without the bookkeeping of the cuts
         rod.x, rod.theta, rod.v, rod.omega = K.split_state(q, q0, dt)
         _commit_frames(rod, info)
