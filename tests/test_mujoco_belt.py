@@ -196,6 +196,8 @@ def test_derived_settings_follow_the_physics():
     ("mujoco.solver", "PGS", r"mujoco\.solver: must be one of 'Newton', 'CG' \[-\], got 'PGS'"),
     ("mujoco.held_constrained", 1, r"mujoco\.held_constrained: must be an integer in \[2, 1000\] \[-\], got 1"),
     ("mujoco.timestep", 0.5, r"mujoco\.timestep: must be <= numerics\.dl / deploy\.speed = 0\.1087 \[s\]"),
+    ("mujoco.keep_behind", 0.02, r"mujoco\.keep_behind: must be 0 \(derive\) or >= L_gb = 0\.033 \[m\], got 0\.02"),
+    ("mujoco.deposited", "drop", r"mujoco\.deposited: must be one of 'remove', 'keep' \[-\], got 'drop'"),
 ])
 def test_bad_mujoco_settings_are_refused(key, value, match):
     with pytest.raises(ConfigError, match=match):
@@ -216,7 +218,7 @@ def test_cable_backend_is_refused_with_mujoco4_naming_the_fix():
 
 
 # the deposited rod leaves the model: a small belt scene that deposits several windows' worth in a short run
-DEPOSIT = {**BASE, "deploy.height": 0.05, "run.duration": 6.0, "mujoco.keep_behind": 0.015}
+DEPOSIT = {**BASE, "deploy.height": 0.05, "run.duration": 8.0, "mujoco.keep_behind": 0.034}
 
 
 def test_a_rebuild_that_removes_nothing_continues_the_run():

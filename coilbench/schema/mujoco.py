@@ -59,8 +59,9 @@ SECTIONS = {"mujoco": [
       "holds the whole rod (its cost grows with the rod lying on the belt). Measured in "
       "tools/mujoco_deposit_bench.py", choices=("remove", "keep")),
     P("mujoco.keep_behind", 0.0, "m", "belt scenes, mujoco.deposited = 'remove': the length of lying rod kept in "
-      "the model behind the contact point; 0 = derive: belt.alpha * L_gb (the DER's frozen-rod distance)",
-      lo=0.0, hi=100.0),
+      "the model behind the contact point, where a clamp moving with the belt holds it; 0 = derive: belt.alpha * "
+      "L_gb (the DER's frozen-rod distance). At least L_gb: nearer, the clamp reaches into the rod being laid (at "
+      "0.45 L_gb a curved rod's heel moved by 10-25 r0)", lo=0.0, hi=100.0),
     P("mujoco.record_stride", 0, "-", "steps between recorded frames; 0 = derive: about 0.05 s of sim time",
       lo=0, hi=10**9),
 ]}
@@ -78,6 +79,10 @@ def cross_check(scene) -> None:
         if mdl > lim:
             raise ConfigError(f"mujoco.dl: must be <= min(L_gb, deploy.height)/2 = {lim:.4g} [m] to resolve the heel, "
                               f"got {mdl!r}")
+    kb = p.get("mujoco.keep_behind") or 0.0
+    if 0 < kb and scene.kind == "belt" and kb < scene.derived()["Lgb_m"]:
+        lgb = scene.derived()["Lgb_m"]
+        raise ConfigError(f"mujoco.keep_behind: must be 0 (derive) or >= L_gb = {lgb:.4g} [m], got {kb!r}")
     dt = p["mujoco.timestep"]
     if scene.kind == "belt" and dt > 0:
         release = p["numerics.dl"] / p["deploy.speed"]
