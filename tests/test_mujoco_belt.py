@@ -314,7 +314,7 @@ def test_removing_the_deposited_rod_leaves_the_heel_unchanged():
 def test_initial_perturbation_is_the_ders_field():
     """MuJoCo starts from the DER's symmetry-breaking field: same seeded shape (3 sine modes in x and y, tip
     to nozzle) and the same amplitude run.perturbation. (It used to be a 0.1 mm tip tilt, 20 times smaller
-    than the DER's 2 mm, which delayed the lateral instability; tools/mujoco_belt_diagnose.py.)"""
+    than the DER's 2 mm, which delayed the lateral instability; measured with `git show 367781f:tools/mujoco_belt_diagnose.py`.)"""
     from coilbench.backends.der import belt_params
     from coilbench.mujoco.build import belt_layout
     from solvers.der.belt import BeltSimulation

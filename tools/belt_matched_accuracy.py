@@ -61,12 +61,13 @@ def _parse_sets(items):
 def child(argv) -> int:
     """One run: ``--child SCENE BACKEND OUT_DIR JSON_OVERRIDES``; writes OUT_DIR/cost.json."""
     scene_name, backend, out_dir, over = argv[0], argv[1], Path(argv[2]), json.loads(argv[3])
-    from coilbench.cli import run_scene
+    from coilbench.benchmarking import Stopwatch
+    from coilbench.runner import run_scene
     from coilbench.scene import load_scene
     sc = load_scene(scene_name, over)
-    c0, w0 = time.process_time(), time.perf_counter()
-    summ = run_scene(sc, backend, out_dir, quiet=True)
-    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    with Stopwatch() as sw:
+        summ = run_scene(sc, backend, out_dir, quiet=True).summary
+    cpu, wall = sw.cpu_s, sw.wall_s
     (out_dir / "cost.json").write_text(json.dumps({"cpu_run_s": cpu, "wall_run_s": wall,
                                                    "status": summ["status"], "message": summ["message"]}) + "\n")
     return 0
@@ -171,11 +172,8 @@ def analyse(levels: list[dict], budget: float) -> dict:
 
 
 def _f(v, nd=4):
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.{nd}g}"
-    return str(v)
+    from coilbench.benchmarking import fmt
+    return fmt(v, nd)
 
 
 def write_outputs(out: Path, meta: dict, per: dict) -> None:

@@ -69,7 +69,8 @@ def _probe(mat, bp, state, n_steps):
 def warmed_belt_simulation(preset, overrides):
     """(scene, material, belt params, BeltSimulation) of a DER belt preset with overrides, after 20 steps of a
     throwaway copy (numba compile / cache load), so that timing the returned simulation times the steps only.
-    Imports from whatever checkout is first on sys.path (the compare command's old one, in its worker)."""
+    Imports from the checkout first on the import path (the worker's, see run_worker), hence written here and
+    not taken from coilbench.benchmarking, which an older checkout may lack."""
     from coilbench.backends.der import belt_params
     from coilbench.scene import load_scene
     from solvers.der.belt import BeltSimulation
@@ -84,7 +85,6 @@ def warmed_belt_simulation(preset, overrides):
 
 
 def _worker(root, preset, lgb_dep, overrides, record_every_lgb, trace_out=None, probe_steps=0):
-    sys.path.insert(0, str(root))
     _, mat, bp, sim = warmed_belt_simulation(preset, overrides)
     lgb = sim.lgb
     target = lgb_dep * lgb
@@ -139,7 +139,8 @@ def run_worker(root, preset, lgb, overrides, every=1.0, trace_out=None, probe_st
         {"root": str(root), "preset": preset, "lgb": lgb, "overrides": overrides, "every": every,
          "trace_out": None if trace_out is None else str(trace_out), "probe_steps": probe_steps})]
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-           "NUMBA_NUM_THREADS": "1"}  # one core, as the issue's targets say
+           "NUMBA_NUM_THREADS": "1",  # one core, as the issue's targets say
+           "PYTHONPATH": os.pathsep.join(filter(None, [str(root), os.environ.get("PYTHONPATH")]))}  # root's code
     out = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=str(root), env=env)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -208,7 +209,6 @@ def main(argv=None):
         result.update(after=new, before=old, speedup_wall=old["wall_s"] / new["wall_s"],
                       speedup_cpu=old["cpu_s"] / new["cpu_s"], same_counts=same)
         # both traces analysed by this checkout's one trace analysis (the run's own metrics)
-        sys.path.insert(0, str(HERE))
         from coilbench.analysis import trace_analysis
         metrics = {k: trace_analysis(np.load(v), new["lgb_m"]) for k, v in traces.items()}
         for key in ("amplitude_bar", "wavelength_bar"):
@@ -219,7 +219,6 @@ def main(argv=None):
         result["metrics"] = {k: {m: v.get(m) for m in ("amplitude_bar", "wavelength_bar", "pattern")}
                              for k, v in metrics.items()}
         if a.twice or a.twice_old:
-            sys.path.insert(0, str(HERE))
             from coilbench.scene import load_scene  # this checkout's scene defaults
             sc = load_scene(a.preset, ov)
             ov2 = {**ov, "numerics.dl": 0.5 * sc["numerics.dl"], "numerics.dt": 0.5 * sc["numerics.dt"]}
@@ -232,7 +231,6 @@ def main(argv=None):
                 print(_line(r2o, "before"), flush=True)
                 result["twice_before"] = r2o
     elif a.mode == "resolution":
-        sys.path.insert(0, str(HERE))
         from coilbench.analysis import trace_analysis
         rows = []
         for lev in a.levels.split(","):

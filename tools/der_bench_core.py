@@ -23,17 +23,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-if "--root" in sys.argv:  # a worker of --static-twist: import the solver of that checkout
-    sys.path.insert(0, sys.argv[sys.argv.index("--root") + 1])
-sys.path.insert(1 if "--root" in sys.argv else 0, str(Path(__file__).resolve().parent.parent))
-from solvers.der import (Constraints, Environment, Loads, NewtonSettings, RodMaterial, solve_static,  # noqa: E402
-                         step, straight_rod)
+from solvers.der import (Constraints, Environment, Loads, NewtonSettings, RodMaterial, solve_static, step,
+                         straight_rod)
 
 MAT = RodMaterial(radius=1.6e-3, density=1180.0, young=1.3e6, poisson=0.5)
 
@@ -160,8 +158,9 @@ def main(argv=None):
         rows = {"this": static_twist()}
         if "--old" in argv:
             old = Path(argv[argv.index("--old") + 1]).resolve()
-            out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--static-twist-worker", "--root",
-                                  str(old)], check=True, capture_output=True, text=True, cwd=str(old))
+            env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(old), os.environ.get("PYTHONPATH")]))}
+            out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--static-twist-worker"],
+                                 check=True, capture_output=True, text=True, cwd=str(old), env=env)  # old's solvers
             rows["old"] = json.loads(out.stdout.strip().splitlines()[-1])
         for k, r in rows.items():
             print(f"{k:>5}: Newton updates per load step {r['updates_per_load_step']} (total "

@@ -5,7 +5,7 @@
 
 Reads OUT/<backend>/{summary.json, trace.csv, series.npz} as written by ``coilbench crosscheck`` and reports,
 per backend, side by side:
-- solvers.der.traces.meander_analysis on the last ``--last`` L_gb of the deposited trace (A, lambda, and the
+- coilbench.patterns.reproduction.meander_analysis on the last ``--last`` L_gb of the deposited trace (A, lambda, and the
   same on the two halves of that window, which measures steadiness), and the coilbench.patterns label and
   metrics of that window;
 - the contact point in the lab frame (nozzle axis at x = y = 0) over the last ``--tail`` fraction of the run:
@@ -25,7 +25,7 @@ import numpy as np
 
 
 def analyse_backend(d: Path, lgb: float, vb: float, last: float, tail: float) -> dict:
-    from solvers.der.traces import meander_analysis
+    from coilbench.patterns.reproduction import meander_analysis
     s = json.loads((d / "summary.json").read_text())
     out = {"status": s["status"], "message": s["message"], "sim_time_s": s["sim_time_s"],
            "wall_time_s": s["wall_time_s"], "cost_s_per_s": s["wall_time_s"] / max(s["sim_time_s"], 1e-12),
@@ -67,13 +67,8 @@ def analyse_backend(d: Path, lgb: float, vb: float, last: float, tail: float) ->
 
 
 def _f(v, nd=3):
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.{nd}g}"
-    if isinstance(v, list):
-        return "/".join(_f(x, nd) for x in v)
-    return str(v)
+    from coilbench.benchmarking import fmt
+    return "/".join(fmt(x, nd) for x in v) if isinstance(v, list) else fmt(v, nd)
 
 
 def main(argv=None) -> int:

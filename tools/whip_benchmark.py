@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coilbench.benchmarking import warm_numba
 from solvers.whip import Numerics, PhysicalUnits, Rod, TravellingLoop, simulate
-from solvers.whip import _kernels
 
 
 def crack(N: int, seconds: float, *, use_numba: bool = True):
@@ -45,7 +45,7 @@ def main() -> None:
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    _kernels.warm_up()
+    warm_numba("whip")
     res: dict = {}
     N_full = 200 if args.quick else 800
     run, wall, u = crack(N_full, 0.02)

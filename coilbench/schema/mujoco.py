@@ -14,10 +14,10 @@ in :func:`coilbench.mujoco.settings.derive_settings` and repeated here in each k
   the suspended rod (length L_susp = H, or the cantilever length) stretches an edge by max_stretch.
 - ``mujoco.contact_timeconst``: 2 * timestep (the smallest time constant MuJoCo's solref accepts, i.e. the
   stiffest stable contact), damping ratio 1. A lying vertex then sinks about g (2 dt)^2 into the belt
-  (0.17-0.22 r0 measured at dt = 2.9 ms; tools/mujoco_belt_diagnose.py).
+  (0.17-0.22 r0 measured at dt = 2.9 ms with the diagnostic script `git show 367781f:tools/mujoco_belt_diagnose.py`).
 - ``mujoco.perturbation``: run.perturbation, with the DER's field shape (the same seed gives the same
   initial shape in both backends; the earlier 0.1 mm tip tilt was 20 times smaller than the DER's 2 mm and
-  delayed the lateral instability, measured in tools/mujoco_belt_diagnose.py).
+  delayed the lateral instability, measured with the same script).
 - ``mujoco.rolling_friction`` / ``mujoco.torsional_friction``: mu * r0 [m], the resisting torque a sliding
   friction force exerts at the rod's lever arm r0; it stops a lying rod rolling on the belt.
 """
