@@ -1,4 +1,4 @@
-"""The scene/CLI contract of issue 2: presets, --set overrides, and bad-input messages (exit code 2)."""
+"""The scene/CLI contract: presets, --set overrides, and bad-input messages (exit code 2)."""
 from __future__ import annotations
 
 import ast

@@ -1,4 +1,4 @@
-"""Issue 10 modelling shortcuts of the DER (solvers/der/quasistatic.py): planar mode and quasi-static steps.
+"""Modelling shortcuts of the DER (solvers/der/quasistatic.py): planar mode and quasi-static steps.
 
 Tolerances are stated per test; measured values are in solvers/der/NOTES.md ("Shortcuts").
 """

@@ -1,4 +1,4 @@
-"""`coilbench trace` and `coilbench classify` (issue 7): outputs, and exit code 2 on bad input."""
+"""`coilbench trace` and `coilbench classify`: outputs, and exit code 2 on bad input."""
 from __future__ import annotations
 
 import json

@@ -1,4 +1,4 @@
-"""The line-scan of a simulated run recovers the solver's own trace (issue 7).
+"""The line-scan of a simulated run recovers the solver's own trace.
 
 A DER belt run (the translated-coiling preset, 60 s: two loops, one crossing at a shallow angle) is drawn
 into frames with the OpenCV rasteriser, stacked, extracted, and compared with the solver's trace.

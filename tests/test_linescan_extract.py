@@ -1,4 +1,4 @@
-"""Line-scan extractor (issue 7): synthetic line-scans of known curves through every codec, with noise,
+"""Line-scan extractor: synthetic line-scans of known curves through every codec, with noise,
 blur, uneven lighting and a textured belt; and clear errors for bad input."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""MuJoCo top-view rendering (headless EGL) into the line-scan extractor (issue 7)."""
+"""MuJoCo top-view rendering (headless EGL) into the line-scan extractor."""
 from __future__ import annotations
 
 import os

@@ -185,7 +185,7 @@ def test_derived_settings_follow_the_physics():
     assert c.edge_stiffness == pytest.approx(2 * a.edge_stiffness)        # k ~ H
     assert a.contact_timeconst == pytest.approx(2 * a.timestep)
     lgb = load_scene("belt-meander").derived()["Lgb_m"]
-    # 20 steps per T_gb, and the string-wave crossing time of one edge under the nozzle tension (issue 10)
+    # 20 steps per T_gb, and the string-wave crossing time of one edge under the nozzle tension
     assert a.timestep == pytest.approx(min(1e-2, math.sqrt(lgb / 9.81) / 20, 2.5e-3 / math.sqrt(9.81 * 0.5)))
     assert a.timestep < math.sqrt(lgb / 9.81) / 20     # the wave bound is the active one here
     assert a.rolling_friction == pytest.approx(0.5 * 1.6e-3)

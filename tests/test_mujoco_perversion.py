@@ -1,4 +1,4 @@
-"""MuJoCo 4.x perversion (issue 6): a curved rod released from tension against the BVP orbit.
+"""MuJoCo 4.x perversion: a curved rod released from tension against the BVP orbit.
 
 coilbench/studies/perversion_mujoco.py: kappa_hat = 1/m, EI = 1 N m^2, Gamma = 0.75 (nu = 1/3), first edge clamped,
 last edge held on the z axis against rotation and pulled by T e_z; straight start at 1.02 T_c with a 1 cm

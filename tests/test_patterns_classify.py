@@ -1,4 +1,4 @@
-"""Pattern classifier (issue 7): accuracy on a held-out generated set, per class, and its contract."""
+"""Pattern classifier: accuracy on a held-out generated set, per class, and its contract."""
 from __future__ import annotations
 
 import collections

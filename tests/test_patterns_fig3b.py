@@ -1,4 +1,4 @@
-"""Fig. 3B on simulated runs (issue 7): the paper's example points, run fresh with the DER, are classified
+"""Fig. 3B on simulated runs: the paper's example points, run fresh with the DER, are classified
 as their paper labels -- for the two points where the DER reproduces the label at every seed tried.
 
 The classifier's thresholds were tuned on synthetic traces and on DER runs of these presets at

@@ -1,4 +1,4 @@
-"""Trace metrics (issue 7): closed forms for sinusoids, trochoids, Lissajous loops, circles, and bad input."""
+"""Trace metrics: closed forms for sinusoids, trochoids, Lissajous loops, circles, and bad input."""
 from __future__ import annotations
 
 import math

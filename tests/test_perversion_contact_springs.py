@@ -1,4 +1,4 @@
-"""solvers.perversion: self-contact limits and spring laws (issue 5 tests 7 and 8)."""
+"""solvers.perversion: self-contact limits and spring laws."""
 import math
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Cross-check of the perversion BVP against a DER rod (issue 5, "Cross-check against the DER solver").
+"""Cross-check of the perversion BVP against a DER rod.
 
 The DER rod is laid on the BVP orbit at T = 0.7 T_c (L = 40/kappa_hat, ends held against rotation at the
 orbit's end state, end force T e_z) and relaxed by static Newton at dl = 0.2 and 0.1 /kappa_hat. The

@@ -61,7 +61,7 @@ def test_bad_continuation_options():
 
 
 def test_family_for_A_2_gets_past_the_old_twist_bound():
-    """A = 2, Gamma = 2/3 (issue 10 matrix rows, all of which failed before): the first orbit at 0.999 T_c converges
+    """A = 2, Gamma = 2/3: the first orbit at 0.999 T_c converges
     only from the tanh guess with kappa2 slaved (A.8's guess stalls), and below 0.27 T_c max |kappa3| exceeds 1.5 tau
     on a smooth family (the old validation rejected that as 'not the monotone perversion' and the family stalled)."""
     p = RodParams(kappa_hat=1.0, A=2.0, Gamma=2.0 / 3.0)

@@ -1,6 +1,6 @@
 """solvers.perversion: the heteroclinic orbit (BVP and shooting), its centreline, and the normal form.
 
-Tolerances are those of issue 5: first integrals 1e-8, F3(0) = T and lab force 1e-6, total twist 1e-10,
+Tolerances: first integrals 1e-8, F3(0) = T and lab force 1e-6, total twist 1e-10,
 axial advance tau/lambda 1e-4, normal form 2 % for kappa <= 0.02 kappa_hat.
 """
 import math

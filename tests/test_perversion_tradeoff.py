@@ -1,4 +1,4 @@
-"""The perversion backend's speed/accuracy ladder (issue 10): coilbench.backends.perversion.fidelity_levels.
+"""The perversion backend's speed/accuracy ladder: coilbench.backends.perversion.fidelity_levels.
 
 The levels are run in-process on a short family (4 orbits, 0.999 .. 0.5 T_c; reported orbit at 0.6 T_c), and each
 level's orbit metrics are compared with the finest level (coilbench.studies.tradeoff._errors, relative errors). Pass: the

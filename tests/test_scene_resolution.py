@@ -16,7 +16,7 @@ BELT_PRESETS = ["belt-meander", "belt-stretched", "belt-alternating", "belt-tran
 
 @pytest.mark.parametrize("preset", BELT_PRESETS)
 def test_belt_presets_default_to_the_measured_resolution_rule(preset):
-    # solvers/der/NOTES.md "Issue 3's rule on every preset": (L_gb/3.3, 10 ms) is the cheapest level within
+    # solvers/der/NOTES.md "the resolution rule on every preset": (L_gb/3.3, 10 ms) is the cheapest level within
     # 2 % of (dl/2, dt/2) on every preset; MuJoCo keeps L_gb/6.6 (first order, belt_matched_accuracy.md)
     sc = load_scene(preset)
     lgb = sc.derived()["Lgb_m"]

@@ -1,4 +1,4 @@
-"""The stability matrix's invariant checks (issue 10) on synthetic outputs: each must be able to fail."""
+"""The stability matrix's invariant checks on synthetic outputs: each must be able to fail."""
 import numpy as np
 
 from coilbench.scene import load_scene

@@ -1,4 +1,4 @@
-"""Stability matrix (issue 10) at CI size for the MuJoCo 4 backend: the belt-scene rod extremes with the
+"""Stability matrix at CI size for the MuJoCo 4 backend: the belt-scene rod extremes with the
 settings the generator derives, each stable (invariants measured during the run by a MotionProbe: finite
 state, edge strain below the limit, no vertex faster than the energy bound) or refused up front.
 
@@ -19,7 +19,7 @@ from coilbench.scene import load_scene
 from coilbench.studies.stability import (MotionProbe, Point, evaluate, matrix_markdown, mujoco_invariants, rod_belt_points,
                                  speed_bound)
 
-#: Points of the full matrix that are WRONG because of a defect of coilbench/mujoco (issue 10): none at present.
+#: Points of the full matrix that are WRONG because of a defect of coilbench/mujoco: none at present.
 #: Fixed: kappa_n_bar = 2 (a curved rest shape with a straight start stretched the tip edge by 11 % in step 1,
 #: and the kinematically held rod read between steps by 11 %) and H_bar = 2 (the seeded field's kink at the
 #: clamp stretched the nozzle edge by 2.8 % in step 1): start-up substeps (coilbench.mujoco.settings.

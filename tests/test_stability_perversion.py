@@ -1,4 +1,4 @@
-"""Stability at the extremes (issue 10), the perversion rows (coilbench.studies.stability.perversion_points), at CI size.
+"""Stability at the extremes, the perversion rows (coilbench.studies.stability.perversion_points), at CI size.
 
 Pass criteria: the points run here are 'stable' (run ok, and coilbench.studies.stability.perversion_invariants hold:
 first-integral drift <= 1e-6, ends within 1e-6 of the helices, F3(0) and the lab force equal to T within

@@ -1,4 +1,4 @@
-"""Stability matrix (issue 10) at CI size for the whip: every point stable or refused.
+"""Stability matrix at CI size for the whip: every point stable or refused.
 
 The verdicts are computed by coilbench.studies.stability from the run outputs (finite state and metrics,
 relative energy drift below 1e-3), not from the backend's own status alone.

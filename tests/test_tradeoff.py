@@ -1,4 +1,4 @@
-"""coilbench tradeoff (issue 10): the speed/accuracy ladder, its errors, the recommendation, the PNG,
+"""coilbench tradeoff: the speed/accuracy ladder, its errors, the recommendation, the PNG,
 and the up-front refusal of bad input.
 
 End-to-end: the DER cantilever (closed form q L^4 / 8EI, second-order convergence in dl) and the whip's

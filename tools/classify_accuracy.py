@@ -1,4 +1,4 @@
-"""Per-class accuracy of the pattern classifier on generated, labelled traces (issue 7).
+"""Per-class accuracy of the pattern classifier on generated, labelled traces.
 
     nice python tools/classify_accuracy.py [--n 30] [--seeds 2026 7] [--noise 0 0.005 0.01]
 

@@ -1,4 +1,4 @@
-"""Fig. 3B on simulated runs: the four example points run with the DER and classified (issue 7).
+"""Fig. 3B on simulated runs: the four example points run with the DER and classified.
 
     nice -n 10 python tools/classify_fig3b.py [--points meander stretched alternating translated]
         [--seeds 1 2] [--dl 0.01 0.005] [--dt 0.01] [--deposited L_GB] [--skip 30] [--out runs/fig3b]

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Full-size reproductions of the coiling study with the DER backend (issue 3, list items 1, 3, 4, 5, 6).
+"""Full-size reproductions of the coiling study with the DER backend.
 
 Each case is a belt preset with overrides; results (metrics, wall time) go to OUT/results.json, traces
 to OUT/CASE.npy, and figures to OUT/*.png.

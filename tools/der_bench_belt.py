@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Belt benchmark for the DER backend (issue 3, performance): wall/CPU time, time per step against deposited
+"""Belt benchmark for the DER backend: wall/CPU time, time per step against deposited
 length, peak memory, and the speed-up against another checkout (the committed "before" version).
 
 Every measurement runs in its own subprocess (``--worker``) that imports ``solvers`` / ``coilbench`` from

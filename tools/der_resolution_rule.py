@@ -327,7 +327,7 @@ def pareto_png(rows, path: Path, budget: float = 0.02):
                         label=p if (x, y, lv) == pts[0] else None)
             ax.annotate(f"{1e3 * lv[0]:g} mm, {1e3 * lv[1]:g} ms", (x, top if fail else max(y, 1e-5)),
                         textcoords="offset points", xytext=(4, 3), fontsize=6, color=f"C{j}")
-    ax.axhline(budget, color="r", ls="--", lw=0.8, label=f"issue 3's rule: {100 * budget:g} %")
+    ax.axhline(budget, color="r", ls="--", lw=0.8, label=f"the resolution rule: {100 * budget:g} %")
     ax.axhline(top, color="0.6", ls=":", lw=0.8)
     ax.text(0.99, top * 1.1, "different pattern state (x)", fontsize=7, color="0.4", ha="right",
             transform=ax.get_yaxis_transform())

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""DER modelling shortcuts of issue 10, each as a pair (time saved, metric change), side by side in one run.
+"""DER modelling shortcuts, each as a pair (time saved, metric change), side by side in one run.
 
 Shortcuts: ``run.planar`` (y and all angles held, twist off) and ``run.quasi_static`` (inertia dropped, a
 static solve per step, so a larger numerics.dt). Cases:

@@ -1,4 +1,4 @@
-"""Benchmarks of issue 7: column stacking fps (320x240 video, per codec, and a frame stream), the share
+"""Line-scan benchmarks: column stacking fps (320x240 video, per codec, and a frame stream), the share
 of it that is decoding, classification time per trace, and MuJoCo rendering fps at 320x240 with fast
 settings (shadows, reflections, skybox off). Run with `nice`, alone on the machine if possible:
 

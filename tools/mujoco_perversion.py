@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Cross-check the perversion (a curved rod released from tension) in MuJoCo 4.x against the BVP orbit (issue 6).
+"""Cross-check the perversion (a curved rod released from tension) in MuJoCo 4.x against the BVP orbit.
 
     nice -n 10 python tools/mujoco_perversion.py [--length 40] [--dl 0.2 0.1] [--dt 0.05] [--damping 0.05]
         [--bump 1e-2] [--targets 0.8 0.6] [--n-decay 4] [--window 10] [--out runs/mujoco-perversion]

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Peers benchmark (issue 10): the hanging cantilever, measured side by side in one run.
+"""Peers benchmark: the hanging cantilever, measured side by side in one run.
 
     nice python tools/peers_cantilever.py [--accuracy 1e-2,1e-3] [--quick] [--levels 20,40,80,160]
                                           [--peers der,pyelastica,mujoco4] [--out runs/peers]

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Peers benchmark (issue 10): a clamped rod resting on a static frictionless floor, side by side in one run.
+"""Peers benchmark: a clamped rod resting on a static frictionless floor, side by side in one run.
 
     nice python tools/peers_floor.py [--quick] [--accuracy 1e-2,1e-3] [--out runs/peers]
                                      [--peers der,pyelastica,mujoco4] [--t-relax 10] [--damping 4]

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark: natural-parameter continuation of 50 perversions across the tension range (issue 5; target < 10 s).
+"""Benchmark: natural-parameter continuation of 50 perversions across the tension range.
 
     python tools/perversion_bench.py [--n-orbits 50] [--t-stop 0.05] [--repeat 1]
 

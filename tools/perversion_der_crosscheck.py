@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The perversion <-> DER cross-check (issue 5): DER equilibria against the BVP orbits, at several tensions and dl.
+"""The perversion <-> DER cross-check: DER equilibria against the BVP orbits, at several tensions and dl.
 
     nice python tools/perversion_der_crosscheck.py [--tensions 0.8,0.6,0.4] [--dl 0.2,0.1,0.05] [--length 60]
                                                    [--no-nucleation] [--out runs/perversion-der]

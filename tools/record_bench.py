@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Recording overhead and file size of a belt run (issue 8).
+"""Recording overhead and file size of a belt run.
 
     nice python tools/record_bench.py                          # belt-meander, DER, 10 s of sim time
     nice python tools/record_bench.py --backend mujoco --duration 3 --repeat 2

@@ -1,4 +1,4 @@
-"""The experiment's line-scan, imitated in OpenCV (issue 7).
+"""The experiment's line-scan, imitated in OpenCV.
 
 * :mod:`coilbench.linescan.raster` -- cheap OpenCV rasteriser of rod centrelines into top-view frames,
   belt texture / uneven lighting / noise, and frames to a video file (mp4v, MJPG, FFV1).

@@ -1,4 +1,4 @@
-"""Trace metrics and the pattern classifier (issue 7).
+"""Trace metrics and the pattern classifier.
 
 * :func:`coilbench.patterns.metrics.trace_metrics` -- dimensionless metrics of a deposited trace.
 * :func:`coilbench.patterns.classify.classify_trace` -- one of :data:`coilbench.patterns.classify.LABELS`.

@@ -54,7 +54,7 @@ RUN = [
     P("run.gravity", 9.81, "m/s^2", "gravitational acceleration (along -z)", lo=0.0, hi=1e3),
     P("run.twist", True, "-", "model twist; false removes the twist DOFs from the solve"),
     P("run.quasi_static", False, "-", "DER: drop the inertial term; each step solves static equilibrium with the "
-      "step's prescribed injector/belt constraints (issue 10 shortcut; allows a larger numerics.dt; see "
+      "step's prescribed injector/belt constraints; a shortcut that allows a larger numerics.dt (see "
       "solvers/der/NOTES.md 'Shortcuts' for when it is safe: not for meandering)"),
     P("run.quasi_static_inertia", 0.0, "-", "DER, run.quasi_static: regularisation eta, keeps eta*M*(q - q_n)/dt^2 "
       "(a fraction eta of the inertia, no velocity memory) where the static problem is singular; 0 = pure statics",

@@ -1,4 +1,4 @@
-"""Cross-check of the perversion BVP (solvers.perversion) against a DER rod (solvers.der) (issue 5).
+"""Cross-check of the perversion BVP (solvers.perversion) against a DER rod (solvers.der).
 
 Two protocols, both on a naturally curved DER rod (rest curvature kappa_n = kappa_hat along m1) of length L
 with both ends held against rotation and an axial force T e_z on the last node:
@@ -7,7 +7,7 @@ with both ends held against rotation and an axial force T e_z on the last node:
    clamped and its last edge is fixed in x, y and twist (free in z) at the orbit's end state; static Newton
    relaxes it to the DER equilibrium. The continuum solution of this problem is the orbit itself (the lab
    force is T e_z everywhere), so every difference is DER discretisation error (measured: second order in dl).
-2. :func:`make_straight` + :func:`nucleate` (nucleation by a tension ramp, as issue 5 first described it):
+2. :func:`make_straight` + :func:`nucleate` (nucleation by a tension ramp):
    the rod lies straight on the z axis with both end edges clamped on the axis, is pulled at T_start > T_c,
    and the tension is lowered linearly in time with viscous damping (implicit Euler) to the study tension,
    then held; a small lateral seed nucleates the instability; static Newton polishes the state. A fast ramp

@@ -1,4 +1,4 @@
-"""A perversion in MuJoCo 4.x: a naturally curved rod released from tension (issue 6).
+"""A perversion in MuJoCo 4.x: a naturally curved rod released from tension.
 
 The scene follows the DER cross-check of :mod:`coilbench.studies.perversion_der` (scaled units: kappa_hat = 1/m,
 EI = 1 N m^2, Gamma = GJ/EI = 0.75, so forces are in EI kappa_hat^2 = 1 N and T_c = EI kappa_hat^2 / Gamma):

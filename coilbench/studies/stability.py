@@ -1,4 +1,4 @@
-"""Stability at the extremes (issue 10): a matrix of scene points, each of which must either run
+"""Stability at the extremes: a matrix of scene points, each of which must either run
 stably with physical invariants checked, or be refused up front with a clear error.
 
 Verdicts:
@@ -77,7 +77,7 @@ def _material_point(base, backend, group, label, *, young=None, density=None, ra
 
 
 def rod_belt_points(backend: str = "der", *, full: bool = False, base: str = "belt-meander") -> list[Point]:
-    """The belt-scene extremes of issue 10. ``full`` runs the preset duration, else a short run."""
+    """The belt-scene extremes. ``full`` runs the preset duration, else a short run."""
     from ..scene import load_scene
     sc = load_scene(base)
     dur = sc["run.duration"] if full else min(2.0, sc["run.duration"])
@@ -106,7 +106,7 @@ def rod_belt_points(backend: str = "der", *, full: bool = False, base: str = "be
 
 
 def whip_points(*, full: bool = False, base: str = "whip-crack") -> list[Point]:
-    """The whip extremes of issue 10: taper to a tip area 1/20 and 1/100 of the handle's (A = 0.95, 0.99),
+    """The whip extremes: taper to a tip area 1/20 and 1/100 of the handle's (A = 0.95, 0.99),
     loop speed c near 0 and near 1 (0.01 c0, 0.99 c0; c < 1 is required), and the handle tension of
     case II from 0 to large (1e5 N, 6.6 E pi R0^2 for the leather preset). Without ``full`` the preset is
     shortened (200 segments, 5 ms) to the CI size; ``full`` runs the preset."""
@@ -127,7 +127,7 @@ def whip_points(*, full: bool = False, base: str = "whip-crack") -> list[Point]:
 
 
 def perversion_points(*, full: bool = False, base: str = "perversion") -> list[Point]:
-    """The perversion extremes of issue 10: the reported orbit at T = 1e-3 T_c, 0.5 T_c and (1 - 1e-4) T_c, for
+    """The perversion extremes: the reported orbit at T = 1e-3 T_c, 0.5 T_c and (1 - 1e-4) T_c, for
     Gamma in {2/3, 1} and A in {0.5, 1, 2}, plus the refusals.
 
     The base rod (preset 'perversion', D kappa_hat = 1) self-contacts below T_min = 0.0913 T_c (Gamma = 0.75):

@@ -161,7 +161,7 @@ class BeltParams:
     nozzle_jitter: float = 0.0
     belt_speed_after: float | None = None
     switch_time: float | None = None
-    # issue 10 shortcuts (solvers/der/quasistatic.py): quasi-static steps (inertia dropped; quasi_static_inertia
+    # shortcuts (solvers/der/quasistatic.py): quasi-static steps (inertia dropped; quasi_static_inertia
     # [-] is the stated regularisation eta) and planar mode (y and angles held; eps = 0 and perturbation = 0 only)
     quasi_static: bool = False
     quasi_static_inertia: float = 0.0

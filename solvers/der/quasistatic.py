@@ -1,4 +1,4 @@
-"""Modelling shortcuts of issue 10 for the DER: a quasi-static step and a planar mode.
+"""Modelling shortcuts for the DER: a quasi-static step and a planar mode.
 
 Quasi-static step (:func:`static_step`): the inertial term of implicit Euler is dropped and each step solves
 static equilibrium ``grad E(q) = f_ext`` with the step's prescribed constraint values (injector, belt,
