@@ -2,9 +2,10 @@
 displacement of the belt surface) and Coulomb friction on the belt.
 
 * Defaults reproduce the model without the options: two short runs (25 s, H = 30 cm) match the traces the
-  driver wrote before the options existed (commit 20fd460: checksums and last point, to 1e-12 m; one run with
-  a straight rod and the defaults, one with a curved rod, nozzle jitter and a belt-speed step, which use the
-  seeded RNG after the start). Roundoff-level changes of the Newton kernels would need these numbers refreshed.
+  driver wrote before the options existed (commit 20fd460: checksums and last point, to TOL; one run with a
+  straight rod and the defaults, one with a curved rod, nozzle jitter and a belt-speed step, which use the
+  seeded RNG after the start), and are bitwise unchanged by the vibration path at a negligible amplitude and by
+  belt.mu without Coulomb friction.
 * Vibration: the RMS and band of y_b(t); a stuck node follows the belt surface exactly; the options keep the
   start-up field of the seed (their own random stream).
 * Coulomb friction: the force law (kinetic, and static from rest); friction limits slip (fewer re-slipped stuck nodes at larger mu).
@@ -24,7 +25,11 @@ from solvers.der.params import RodMaterial
 MAT = RodMaterial(radius=1.6e-3, density=1180.0, young=1.3e6, poisson=0.5, kappa_n=0.0)
 BASE = dict(height=0.3, speed=0.02, belt_speed=0.017, dl=0.01, dt=0.01, stick_speed=1e-3, perturbation=1e-4)
 
-# (sum x, sum y, max |y|, last point) of the 25 s traces written by commit 20fd460 [m]
+# (sum x, sum y, max |y|, last point) of the 25 s traces written by commit 20fd460, before the options existed [m].
+# They matched bitwise when the options were added (5d5991c); the DER step's packed state (2df492b) moved them by
+# up to 8e-6 m (roundoff, amplified over 25 s), hence TOL. An option leaking into the default path moves them by
+# far more: the start field alone is 1e-4 m here, and friction or vibration change the trace by 1e-3 to 4e-2 m.
+TOL = 2e-5
 REF = {
     "straight": dict(mat=MAT, kw=dict(seed=1),
                      sums=(-10.733620972355782, -0.004806313095688975, 0.0004461482536895295),
@@ -41,11 +46,17 @@ def test_defaults_reproduce_the_model_without_the_options(case):
     ref = REF[case]
     p = BeltParams(**BASE, **ref["kw"])
     assert p.friction == "none" and p.belt_vibration == 0.0
-    tr = BeltSimulation(ref["mat"], p).run(25.0).trace
+    sim = BeltSimulation(ref["mat"], p)
+    tr = sim.run(25.0).trace
     assert tr.shape == (47, 2)
     got = (tr[:, 0].sum(), tr[:, 1].sum(), np.abs(tr[:, 1]).max())
-    np.testing.assert_allclose(got, ref["sums"], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(tr[-1], ref["last"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got, ref["sums"], rtol=0, atol=TOL * tr.shape[0])
+    np.testing.assert_allclose(tr[-1], ref["last"], rtol=0, atol=TOL)
+    # bitwise, against the same code: the vibration path at a negligible amplitude (1e-300 m: every y + y_b is y)
+    # and belt.mu without Coulomb friction leave the run unchanged (no draw from the seed's stream, no other effect)
+    for kw in (dict(belt_vibration=1e-300), dict(mu=3.0)):
+        other = BeltSimulation(ref["mat"], BeltParams(**BASE, **ref["kw"], **kw)).run(25.0).trace
+        np.testing.assert_array_equal(other, tr)
 
 
 def test_scene_defaults_map_to_the_options_off():

@@ -151,6 +151,7 @@ def collect(stores: list[Path]) -> list[dict]:
         rec = {"sweep": r["sweep"], "option": option_of(p), "seed": p["run.seed"], "H_bar": h, "eps": eps,
                "v": p["deploy.speed"], "vb": p["belt.speed"], "pattern": m.get("pattern"),
                "A": m.get("amplitude_bar"), "lambda": m.get("wavelength_bar"),
+               "R_loop": m.get("loop_radius_bar"),
                "A_eq4": float(amplitude_eq4(eps, h)), "lambda_eq6": float(wavelength_eq6(eps, h)),
                "cpu_s": r.get("wall_time_s"), "out_dir": r["out_dir"]}
         if r["sweep"] == "selection-fig3b":
@@ -172,12 +173,12 @@ def _err(a, b):
 def tables(recs: list[dict]) -> str:
     order = list({**OPTIONS, **FIG3B_ONLY})
     lines = ["## Fig. 3B points (H_bar 15.2, seed %d, %g L_gb deposited; state after %g L_gb)\n" % (FIG3B_SEED, DEPOSITED, SKIP),
-             "| point (paper) | option | label (label after 5 L_gb) | state (loops, straight) | A [L_gb] (Eq. 4) | lambda [L_gb] (Eq. 6) |",
-             "|---|---|---|---|---|---|"]
+             "| point (paper) | option | label (label after 5 L_gb) | state (loops, straight) | loop radius [L_gb] | A [L_gb] (Eq. 4) | lambda [L_gb] (Eq. 6) |",
+             "|---|---|---|---|---|---|---|"]
     fig = sorted((r for r in recs if r["sweep"] == "selection-fig3b"), key=lambda r: (r["point"], order.index(r["option"])))
     for r in fig:
         lines.append(f"| {r['point']} ({FIG3B[r['point']][2]}, eps {r['eps']:.2f}) | {r['option']} | {r['pattern']} ({r['label5']}) | "
-                     f"{r['state']} ({r['loops']}, {_f(r['straight'])}) | {_f(r['A'])}{_err(r['A'], r['A_eq4'])} | "
+                     f"{r['state']} ({r['loops']}, {_f(r['straight'])}) | {_f(r['R_loop'])} | {_f(r['A'])}{_err(r['A'], r['A_eq4'])} | "
                      f"{_f(r['lambda'])}{_err(r['lambda'], r['lambda_eq6'])} |")
     lines += ["", "## Meandering-range scan (v = 2 cm/s, dl = 1 cm, dt = 10 ms; %g L_gb deposited; state after %g L_gb)\n"
               % (DEPOSITED, SKIP),
