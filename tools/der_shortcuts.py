@@ -34,7 +34,7 @@ import numpy as np
 
 from coilbench.analysis import analyse
 from coilbench.backends import der as B
-from coilbench.benchmarking import runs_dir, timed, warm_numba
+from coilbench.benchmarking import markdown_table, runs_dir, timed, warm_numba
 from coilbench.scene import load_scene
 
 
@@ -66,15 +66,16 @@ def cantilever(args):
                          "tip_m": m["tip_deflection_m"], "rel_error": m["tip_deflection_rel_error"],
                          "newton": m["newton_iterations"], "positions": res.positions})
     print("\n## cantilever (best of %d; times of the solve only)" % args.repeat)
-    print("| case | mode | wall ms | CPU ms | CPU vs full | tip error vs closed form | max |x - x_full| / L |")
-    print("|---|---|---|---|---|---|---|")
+    cells = []
     for r in rows:
         full = next(f for f in rows if f["case"] == r["case"] and f["mode"] == "full")
         L = 1.0 if "1 m" in r["case"] else 0.01
         dx = float(np.max(np.abs(r["positions"] - full["positions"]))) / L
         r["max_dx_over_L_vs_full"] = dx
-        print(f"| {r['case']} | {r['mode']} | {1e3 * r['wall_s']:.1f} | {1e3 * r['cpu_s']:.1f} | "
-              f"{r['cpu_s'] / full['cpu_s']:.2f} | {100 * r['rel_error']:+.4f} % | {dx:.2e} |")
+        cells.append([r["case"], r["mode"], f"{1e3 * r['wall_s']:.1f}", f"{1e3 * r['cpu_s']:.1f}",
+                      f"{r['cpu_s'] / full['cpu_s']:.2f}", f"{100 * r['rel_error']:+.4f} %", f"{dx:.2e}"])
+    print(markdown_table(["case", "mode", "wall ms", "CPU ms", "CPU vs full", "tip error vs closed form",
+                          "max abs(x - x_full) / L"], cells), end="")
     for r in rows:
         r.pop("positions")
     return rows
@@ -120,14 +121,12 @@ def eps0(args):
     lgb = load_scene("belt-meander").derived()["Lgb_m"]
     print(f"\n## belt eps = 0, dl = 0.01, {args.duration:g} s (deposited after the initial rod: "
           f"{rows[0]['deposited_length_bar']} L_gb of trace)")
-    print("| mode | status | steps | Newton/step | wall s | CPU s | CPU vs full | contact dist / L_gb | "
-          "heel RMS vs full / L_gb | heel nodes |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
     f = rows[0]
-    for r in rows:
-        print(f"| {r['mode']} | {r['status']} | {r['steps']} | {r['newton_per_step']:.2f} | {r['wall_s']:.1f} | "
-              f"{r['cpu_s']:.1f} | {r['cpu_s'] / f['cpu_s']:.3f} | {r['contact_dist_m'] / lgb:.3f} | "
-              f"{r['heel_rms_m'] / lgb:.2e} | {r['heel_nodes']} |")
+    print(markdown_table(["mode", "status", "steps", "Newton/step", "wall s", "CPU s", "CPU vs full",
+                          "contact dist / L_gb", "heel RMS vs full / L_gb", "heel nodes"],
+                         [[r["mode"], r["status"], r["steps"], f"{r['newton_per_step']:.2f}", f"{r['wall_s']:.1f}",
+                           f"{r['cpu_s']:.1f}", f"{r['cpu_s'] / f['cpu_s']:.3f}", f"{r['contact_dist_m'] / lgb:.3f}",
+                           f"{r['heel_rms_m'] / lgb:.2e}", r["heel_nodes"]] for r in rows]), end="")
     return rows
 
 
@@ -149,17 +148,16 @@ def meander(args):
                      "wavelength_bar": m["wavelength_bar"], "deposited_length_bar": m["deposited_length_bar"]})
         print(f"  {name}: {res.status.value} {res.message[:160]} wall {wall:.1f} s", flush=True)
     print(f"\n## belt-meander eps = 0.13, dl = 0.01, {args.duration:g} s")
-    print("| mode | status | steps | Newton/step | wall s | CPU s | CPU vs full | pattern | deposited / L_gb | "
-          "A / L_gb | lambda / L_gb |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
     f = rows[0]
 
     def g(v):
         return "-" if v is None else f"{v:.3f}"
-    for r in rows:
-        print(f"| {r['mode']} | {r['status']} | {r['steps']} | {r['newton_per_step']:.2f} | {r['wall_s']:.1f} | "
-              f"{r['cpu_s']:.1f} | {r['cpu_s'] / f['cpu_s']:.3f} | {r['pattern']} | {g(r['deposited_length_bar'])} | "
-              f"{g(r['amplitude_bar'])} | {g(r['wavelength_bar'])} |")
+    print(markdown_table(["mode", "status", "steps", "Newton/step", "wall s", "CPU s", "CPU vs full", "pattern",
+                          "deposited / L_gb", "A / L_gb", "lambda / L_gb"],
+                         [[r["mode"], r["status"], r["steps"], f"{r['newton_per_step']:.2f}", f"{r['wall_s']:.1f}",
+                           f"{r['cpu_s']:.1f}", f"{r['cpu_s'] / f['cpu_s']:.3f}", r["pattern"],
+                           g(r["deposited_length_bar"]), g(r["amplitude_bar"]), g(r["wavelength_bar"])]
+                          for r in rows]), end="")
     _plot_traces(traces, Path(args.out).with_name("der_shortcuts_meander.png"))
     return rows
 
