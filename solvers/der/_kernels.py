@@ -658,8 +658,10 @@ NONFINITE_UPDATE = 3
 STAGNATED = 4
 MAX_ITER = 5
 LINE_SEARCH_STEPS = 12
-DYNAMIC_CHORD_RATIO = 1e4  # implicit Euler: the first update from the predictor takes the residual from
-# ~1e5 tol to 1e2-1e4 tol (measured on belt-meander), so the second reuses the first Newton matrix
+DYNAMIC_CHORD_RATIO = 1e6  # implicit Euler: the first update from the predictor takes the residual from ~1e5
+# tol to 1e2-1e4 tol (measured on belt-meander), and the later ones reuse the first Newton matrix. On belt-meander
+# (measured per step, side by side): 1e4: 2.39 updates; 1e6: 2.67 updates, 15-25 % less time in the Newton solve
+# (one Hessian and one factorisation per step); always reusing it: 3.02 updates, slower again.
 HESSIAN_FIRST_RATIO = 1e3  # an iterate whose predecessor's residual was above this times tol gets its Hessian
 # with its gradient (it is unlikely to be accepted); otherwise the gradient first, the Hessian only if needed
 
