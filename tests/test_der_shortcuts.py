@@ -87,8 +87,10 @@ def test_quasi_static_cantilever_backend_matches_closed_form():
     """run.quasi_static on the cantilever preset: tip within 0.05 % of q L^4/8EI (the full solve gives -0.021 %)
     and equal to the full solve to 1e-9 relative."""
     full = B.run_cantilever(load_scene("cantilever"))
-    qs = B.run_cantilever(load_scene("cantilever", {"run.quasi_static": True}))
-    assert abs(qs.metrics["tip_deflection_rel_error"]) < 5e-4
+    sc = load_scene("cantilever", {"run.quasi_static": True})
+    qs = B.run_cantilever(sc)
+    from coilbench.analysis import cantilever_analysis
+    assert abs(cantilever_analysis(sc, qs.metrics["tip_deflection_m"])["tip_deflection_rel_error"]) < 5e-4
     assert qs.metrics["tip_deflection_m"] == pytest.approx(full.metrics["tip_deflection_m"], rel=1e-9)
 
 

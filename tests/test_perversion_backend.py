@@ -30,7 +30,7 @@ def test_presets_load_and_T_c():
     ({"perversion.A": 0.0}, r"perversion.A: must be a finite number in \(0, 1000\] \[-\], got 0.0"),
     ({"perversion.A": -2.0}, r"perversion.A: must be .* got -2.0"),
     ({"perversion.tension": 5.0}, r"perversion.tension: must be in \(0, T_c\) = \(0, 2.12712\) \[N\] .* got 5.0"),
-    ({"perversion.tension": -1.0}, r"perversion.tension: must be a finite number in \(0, 1e\+12\] \[N\], got -1.0"),
+    ({"perversion.tension": -1.0}, r"perversion.tension: must be a finite number in \(0, 1000000000000\] \[N\], got -1.0"),
     ({"perversion.tension_fraction": 1.0}, r"perversion.tension_fraction: must be a finite number in \(0, 1\)"),
     ({"perversion.tension_fraction": 0.05}, r"perversion.tension_fraction: must be above the self-contact limit "
                                             r"T_min = 0.0912\d* T_c"),
