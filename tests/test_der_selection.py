@@ -143,13 +143,17 @@ def test_friction_limits_slip():
 
 @pytest.mark.parametrize("kw, name", [
     (dict(friction="viscous"), "friction"), (dict(mu=-0.1), "mu"), (dict(belt_vibration=-1e-4), "belt_vibration"),
-    (dict(belt_vibration_band=(2.0, 1.0)), "belt_vibration_band f_hi"),
-    (dict(belt_vibration_band=(1.0, 30.0)), "belt_vibration_band f_hi"),
+    (dict(belt_vibration=1e-4, belt_vibration_band=(2.0, 1.0)), "belt_vibration_band f_hi"),
+    (dict(belt_vibration=1e-4, belt_vibration_band=(1.0, 30.0)), "belt_vibration_band f_hi"),
     (dict(belt_vibration_modes=0), "belt_vibration_modes"), (dict(friction="coulomb", planar=True), "friction"),
 ])
 def test_bad_values_refused(kw, name):
     with pytest.raises(DERParameterError, match=f"^{name}:"):
         BeltParams(**BASE, **kw)
+
+
+def test_the_band_is_only_checked_with_a_vibration():
+    assert BeltParams(**{**BASE, "dt": 0.05}).belt_vibration_band == (0.5, 10.0)  # 1 / (4 dt) = 5 Hz < 10 Hz
 
 
 def test_scene_refusals_are_one_line_config_errors():

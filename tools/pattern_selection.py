@@ -267,7 +267,7 @@ def figures(recs: list[dict], fig_dir: Path) -> list[Path]:
                     transform=ax.transAxes, fontsize=6, va="center")
         axes[-1, 0].set_xlabel("x_belt / L_gb (y range -4..4 L_gb per strip; | marks %g L_gb of trace)" % SKIP, fontsize=7)
         fig.suptitle(f"Scan at H_bar {h:g}: red straight + loops, blue wiggle, green mixed", fontsize=9)
-        fig.tight_layout(rect=(0, 0, 0.88, 1))
+        fig.tight_layout(rect=(0, 0, 0.88, 0.99))
         out.append(_save(fig, fig_dir / f"selection_scan_h{h:g}_traces.png"))
         plt.close(fig)
     if scan:

@@ -49,9 +49,11 @@ STATE_KIND = "solvers.der.belt.BeltSimulation"
 STATE_PREFIX = "der_belt."
 # BeltSimulation attributes carried by the saved state, and those rebuilt from (material, params) instead
 _STATE_SCALARS = ("t", "steps", "n_inj", "deposited", "n_active_max", "n_dropped", "dropped_length",
-                  "newton_iterations", "corrector_steps", "n_frozen_unstuck")
+                  "newton_iterations", "corrector_steps", "n_frozen_unstuck", "n_slips")
+# scalars a state saved before they existed lacks, with the value such a state stands for
+_STATE_DEFAULTS = {"n_slips": 0}
 _STATE_OTHER = ("rod", "state", "stuck_x", "trace", "belt_offset", "switches", "_rng")
-_REBUILT = ("mat", "p", "lgb", "env", "settings")
+_REBUILT = ("mat", "p", "lgb", "env", "settings", "_vib")
 _MATERIAL_FIELDS = ("radius", "density", "young", "poisson", "kappa_n")
 # parameters a continued run must share with the saved one (the rod and the injector geometry)
 _STATE_MUST_MATCH = ("dl", "height", "twist")
@@ -137,8 +139,8 @@ class BeltParams:
     reaction exceeds mu times its normal reaction (or that the rod pulls up) slips again.
     belt_vibration [m] (>= 0, default 0): RMS of a lateral (y) displacement y_b(t) of the belt surface, the
     persistent perturbation belt vibration gives an experiment: band-limited noise over belt_vibration_band
-    = (f_lo, f_hi) [Hz] (0 < f_lo < f_hi <= 1 / (4 dt)) as belt_vibration_modes [-] seeded sines
-    (:func:`belt_vibration_modes`). Stuck nodes follow the belt surface; slip speeds and the trace are taken
+    = (f_lo, f_hi) [Hz] (0 < f_lo < f_hi <= 1 / (4 dt), checked when belt_vibration > 0) as
+    belt_vibration_modes [-] seeded sines (:func:`belt_vibration_modes`). Stuck nodes follow the belt surface; slip speeds and the trace are taken
     relative to it (trace y = y - y_b(t) at deposition).
     """
     height: float
@@ -203,8 +205,9 @@ class BeltParams:
         band = tuple(self.belt_vibration_band)
         if len(band) != 2:
             raise DERParameterError(f"belt_vibration_band: must be (f_lo, f_hi) [Hz], got {self.belt_vibration_band!r}")
-        check_number("belt_vibration_band f_lo", band[0], "Hz", lo=0.0, lo_open=True)
-        check_number("belt_vibration_band f_hi", band[1], "Hz", lo=band[0], lo_open=True, hi=0.25 / self.dt)
+        if self.belt_vibration > 0:  # the band is only used (and bounded by the step) with a vibration
+            check_number("belt_vibration_band f_lo", band[0], "Hz", lo=0.0, lo_open=True)
+            check_number("belt_vibration_band f_hi", band[1], "Hz", lo=band[0], lo_open=True, hi=0.25 / self.dt)
         if not isinstance(self.belt_vibration_modes, int) or self.belt_vibration_modes < 1:
             raise DERParameterError(f"belt_vibration_modes: must be an integer in [1, inf) [-], "
                                     f"got {self.belt_vibration_modes!r}")
@@ -214,7 +217,8 @@ class BeltParams:
 def _belt_constraints(state, x, theta, l_rest, n_inj, inj_dz, belt_dx, belt_dy, r0, frozen_s, fixed, value):
     """The constraints of one belt step into fixed, value (n_dofs,): the last n_inj nodes move down by inj_dz [m]
     and their edges but the last have theta = 0 (the injector); nodes in state 1 have z = r0 [m]; nodes in
-    state 2 (stuck) move by belt_dx [m] along x and belt_dy [m] along y (the belt surface's lateral vibration); edges whose start is more than frozen_s [m] of rest arclength
+    state 2 (stuck) move by belt_dx [m] along x and belt_dy [m] along y (the belt surface's lateral vibration);
+    edges whose start is more than frozen_s [m] of rest arclength
     behind the last stuck node keep their angle."""
     n = x.shape[0]
     for i in range(n - n_inj, n):
@@ -704,7 +708,7 @@ class BeltSimulation:
         xs = np.asarray(state[STATE_PREFIX + "stuck_x"]).reshape(-1, 3)
         sim.stuck_x = {int(i): np.array(x, dtype=float) for i, x in zip(nodes, xs)}
         for k in _STATE_SCALARS:
-            setattr(sim, k, meta[k])
+            setattr(sim, k, meta[k] if k in meta or k not in _STATE_DEFAULTS else _STATE_DEFAULTS[k])
         sim.switches = [tuple(s) for s in meta["switches"]]
         sim.belt_offset = meta["belt_travel"] - sim.p.belt_speed * sim.t
         sim._rng.bit_generator.state = meta["rng"]
