@@ -51,9 +51,9 @@ def test_belt_short_run_writes_trace_series_and_metrics(tmp_path):
     assert s["steps"] == 400
 
 
-def test_belt_coulomb_friction_is_refused_by_der(tmp_path):
-    sc = load_scene("belt-meander", {"belt.friction": "coulomb"})
-    with pytest.raises(ConfigError, match=r"belt.friction: must be 'none' for --backend der"):
+def test_belt_coulomb_friction_with_a_faster_belt_is_refused_by_der(tmp_path):
+    sc = load_scene("belt-meander", {"belt.friction": "coulomb", "belt.speed": 0.03})
+    with pytest.raises(ConfigError, match=r"belt.speed: must be <= deploy.speed = 0.023 \[m/s\] for --backend der"):
         from coilbench.backends import der
         der.run(sc, tmp_path)
 

@@ -135,10 +135,24 @@ def test_friction_limits_slip():
     assert slippery.n_slips > 0
     assert grippy.n_slips < slippery.n_slips
     assert res_lo.series["n_slips"][-1] == slippery.n_slips
-    # every node still stuck satisfies Coulomb's static bound at the end
+    # every node still stuck within alpha L_gb of the contact point (the others are held) satisfies Coulomb's
+    # static bound at the end
+    from solvers.der.belt import _deposit_scan
+    _, _, k = _deposit_scan(grippy.state, grippy.rod.l_rest, grippy.p.alpha * grippy.lgb)
     st = np.flatnonzero(grippy.state == 2)
+    st = st[st > k + 1]
+    assert st.size > 0
     tang, normal = grippy._belt_reactions(st)
     assert np.all(np.hypot(tang[:, 0], tang[:, 1]) <= 2.0 * np.maximum(normal, 0) + 1e-15)
+
+
+def test_the_deposited_rod_stays_attached_with_friction():
+    """Static coiling (vb = 0) with Coulomb friction: consecutive trace points stay one segment apart (the rod that
+    left the model and the first nodes of the model stay joined: nodes behind alpha L_gb are held)."""
+    p = BeltParams(**{**BASE, "belt_speed": 0.0}, seed=1, friction="coulomb", mu=0.5)
+    tr = BeltSimulation(MAT, p).run(30.0).trace
+    seg = np.hypot(*np.diff(tr, axis=0).T)
+    assert tr.shape[0] > 20 and seg.max() < 1.01 * p.dl
 
 
 @pytest.mark.parametrize("kw, name", [

@@ -135,8 +135,8 @@ class BeltParams:
     friction 'none' (default: frictionless sliding, then sticking for good below stick_speed) or 'coulomb':
     a node sliding on the belt feels the Coulomb force of :func:`coulomb_belt_force` with
     coefficient mu [-] (>= 0) against its slip (an explicit load, from the start of each step); it sticks when
-    its own slip speed is below stick_speed (no material-order rule), and a stuck node whose tangential
-    reaction exceeds mu times its normal reaction (or that the rod pulls up) slips again.
+    its own slip speed is below stick_speed (no material-order rule), and a stuck node within alpha L_gb of the
+    contact point whose tangential reaction exceeds mu times its normal reaction (or that the rod pulls up) slips.
     belt_vibration [m] (>= 0, default 0): RMS of a lateral (y) displacement y_b(t) of the belt surface, the
     persistent perturbation belt vibration gives an experiment: band-limited noise over belt_vibration_band
     = (f_lo, f_hi) [Hz] (0 < f_lo < f_hi <= 1 / (4 dt), checked when belt_vibration > 0) as
@@ -493,8 +493,8 @@ class BeltSimulation:
 
     def _update_contacts_coulomb(self):
         """friction 'coulomb': stick each sliding node whose slip speed is below stick_speed, then let every
-        stuck node in the model whose tangential reaction exceeds mu N (or whose normal reaction N is
-        negative) slip again (it stays on the belt, z-constrained), and free the sliding nodes the rod pulls
+        stuck node within alpha L_gb of the contact point whose tangential reaction exceeds mu N (or whose normal
+        reaction N is negative) slip again (it stays on the belt, z-constrained), and free the sliding nodes the rod pulls
         off the belt."""
         rod, p = self.rod, self.p
         zc = np.flatnonzero(self.state == 1)
@@ -502,7 +502,11 @@ class BeltSimulation:
             slip = self._slip_velocity(zc)
             for i in zc[np.hypot(slip[:, 0], slip[:, 1]) < p.stick_speed]:
                 self._stick(int(i))
+        # only stuck nodes within alpha L_gb of the contact point may slip: those behind it are held like the
+        # frozen-twist zone, so that the first nodes of the model (where the rod that left it is attached) stay put
+        _, _, k = _deposit_scan(self.state, rod.l_rest, p.alpha * self.lgb)
         st = np.flatnonzero(self.state == 2)
+        st = st[st > k + 1]
         if st.size:
             tang, normal = self._belt_reactions(st)
             slips = st[np.hypot(tang[:, 0], tang[:, 1]) > p.mu * np.maximum(normal, 0.0)]
