@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ._mujoco import edge, save
+
 SCENE_KINDS = ("belt", "cantilever")
 
 
@@ -24,17 +26,7 @@ def available() -> str | None:
     return None
 
 
-def check(scene) -> None:
-    """Refusals before any work (:func:`coilbench.mujoco.settings.check_scene`)."""
-    from ..mujoco.settings import check_scene
-    check_scene(scene, "mujoco-cable")
-
-
-def settings(scene):
-    """The scene resolved once for MuJoCo (:func:`coilbench.mujoco.settings.derive_settings`)."""
-    check(scene)
-    from ..mujoco.settings import derive_settings
-    return derive_settings(scene)
+check, settings = edge("mujoco-cable")
 
 
 def model_xml(scene) -> str:
@@ -44,8 +36,7 @@ def model_xml(scene) -> str:
 
 def save_model(scene, path) -> Path:
     """Write the generated MJCF of ``scene`` to ``path`` (the CLI's --save-model)."""
-    from ..mujoco.build import write_model
-    return write_model(model_xml(scene), path)
+    return save(model_xml(scene), path)
 
 
 def run(scene, out_dir, *, recorder=None, progress=None):

@@ -205,6 +205,19 @@ def _option(root: ET.Element, s: MujocoSettings) -> None:
 SINK_VERTICES = 2
 
 
+def _belt_template(s):
+    """The belt template with the settings' options, the belt's surface velocity and friction: (root, worldbody,
+    belt geom, friction text)."""
+    root = _load_template("belt")
+    _option(root, s)
+    wb = root.find("worldbody")
+    fric = f"{_fmt(s.friction)} {_fmt(s.torsional_friction)} {_fmt(s.rolling_friction)}"
+    belt = wb.find("geom[@name='belt']")
+    belt.set("surfacevel", f"{_fmt(s.belt_speed)} 0 0 0 0 0")
+    belt.set("friction", fric)
+    return root, wb, belt, fric
+
+
 def belt_model_xml(s: MujocoSettings, layout: RodLayout | None = None, *, sink: bool = False
                    ) -> tuple[str, RodLayout]:
     """The belt scene's MJCF text and rod layout (nozzle equalities are added at run time as data): the whole
@@ -214,13 +227,7 @@ def belt_model_xml(s: MujocoSettings, layout: RodLayout | None = None, *, sink: 
     rod's first edge: ``connect`` equalities 'sink_0', 'sink_1' on vertices 0 and 1 and a joint equality
     'sink_twist' on the first edge's twist, with the nozzle clamp's stiffness (a clamp moving with the belt)."""
     layout = layout or belt_layout(s)
-    root = _load_template("belt")
-    _option(root, s)
-    wb = root.find("worldbody")
-    fric = f"{_fmt(s.friction)} {_fmt(s.torsional_friction)} {_fmt(s.rolling_friction)}"
-    belt = wb.find("geom[@name='belt']")
-    belt.set("surfacevel", f"{_fmt(s.belt_speed)} 0 0 0 0 0")
-    belt.set("friction", fric)
+    root, wb, belt, fric = _belt_template(s)
     half = max(2.0, 1.5 * (s.belt_speed * s.duration + s.height))
     belt.set("size", f"{_fmt(half)} {_fmt(half)} 0.01")
     wb.find("site[@name='nozzle']").set("pos", f"0 0 {_fmt(s.height)}")
@@ -279,13 +286,7 @@ def lying_rod_xml(s: MujocoSettings, *, direction: str, length: float) -> str:
     pts[:, 0 if direction == "x" else 1] = dl * np.arange(n) - 0.5 * dl * (n - 1)
     pts[:, 2] = s.radius
     layout = RodLayout(rest_points=pts, start_points=pts, dl=dl, i_nozzle=-1)
-    root = _load_template("belt")
-    _option(root, s)
-    wb = root.find("worldbody")
-    fric = f"{_fmt(s.friction)} {_fmt(s.torsional_friction)} {_fmt(s.rolling_friction)}"
-    belt = wb.find("geom[@name='belt']")
-    belt.set("surfacevel", f"{_fmt(s.belt_speed)} 0 0 0 0 0")
-    belt.set("friction", fric)
+    root, wb, _, fric = _belt_template(s)
     fc = wb.find("flexcomp")
     _rod_common(fc, s, layout)
     c = fc.find("contact")
