@@ -81,6 +81,18 @@ def belt_background(view: BeltView, n_cols: int) -> np.ndarray:
     return bg
 
 
+def _camera(frame, light, view, rng) -> np.ndarray:
+    """What the camera records of an ideal frame (float32): the lighting, the lens blur and the sensor noise of
+    ``view``, quantised to uint8."""
+    import cv2
+    frame = frame * light
+    if view.blur > 0:
+        frame = cv2.GaussianBlur(frame, (0, 0), view.blur)
+    if view.noise > 0:
+        frame = frame + rng.normal(0, view.noise, frame.shape).astype(np.float32)
+    return np.clip(frame, 0, 255).astype(np.uint8)
+
+
 def trace_frames(trace_xy: np.ndarray, *, view: BeltView, belt_speed: float, fps: float,
                  column: int | None = None, x_offset: float = 0.0) -> Iterator[np.ndarray]:
     """Frames of a deposited trace carried by the belt past the camera.
@@ -117,12 +129,7 @@ def trace_frames(trace_xy: np.ndarray, *, view: BeltView, belt_speed: float, fps
         M = np.float32([[1, 0, x0], [0, 1, 0]])
         frame = cv2.warpAffine(strip, M, (view.width, view.height), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                                borderMode=cv2.BORDER_CONSTANT, borderValue=view.belt_level)
-        frame = frame * light
-        if view.blur > 0:
-            frame = cv2.GaussianBlur(frame, (0, 0), view.blur)
-        if view.noise > 0:
-            frame = frame + rng.normal(0, view.noise, frame.shape).astype(np.float32)
-        yield np.clip(frame, 0, 255).astype(np.uint8)
+        yield _camera(frame, light, view, rng)
 
 
 def state_frames(states, *, view: BeltView, belt_speed: float, fps: float, x_centre: float = 0.0,
@@ -153,12 +160,7 @@ def state_frames(states, *, view: BeltView, belt_speed: float, fps: float, x_cen
                                borderMode=cv2.BORDER_REFLECT)
         pts = np.column_stack([view.width / 2 + (x[:, 0] - x_centre) * ppm, view.height / 2 - (x[:, 1] - y_centre) * ppm])
         draw_polyline(frame, pts, width_px=view.rod_width_px, level=view.rod_level)
-        frame = frame * light
-        if view.blur > 0:
-            frame = cv2.GaussianBlur(frame, (0, 0), view.blur)
-        if view.noise > 0:
-            frame = frame + rng.normal(0, view.noise, frame.shape).astype(np.float32)
-        yield np.clip(frame, 0, 255).astype(np.uint8)
+        yield _camera(frame, light, view, rng)
 
 
 def write_video(frames, path: Path, *, fps: float, codec: str = "FFV1") -> int:
