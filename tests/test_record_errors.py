@@ -22,13 +22,18 @@ def good(tmp_path):
     return path
 
 
-def test_foreign_application_is_refused(tmp_path):
-    path = tmp_path / "other.rrd"
-    s = rr.RecordingStream("someone_else")
+def _other_recording(path, application_id):
+    """A valid rerun recording written by another application (or by coilbench without its documents)."""
+    s = rr.RecordingStream(application_id)
     s.save(str(path))
     s.log("/points", rr.Points3D([[0, 0, 0]]))
     s.flush()
     s.disconnect()
+    return path
+
+
+def test_foreign_application_is_refused(tmp_path):
+    path = _other_recording(tmp_path / "other.rrd", "someone_else")
     with pytest.raises(ConfigError, match=r"not a coilbench recording \(application id 'someone_else'"):
         read_recording(path)
     with pytest.raises(ConfigError, match="not a coilbench recording"):
@@ -36,12 +41,7 @@ def test_foreign_application_is_refused(tmp_path):
 
 
 def test_coilbench_app_without_metadata_is_refused(tmp_path):
-    path = tmp_path / "nometa.rrd"
-    s = rr.RecordingStream("coilbench")
-    s.save(str(path))
-    s.log("/points", rr.Points3D([[0, 0, 0]]))
-    s.flush()
-    s.disconnect()
+    path = _other_recording(tmp_path / "nometa.rrd", "coilbench")
     with pytest.raises(ConfigError, match="no /coilbench/meta document"):
         read_recording(path)
 

@@ -302,6 +302,15 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path):
         assert st.counts()["g"]["pending"] == 2 and not st.is_locked()
 
 
+def _complete_rows(text, tmp_path, name):
+    """Run the sweep spec ``text`` in-process into a new store; it must complete and pass the store's check."""
+    rep = run_sweep(parse_spec(text), tmp_path / "s.sqlite", workers=0, quiet=True)
+    assert rep.status.value == "complete", rep.message
+    with ResultStore(tmp_path / "s.sqlite") as st:
+        assert st.check() == []
+        return st.rows(name)
+
+
 def test_a_real_backend_der_cantilever_sweep(tmp_path):
     """The same machinery on the DER: a 2-point sweep of the cantilever scene (tip sag against q L^4/8EI)."""
     from coilbench.backends import BACKENDS, load_backend
@@ -309,11 +318,7 @@ def test_a_real_backend_der_cantilever_sweep(tmp_path):
     assert "der" in BACKENDS
     text = ('[sweep]\nname = "d"\nscene = "cantilever"\nbackend = "der"\n'
             '[grid]\n"rod.length" = [0.005, 0.01]\n')
-    rep = run_sweep(parse_spec(text), tmp_path / "s.sqlite", workers=0, quiet=True)
-    assert rep.status.value == "complete", rep.message
-    with ResultStore(tmp_path / "s.sqlite") as st:
-        rows = st.rows("d")
-        assert st.check() == []
+    rows = _complete_rows(text, tmp_path, "d")
     for r in rows:
         m = r["metrics"]
         assert m["tip_deflection_m"] == pytest.approx(m["tip_deflection_theory_m"], rel=0.01)
@@ -370,11 +375,7 @@ def test_a_tiny_der_belt_sweep_end_to_end(tmp_path):
     load_backend("der", "belt")
     text = ('[sweep]\nname = "b"\nscene = "belt-meander"\nbackend = "der"\n'
             '[set]\n"run.duration" = 3.0\n[grid]\neps = [0.13, 0.5]\n')
-    rep = run_sweep(parse_spec(text), tmp_path / "s.sqlite", workers=0, quiet=True)
-    assert rep.status.value == "complete", rep.message
-    with ResultStore(tmp_path / "s.sqlite") as st:
-        rows = st.rows("b")
-        assert st.check() == []
+    rows = _complete_rows(text, tmp_path, "b")
     for r in rows:
         v = r["params"]["deploy.speed"]
         assert r["sim_time_s"] == pytest.approx(3.0, rel=1e-6)
