@@ -33,17 +33,9 @@ def test_linescan_of_a_der_run_recovers_its_trace(tmp_path):
     centred = tr - [0.0, 0.5 * (tr[:, 1].max() + tr[:, 1].min())]
     st = stack_columns(trace_frames(centred, view=view, belt_speed=vb, fps=fps), view.width // 2)
     ex = extract_trace(st, Calibration(px_per_m=ppm, belt_speed=vb, fps=fps), rod_width_px=view.rod_width_px)
-    from scipy.spatial import cKDTree
+    from trace_alignment import align
     # distances to the solver's polyline (nodes dl = 2.5 mm apart), resampled every 0.1 mm
-    sl = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(centred, axis=0).T))])
-    si = np.arange(0.0, sl[-1], 1e-4)
-    dense = np.column_stack([np.interp(si, sl, centred[:, 0]), np.interp(si, sl, centred[:, 1])])
-    tree = cKDTree(dense)
-    ext = ex.trace + (centred.max(0) + centred.min(0)) / 2 - (ex.trace.max(0) + ex.trace.min(0)) / 2
-    for _ in range(3):
-        _, i = tree.query(ext)
-        ext -= np.median(ext - dense[i], axis=0)
-    d, _ = tree.query(ext)
+    ext, d = align(ex.trace, centred)
     assert np.median(d) < 0.5 / ppm and d.max() < 3.5 / ppm
     m, m0 = trace_metrics(ext, lgb, steady_from=0.0), trace_metrics(centred, lgb, steady_from=0.0)
     assert m0["loop_count"] >= 2

@@ -17,13 +17,6 @@ from coilbench.patterns.synthetic import trochoid_trace  # noqa: E402
 LGB = 0.033
 
 
-def _dense(xy, step=1e-4):
-    """The polyline resampled every ``step`` [m], so that point-to-curve distances are not vertex-biased."""
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-    si = np.arange(0.0, s[-1], step)
-    return np.column_stack([np.interp(si, s, xy[:, 0]), np.interp(si, s, xy[:, 1])])
-
-
 def _can_render() -> str | None:
     try:
         m = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom type='plane' size='1 1 .1'/></worldbody></mujoco>")
@@ -55,13 +48,7 @@ def test_mujoco_rendered_loops_recovered():
     assert m["loop_radius_bar"] == pytest.approx(m0["loop_radius_bar"], rel=0.05)
     # shape up to a translation: the extractor's origin is a convention (x = 0 at frame 0, y = 0 at the
     # middle row, which is half a pixel off MuJoCo's optical axis, as is the kept column 8 of 16)
-    from scipy.spatial import cKDTree
-    dense = _dense(tr)
-    tree = cKDTree(dense)
-    ext = ex.trace + (tr.max(0) + tr.min(0)) / 2 - (ex.trace.max(0) + ex.trace.min(0)) / 2
-    for _ in range(3):
-        _, i = tree.query(ext)
-        ext -= np.median(ext - dense[i], axis=0)
-    d, _ = tree.query(ext)
+    from trace_alignment import align
+    ext, d = align(ex.trace, tr)
     assert np.median(d) < 0.5 / ppm and d.max() < 3.0 / ppm
     assert np.hypot(*(ext[0] - tr[0])) < 3.0 / ppm  # the same end comes first (deposition order)

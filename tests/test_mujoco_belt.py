@@ -86,16 +86,23 @@ def test_fed_length_matches_v_t_within_one_segment_and_nozzle_error():
     assert sim.max_strain() < sc["mujoco.max_stretch"]
 
 
-def test_free_curved_rod_relaxes_to_rest_curvature():
-    kappa, dl, n = 20.0, 2.5e-3, 30
-    rest = arc_points(n, dl, kappa)
+def _free_rod_started_straight(rest, n, dl, *, damping):
+    """A free MuJoCo rod (the belt presets' material) with rest shape ``rest`` (n, 3) [m], posed straight along z:
+    (model, data, RodIndex)."""
     m = mujoco.MjModel.from_xml_string(free_rod_xml(rest, radius=1.6e-3, density=1180.0, young=1.3e6,
-                                                    poisson=0.5, timestep=2e-3, damping=0.01))
+                                                    poisson=0.5, timestep=2e-3, damping=damping))
     d = mujoco.MjData(m)
     idx = RodIndex(m)
     straight = np.zeros((n, 3))
     straight[:, 2] = dl * np.arange(n)
     idx.set_start_pose(d, straight)
+    return m, d, idx
+
+
+def test_free_curved_rod_relaxes_to_rest_curvature():
+    kappa, dl, n = 20.0, 2.5e-3, 30
+    rest = arc_points(n, dl, kappa)
+    m, d, idx = _free_rod_started_straight(rest, n, dl, damping=0.01)
     mujoco.mj_forward(m, d)
     assert np.max(np.linalg.norm(curvature_vectors(idx.positions(d)), axis=1)) < 1e-6   # starts straight
     mujoco.mj_step(m, d, 2000)
@@ -394,13 +401,7 @@ def test_heel_twist_readout_is_zero_for_a_twist_free_3d_rod():
     dl, n, R, c = 2.5e-3, 40, 0.02, 0.006
     s = dl / math.hypot(R, c) * np.arange(n)
     rest = np.stack([R * np.cos(s) - R, R * np.sin(s), c * s], axis=1)
-    m = mujoco.MjModel.from_xml_string(free_rod_xml(rest, radius=1.6e-3, density=1180.0, young=1.3e6,
-                                                    poisson=0.5, timestep=2e-3, damping=0.02))
-    d = mujoco.MjData(m)
-    idx = RodIndex(m)
-    straight = np.zeros((n, 3))
-    straight[:, 2] = dl * np.arange(n)
-    idx.set_start_pose(d, straight)
+    m, d, idx = _free_rod_started_straight(rest, n, dl, damping=0.02)
     mujoco.mj_step(m, d, 2000)
     theta_part = float(np.sum(np.diff(idx.twist(d))))
     ref_part = float(np.sum(idx.reference_twist(d)))
