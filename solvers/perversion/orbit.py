@@ -166,6 +166,14 @@ def half_length(h: Helix, options: BVPOptions) -> float:
     return options.S_factor / slowest_rate(h)
 
 
+def _end_helix(T, kappa, p):
+    """The helix at the orbit's ends, from exactly one of the tension T [E I1/L^2] or the curvature kappa [1/L]."""
+    if (T is None) == (kappa is None):
+        raise PerversionInputError("T, kappa: give exactly one of T [E I1/L^2] or kappa [1/L], got "
+                                   f"T={T!r}, kappa={kappa!r}")
+    return helix_from_tension(T, p) if T is not None else helix_from_kappa(kappa, p)
+
+
 def solve_bvp_orbit(p: RodParams, *, T: float | None = None, kappa: float | None = None,
                     guess: PerversionOrbit | None = None, options: BVPOptions | None = None,
                     node_cap: int | None = None) -> PerversionOrbit:
@@ -181,10 +189,7 @@ def solve_bvp_orbit(p: RodParams, *, T: float | None = None, kappa: float | None
     options.max_nodes.
     """
     options = options or BVPOptions()
-    if (T is None) == (kappa is None):
-        raise PerversionInputError("T, kappa: give exactly one of T [E I1/L^2] or kappa [1/L], got "
-                                   f"T={T!r}, kappa={kappa!r}")
-    h = helix_from_tension(T, p) if T is not None else helix_from_kappa(kappa, p)
+    h = _end_helix(T, kappa, p)
     lin = linearise(h.X_minus, p)
     if lin.n_unstable != 2 or lin.n_stable != 2:
         return _fail(h, "bvp", OrbitStatus.REJECTED,
@@ -445,10 +450,7 @@ def shoot_orbit(p: RodParams, *, T: float | None = None, kappa: float | None = N
     per half. Status NOT_CONVERGED if no acceptable angle is found.
     """
     opt = options or ShootingOptions()
-    if (T is None) == (kappa is None):
-        raise PerversionInputError("T, kappa: give exactly one of T [E I1/L^2] or kappa [1/L], got "
-                                   f"T={T!r}, kappa={kappa!r}")
-    h = helix_from_tension(T, p) if T is not None else helix_from_kappa(kappa, p)
+    h = _end_helix(T, kappa, p)
     lin = linearise(h.X_plus, p)
     B = lin.unstable_basis
     rho = slowest_rate(h)
