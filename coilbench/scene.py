@@ -16,6 +16,7 @@ from typing import Any
 from solvers import scales
 
 from .schema import KIND_SECTIONS, ConfigError, keys_for_kind, unknown_key_error
+from .schema.base import check_table
 
 SCENE_META_KEYS = ("name", "kind", "description", "backend")
 
@@ -154,12 +155,7 @@ def load_scene(spec: str, overrides: dict[str, Any] | None = None) -> Scene:
 
 
 def build_scene(tables: dict, overrides: dict[str, Any], *, source: str, name: str) -> Scene:
-    meta = tables.get("scene", {})
-    if not isinstance(meta, dict):
-        raise ConfigError(f"{source}: [scene] must be a table")
-    for k in meta:
-        if k not in SCENE_META_KEYS:
-            raise ConfigError(f"{source}: unknown key 'scene.{k}' (allowed: {', '.join(SCENE_META_KEYS)})")
+    meta = check_table(tables.get("scene", {}), SCENE_META_KEYS, table_name="scene", source=source)
     kind = meta.get("kind")
     if kind not in KIND_SECTIONS:
         raise ConfigError(f"{source}: scene.kind must be one of {', '.join(KIND_SECTIONS)}, got {kind!r}")

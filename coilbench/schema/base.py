@@ -109,6 +109,17 @@ def P(key, default, unit, doc, **kw) -> Param:
     return Param(key=key, default=default, unit=unit, doc=doc, **kw)
 
 
+def check_table(table: Any, allowed, *, table_name: str, source: str, missing: str | None = None) -> dict:
+    """A TOML table whose keys are all in ``allowed``: ConfigError "SOURCE: unknown key 'TABLE.KEY' (allowed: ...)"
+    otherwise, or ``missing`` (the message) when it is not a table."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"{source}: {missing or f'[{table_name}] must be a table'}")
+    for k in table:
+        if k not in allowed:
+            raise ConfigError(f"{source}: unknown key '{table_name}.{k}' (allowed: {', '.join(allowed)})")
+    return table
+
+
 def check_positive(name: str, value: Any, unit: str) -> float:
     """A finite number > 0, or ConfigError in the standard message shape (for non-scene arguments)."""
     try:

@@ -60,6 +60,7 @@ from typing import Any, Mapping
 from solvers import scales
 
 from ..schema import ConfigError
+from ..schema.base import check_table
 
 MODES = ("grid", "list", "hysteresis")
 LGB_VIA = {"young": "rod.young", "density": "rod.density", "radius": "rod.radius"}
@@ -196,12 +197,8 @@ def parse_spec(text: str, *, source: str = "<string>", base_dir: Path | None = N
     for k in doc:
         if k not in allowed_tables:
             raise ConfigError(f"{source}: unknown table '[{k}]' (allowed: {', '.join(sorted(allowed_tables))})")
-    sw = doc.get("sweep")
-    if not isinstance(sw, dict):
-        raise ConfigError(f"{source}: a sweep spec needs a [sweep] table with name and scene")
-    for k in sw:
-        if k not in SWEEP_KEYS:
-            raise ConfigError(f"{source}: unknown key 'sweep.{k}' (allowed: {', '.join(SWEEP_KEYS)})")
+    sw = check_table(doc.get("sweep"), SWEEP_KEYS, table_name="sweep", source=source,
+                     missing="a sweep spec needs a [sweep] table with name and scene")
     name = sw.get("name")
     if not isinstance(name, str) or not name or any(c in name for c in "/\\ "):
         raise ConfigError(f"sweep.name: must be a non-empty string without spaces or slashes, got {name!r}")
