@@ -48,6 +48,16 @@ from solvers.closed_forms import amplitude_eq4, coil_radius_eq3, f_eps, waveleng
 LGB_PRESET = scales.gravito_bending_length(1.6e-3, 1.3e6, 1180.0)  # [m] L_gb of the presets' rod
 
 
+def _finish(fig, ax, path, xlabel, ylabel, title, *, legend_size=7, dpi=90):
+    """Label the panel, add its legend, lay out and save the figure."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=legend_size)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+
+
 def eq3_coil_radius_bar(kappa_n_bar: float) -> float:
     """R_C / L_gb of Eq. 3 (c = 0.5) at one kappa_n_bar."""
     return float(coil_radius_eq3(kappa_n_bar)[0])
@@ -249,12 +259,8 @@ def plot_static(dirs, out: Path):
         x = 1 / kb if kb > 0 else 12.0
         ax.errorbar([x], [r["R_C_bar"]], yerr=[[r["R_C_bar"] - r["R_C_range"][0]], [r["R_C_range"][1] - r["R_C_bar"]]],
                     fmt="o", capsize=3, label=f"DER {r['case']} (dl = L_gb/{1 / r['dl_bar']:.1f})")
-    ax.set_xlabel("R_n / L_gb  (kappa_n = 0 plotted at 12)")
-    ax.set_ylabel("R_C / L_gb (1/mean|curvature|; bars 5-95 %)")
-    ax.set_title("Fig. 2C, H_bar = 15: DER vs Eq. 3", fontsize=9)
-    ax.legend(fontsize=6)
-    fig.tight_layout()
-    fig.savefig(out / "fig2c_radius_mean_curvature.png", dpi=90)
+    _finish(fig, ax, out / "fig2c_radius_mean_curvature.png", "R_n / L_gb  (kappa_n = 0 plotted at 12)",
+            "R_C / L_gb (1/mean|curvature|; bars 5-95 %)", "Fig. 2C, H_bar = 15: DER vs Eq. 3", legend_size=6)
     fig, axes = plt.subplots(len(cases), 3, figsize=(12, 2.6 * len(cases)), squeeze=False)
     for ax, (n, rec, c, tr, ser) in zip(axes, cases):
         ax[0].plot(tr[:, 0], tr[:, 1], lw=0.5)
@@ -667,12 +673,8 @@ def tau_plot(out: Path, floor_bar: float = 2e-3):
             axis.set_major_formatter(ScalarFormatter())
         ax2.set_xticks(list(ee))
         ax2.set_yticks([t for t in (2, 3, 4, 5, 6, 7, 8, 10, 12, 15, 20) if 0.7 * tt.min() <= t <= 1.4 * tt.max()])
-    ax2.set_xlabel("eps before the switch")
-    ax2.set_ylabel("tau / L_gb")
-    ax2.set_title("Fig. 4E: decay length against eps", fontsize=9)
-    ax2.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "fig4e_tau.png", dpi=90)
+    _finish(fig, ax2, out / "fig4e_tau.png", "eps before the switch", "tau / L_gb", "Fig. 4E: decay length against eps",
+            legend_size=7)
     print(f"figure: {out / 'fig4e_tau.png'}")
     return res
 

@@ -45,6 +45,18 @@ from coilbench.studies.perversion_der import (CrossCheckParams, Status, bvp_orbi
 QUANTITIES = ("kappa_mat", "tau_mat", "kappa_fit", "tau_fit")
 
 
+def _centreline_panel(fig, where, xb, label_b, x, label_x, title):
+    """A 3-D panel at subplot position ``where`` with the BVP centreline ``xb`` (n, 3) [m] under the DER's ``x``."""
+    ax = fig.add_subplot(*where, projection="3d")
+    ax.plot(xb[:, 0], xb[:, 1], xb[:, 2], "k-", lw=3, alpha=0.35, label=label_b)
+    ax.plot(x[:, 0], x[:, 1], x[:, 2], "C3-", lw=1, label=label_x)
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    return ax
+
+
 def _floats(text: str) -> list[float]:
     return [float(v) for v in text.split(",") if v.strip()]
 
@@ -148,16 +160,11 @@ def figures(keep, tensions, dls, out: Path):
             continue
         exp, c = keep[(f, fine)]
         orbit = keep[(f, "orbit")]
-        ax = fig.add_subplot(1, len(tensions), i + 1, projection="3d")
         x = exp.rod.x
         cl = reconstruct_centreline(orbit, s_max=0.5 * exp.params.length, n=4001)
         xb = cl.x - cl.x[0] + x[0]
-        ax.plot(xb[:, 0], xb[:, 1], xb[:, 2], "k-", lw=3, alpha=0.35, label="BVP")
-        ax.plot(x[:, 0], x[:, 1], x[:, 2], "C3-", lw=1, label=f"DER dl = {fine:g} m")
-        ax.set_title(f"T = {f:g} T_c\nRMS (|s|<=10 m) = {c.rms_centreline:.1e} m", fontsize=9)
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_zlabel("z [m]")
+        ax = _centreline_panel(fig, (1, len(tensions), i + 1), xb, "BVP", x, f"DER dl = {fine:g} m",
+                               f"T = {f:g} T_c\nRMS (|s|<=10 m) = {c.rms_centreline:.1e} m")
         lim = np.ptp(x[:, 2]) / 2
         mid = x.mean(0)
         ax.set_xlim(mid[0] - lim / 4, mid[0] + lim / 4)
@@ -417,13 +424,9 @@ def nucleation_figures(out: Path, snaps, nkeep, tensions, dls, length):
         d = np.sign(np.linalg.det(U @ Vt))
         Rm = U @ np.diag([1.0, 1.0, d]) @ Vt
         xa = (xb - Pm) @ Rm + Qm
-        ax = fig.add_subplot(1, len(present), i + 1, projection="3d")
-        ax.plot(xa[:, 0], xa[:, 1], xa[:, 2], "k-", lw=3, alpha=0.35, label="BVP (aligned on |s-s_c|<=10 m)")
-        ax.plot(x[:, 0], x[:, 1], x[:, 2], "C3-", lw=1, label=f"DER nucleated, dl = {dl:g} m")
-        ax.set_title(f"T = {f:g} T_c\nRMS (|s-s_c|<=10 m) = {c.rms_centreline:.1e} m", fontsize=9)
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_zlabel("z [m]")
+        ax = _centreline_panel(fig, (1, len(present), i + 1), xa, "BVP (aligned on |s-s_c|<=10 m)", x,
+                               f"DER nucleated, dl = {dl:g} m",
+                               f"T = {f:g} T_c\nRMS (|s-s_c|<=10 m) = {c.rms_centreline:.1e} m")
         rxy = 1.3 * float(np.max(np.hypot(x[:, 0], x[:, 1])))
         ax.set_xlim(-rxy, rxy)
         ax.set_ylim(-rxy, rxy)
