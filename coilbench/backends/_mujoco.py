@@ -4,6 +4,19 @@ from __future__ import annotations
 from pathlib import Path
 
 
+def version_refusal(*, major4: bool, install: str, wrong: str) -> str | None:
+    """None if the installed MuJoCo's major version suits the backend (4.x when ``major4``, else 3.x); otherwise
+    why not: ``install`` says how to install it, ``wrong`` (formatted with the installed version ``v``) what to use
+    instead."""
+    from ..mujoco import mujoco_version
+    v = mujoco_version()
+    if v is None:
+        return f"MuJoCo is not installed ({install})"
+    if (int(v.split(".")[0]) >= 4) != major4:
+        return wrong.format(v=v)
+    return None
+
+
 def edge(backend: str):
     """``check(scene)`` (the refusals before any work, :func:`coilbench.mujoco.settings.check_scene`) and
     ``settings(scene)`` (the scene resolved once into a frozen :class:`coilbench.mujoco.settings.MujocoSettings`)

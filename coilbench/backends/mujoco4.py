@@ -10,20 +10,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._mujoco import edge, save
+from ._mujoco import edge, save, version_refusal
 
 SCENE_KINDS = ("belt", "cantilever")
 
 
 def available() -> str | None:
-    from ..mujoco import mujoco_version
-    v = mujoco_version()
-    if v is None:
-        return "MuJoCo is not installed (pip install 'coilbench[mujoco]')"
-    if int(v.split(".")[0]) < 4:
-        return (f"backend 'mujoco' needs MuJoCo 4.x (1D flexcomp rods); the installed MuJoCo is {v}: use "
-                "--backend mujoco-cable with MuJoCo 3.x")
-    return None
+    return version_refusal(major4=True, install="pip install 'coilbench[mujoco]'",
+                           wrong="backend 'mujoco' needs MuJoCo 4.x (1D flexcomp rods); the installed MuJoCo is {v}: "
+                                 "use --backend mujoco-cable with MuJoCo 3.x")
 
 
 check, settings = edge("mujoco")

@@ -9,21 +9,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._mujoco import edge, save
+from ._mujoco import edge, save, version_refusal
 
 SCENE_KINDS = ("belt", "cantilever")
 
 
 def available() -> str | None:
-    from ..mujoco import mujoco_version
-    v = mujoco_version()
-    if v is None:
-        return "MuJoCo is not installed (pip install mujoco==3.17.0)"
-    if int(v.split(".")[0]) >= 4:
-        return (f"backend 'mujoco-cable' needs MuJoCo 3.x (composite cable + cable plugin, removed in 4.0); the "
-                f"installed MuJoCo is {v}: use --backend mujoco, or the second environment .venv-cable "
-                "(mujoco==3.17.0)")
-    return None
+    return version_refusal(major4=False, install="pip install mujoco==3.17.0",
+                           wrong="backend 'mujoco-cable' needs MuJoCo 3.x (composite cable + cable plugin, removed in "
+                                 "4.0); the installed MuJoCo is {v}: use --backend mujoco, or the second environment "
+                                 ".venv-cable (mujoco==3.17.0)")
 
 
 check, settings = edge("mujoco-cable")
