@@ -511,34 +511,32 @@ def track_ridge(strength: np.ndarray, start: np.ndarray, direction: np.ndarray, 
         vis = _profile(visited, q, nrm, offs) > 0.5
         prof = np.where((raw > level) & ~vis, raw - level, 0.0)
         if float(prof.max()) <= 0:
-            if coast_visited and vis[i0] and n_coast < max_coast:   # inside a traced stroke: coast across it
-                n_coast += 1
+            # nothing untraced ahead: coast across a traced stroke, else count a gap
+            coast = coast_visited and vis[i0] and n_coast < max_coast
+            if not coast:
+                gap += 1
+                if gap > max_gap:
+                    break
                 p, t = q, tp
-                out.append(p.copy())
-                coasted.append(True)
-                power.append(float(raw[i0]))
                 continue
-            gap += 1
-            if gap > max_gap:
-                break
-            p, t = q, tp
-            continue
-        gap = 0
-        # the bump (contiguous run above 30 % of the peak) nearest the prediction
-        above = prof > 0.3 * prof.max()
-        idx = np.flatnonzero(above)
-        j = idx[np.argmin(np.abs(idx - i0))]
-        lo = j
-        while lo > 0 and above[lo - 1]:
-            lo -= 1
-        hi = j
-        while hi < len(offs) - 1 and above[hi + 1]:
-            hi += 1
-        width = (hi - lo + 1) * (offs[1] - offs[0])
-        # coast where the bump is wide (a crossing) or touches a traced stroke (masking would bias it)
-        touches = bool(vis[max(lo - 3, 0):hi + 4].any()) or bool(vis[i0])
-        if (coast_width is not None and width > coast_width and n_coast < max_coast) or \
-                (coast_visited and touches and n_coast < max_coast):
+        else:
+            gap = 0
+            # the bump (contiguous run above 30 % of the peak) nearest the prediction
+            above = prof > 0.3 * prof.max()
+            idx = np.flatnonzero(above)
+            j = idx[np.argmin(np.abs(idx - i0))]
+            lo = j
+            while lo > 0 and above[lo - 1]:
+                lo -= 1
+            hi = j
+            while hi < len(offs) - 1 and above[hi + 1]:
+                hi += 1
+            width = (hi - lo + 1) * (offs[1] - offs[0])
+            # coast where the bump is wide (a crossing) or touches a traced stroke (masking would bias it)
+            touches = bool(vis[max(lo - 3, 0):hi + 4].any()) or bool(vis[i0])
+            coast = ((coast_width is not None and width > coast_width and n_coast < max_coast)
+                     or (coast_visited and touches and n_coast < max_coast))
+        if coast:
             n_coast += 1
             p, t = q, tp
             out.append(p.copy())
