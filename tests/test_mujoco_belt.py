@@ -320,8 +320,8 @@ def test_removing_the_deposited_rod_leaves_the_heel_unchanged():
 
 def test_initial_perturbation_is_the_ders_field():
     """MuJoCo starts from the DER's symmetry-breaking field: same seeded shape (3 sine modes in x and y, tip
-    to nozzle) and the same amplitude run.perturbation. (It used to be a 0.1 mm tip tilt, 20 times smaller
-    than the DER's 2 mm, which delayed the lateral instability; measured with `git show 367781f:tools/mujoco_belt_diagnose.py`.)"""
+    to nozzle) and the same amplitude run.perturbation: a tip tilt 20 times smaller than the DER's field delays the
+    lateral instability (measured with `git show 367781f:tools/mujoco_belt_diagnose.py`)."""
     from coilbench.backends.der import belt_params
     from coilbench.mujoco.build import belt_layout
     from solvers.der.belt import BeltSimulation
@@ -440,7 +440,7 @@ def _startup_strain(settings, n_steps):
 
 @pytest.mark.parametrize("case", ["curved rest, straight start", "short rod, perturbed start"])
 def test_start_transient_keeps_the_edges_inextensible(case):
-    """issue 10, points kappa_n_bar = 2 and H_bar = 2 of the stability matrix at the preset's dl = 5 mm: the
+    """The stability matrix's points kappa_n_bar = 2 and H_bar = 2 at the preset's dl = 5 mm: the
     start pose is out of bending equilibrium at the segment scale. With the derived start-up substeps the
     edges stay within 1 % over the start-up (and the held rod, read between steps, on its path); the control
     without them stretches an edge by several % in the first step (11.2 % and 2.8 % measured)."""

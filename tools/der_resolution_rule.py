@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 3's resolution rule for the DER belt presets: "the default should be the cheapest resolution whose
+"""The resolution rule for the DER belt presets: "the default should be the cheapest resolution whose
 metrics are within 2 % of a run at twice the resolution".
 
 For each candidate level (dl, dt) the comparison is with (dl/2, dt/2). Each preset is run at the levels

@@ -1,4 +1,4 @@
-"""Pattern selection (issue 20): the DER belt with and without the candidate physics, at the four Fig. 3B
+"""Pattern selection: the DER belt with and without the candidate physics, at the four Fig. 3B
 points and on a reduced scan of the meandering range.
 
     python tools/pattern_selection.py spec      # (re)write coilbench/sweeps/selection-*.toml
@@ -75,7 +75,7 @@ def _duration(h_bar: float, v: float) -> float:
 
 
 def write_specs() -> list[Path]:
-    head = ("# Written by tools/pattern_selection.py spec (issue 20: what selects the belt pattern). Each option is a\n"
+    head = ("# Written by tools/pattern_selection.py spec (what selects the belt pattern). Each option is a\n"
             "# set of DER belt scene keys (tools/pattern_selection.py OPTIONS); run.duration lays %g L_gb besides\n"
             "# the initial rod. Resumable: coilbench sweep SPEC --store STORE (tools/pattern_selection.py's docstring)\n"
             % DEPOSITED)
