@@ -18,8 +18,9 @@ def test_static_coiling_radius_of_a_straight_rod_is_two_lgb():
     lgb = sc.derived()["Lgb_m"]
     sc = sc.with_overrides({**over, "run.duration": (25 * lgb + sc["deploy.height"]) / sc["deploy.speed"]})
     res = run_belt(sc)
-    m = res.metrics
     assert res.status.value == "ok", res.message
+    from coilbench.analysis import trace_analysis
+    m = trace_analysis(res.trace, lgb)   # what the runner's analysis step reports
     assert m["pattern"] == "static coiling"
     assert m["coil_radius_bar"] == pytest.approx(2.0, rel=0.10)
     assert m["inversions"] == 0
