@@ -36,7 +36,7 @@ def _cmd_scenes(args) -> int:
 
 def _cmd_run(args) -> int:
     from .backends import check_backend
-    from .paths import check_out_dir, check_out_file
+    from .paths import check_out_dir, check_out_file, check_record_path
     from .runner import default_out_dir, run_scene
     from .scene import load_scene, parse_set
     scene = load_scene(args.scene, parse_set(args.set))
@@ -45,7 +45,7 @@ def _cmd_run(args) -> int:
     out = check_out_dir(args.out if args.out else default_out_dir(scene.name, backend), "--out")
     record = record_options = None
     if args.record is not None:
-        record = check_out_file(args.record if args.record != "" else out / "recording.rrd", "--record", suffix=".rrd")
+        record = check_record_path(args.record if args.record != "" else out / "recording.rrd")
         from .rerun_sink import RecordOptions
         record_options = RecordOptions.from_spec(args.record_options)
     elif args.record_options is not None:

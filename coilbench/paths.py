@@ -19,7 +19,7 @@ from typing import Iterator
 
 from .schema import ConfigError
 
-__all__ = ["check_out_dir", "check_out_file", "atomic_write", "write_text", "write_json", "save_npz",
+__all__ = ["check_out_dir", "check_out_file", "check_record_path", "atomic_write", "write_text", "write_json", "save_npz",
            "save_figure", "remove_stale"]
 
 
@@ -81,6 +81,13 @@ def check_out_file(path, option: str, *, suffix: str | None = None) -> Path:
     if not _writable_dir(base):
         raise ConfigError(f"{option}: must be {what} [path], got {str(path)!r} ({str(base)!r} is not writable)")
     return p
+
+
+def check_record_path(path, option: str = "--record") -> Path:
+    """The recording file ``path`` as a Path, if a ``.rrd`` file can be written there (created or replaced);
+    else ConfigError naming ``option``: a path without the .rrd suffix, an existing folder, a folder part that
+    is a file, or a place that is not writable. Call it before any work."""
+    return check_out_file(path, option, suffix=".rrd")
 
 
 @contextlib.contextmanager

@@ -77,14 +77,6 @@ class NullRecorder:
         pass
 
 
-def check_record_path(path, option: str = "--record") -> Path:
-    """The recording file ``path`` as a Path, if a ``.rrd`` file can be written there (created or replaced);
-    else ConfigError naming ``option``: a path without the .rrd suffix, an existing folder, a folder part that
-    is a file, or a place that is not writable. Call it before any work."""
-    from .paths import check_out_file
-    return check_out_file(path, option, suffix=".rrd")
-
-
 def make_recorder(path: Path, *, scene, backend: str, stride: int = 10, options=None):
     """The rerun sink writing ``path`` (a .rrd file).
 

@@ -309,7 +309,7 @@ class RerunRecorder:
     """Sink writing a ``.rrd`` file; see :mod:`coilbench.record` for the interface.
 
     path: the ``.rrd`` file to write (its folder is created); checked with
-    :func:`coilbench.record.check_record_path`. scene: the :class:`coilbench.scene.Scene`
+    :func:`coilbench.paths.check_record_path`. scene: the :class:`coilbench.scene.Scene`
     (its TOML is stored as a static document). backend: backend name. options: :class:`RecordOptions`.
     """
 
@@ -324,7 +324,7 @@ class RerunRecorder:
         except ImportError as exc:
             raise ConfigError(f"--record needs rerun-sdk (pip install 'coilbench[record]'): {exc}") from None
         self._rr = rr
-        from .record import check_record_path
+        from .paths import check_record_path
         self.path = check_record_path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.options = options

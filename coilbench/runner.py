@@ -97,12 +97,12 @@ def run_scene(scene, backend: str | None, out_dir, *, record=None, record_option
     """
     from .analysis import analyse
     from .backends import load_backend
-    from .paths import check_out_dir, check_out_file
+    from .paths import check_out_dir, check_record_path
     from .result import write_outputs
     backend = backend or scene.backend
     out_dir = check_out_dir(out_dir, "--out")
     if record is not None:
-        record = check_out_file(record, "--record", suffix=".rrd")
+        record = check_record_path(record)
     mod = load_backend(backend, scene.kind)
     if hasattr(mod, "check"):
         mod.check(scene)  # backend-specific refusals, before any work

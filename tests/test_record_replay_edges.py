@@ -16,7 +16,7 @@ import pytest
 pytest.importorskip("rerun")
 
 from coilbench.cli import main  # noqa: E402
-from coilbench.record import check_record_path  # noqa: E402
+from coilbench.paths import check_record_path  # noqa: E402
 from coilbench.replay import IncompleteRecordingError, read_recording  # noqa: E402
 from coilbench.rerun_sink import RecordOptions, RerunRecorder  # noqa: E402
 from coilbench.schema import ConfigError  # noqa: E402
