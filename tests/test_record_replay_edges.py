@@ -210,9 +210,12 @@ def _listening_addresses(port: int) -> set[str]:
 
 
 def _start_web(rrd: Path, web: int, grpc: int, env=None, extra=()) -> subprocess.Popen:
+    # SIGINT's default disposition in the child: a test run started in the background by a non-interactive shell
+    # inherits SIGINT ignored, and Python then installs no KeyboardInterrupt handler
     return subprocess.Popen([sys.executable, "-m", "coilbench", "replay", str(rrd), "--web", "--web-port", str(web),
                              "--grpc-port", str(grpc), *extra], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+                            stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _wait_for_url(proc: subprocess.Popen, timeout: float = 40.0) -> str:
