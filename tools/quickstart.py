@@ -85,11 +85,12 @@ def main(argv: list[str]) -> int:
         out = ROOT / "runs" / "quickstart"
         cmd = [str(py), "-m", "coilbench", "crosscheck", "belt-meander", "--out", str(out)]
         return subprocess.run(cmd, cwd=ROOT, env=env).returncode
-    # test: the main suite (with the browser test), then the MuJoCo 3.x cable tests in their own environment
-    ensure_browser(py)
-    rc = subprocess.run([str(py), "-m", "pytest", "-m", "not cable", "-q"], cwd=ROOT, env=env).returncode
+    # test: the main suite (with the browser test), then the MuJoCo 3.x cable tests in their own environment; the
+    # cable environment is made first, because the main suite's three-backend cross-check runs mujoco-cable in it
     cable_venv = Path(os.environ.get("COILBENCH_CABLE_VENV", ROOT / ".venv-cable"))
     cpy = ensure_venv(cable_venv, "test", (CABLE_MUJOCO,))
+    ensure_browser(py)
+    rc = subprocess.run([str(py), "-m", "pytest", "-m", "not cable", "-q"], cwd=ROOT, env=env).returncode
     rc2 = subprocess.run([str(cpy), "-m", "pytest", "-m", "cable", "-q"], cwd=ROOT, env=env).returncode
     if rc2 == 5:  # no cable test collected: the second environment tested nothing
         print("[quickstart] error: no 'cable' test was collected in the MuJoCo 3.x environment", flush=True)
