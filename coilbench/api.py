@@ -68,16 +68,9 @@ def crosscheck(scene, *, backends, set: Mapping[str, Any] | None = None, out=Non
     compare them. Returns a :class:`coilbench.compare.CrossCheck` with ``.comparisons`` (name, unit, values,
     rel_diff, tolerance, passed), ``.runs``, ``.passed`` and ``.files`` (``report_md``, ``report_json``,
     figures). out: the report folder; None writes into a new temporary folder (kept)."""
-    from .backends import check_backend
-    from .compare import crosscheck as _crosscheck
+    from .compare import backend_list, crosscheck as _crosscheck
     sc = _scene(scene, set)
-    names = [b.strip() for b in (backends.split(",") if isinstance(backends, str) else backends) if b.strip()]
-    if not names:
-        raise ConfigError(f"backends: must name at least one backend, got {backends!r}")
-    if len(set_ := {*names}) != len(names):
-        raise ConfigError(f"backends: each backend at most once, got {backends!r}")
-    for b in names:
-        check_backend(b, sc.kind)
+    names = backend_list(backends, sc.kind, "backends")
     return _crosscheck(sc, names, _out(out, "crosscheck"), quiet=quiet)
 
 

@@ -79,6 +79,21 @@ class BackendRun:
 
 # ---------------------------------------------------------------------------- running
 
+def backend_list(backends, scene_kind: str, option: str = "--backends") -> list[str]:
+    """The backends to compare, from a list or a comma-separated text: at least one, each at most once, each able
+    to run ``scene_kind``; ConfigError naming ``option`` otherwise (before any work)."""
+    from .backends import check_backend
+    from .schema import ConfigError
+    names = [b.strip() for b in (backends.split(",") if isinstance(backends, str) else backends) if b.strip()]
+    if not names:
+        raise ConfigError(f"{option}: must name at least one backend, got {backends!r}")
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{option}: each backend at most once, got {backends!r}")
+    for b in names:
+        check_backend(b, scene_kind)
+    return names
+
+
 def run_backends(scene, backends: list[str], out: Path, *, quiet: bool = False) -> list[BackendRun]:
     """Run ``scene`` on each backend into ``out/BACKEND``. A backend that cannot run in this environment but has
     an environment of its own (mujoco-cable: MuJoCo 3.x in ``.venv-cable``, :func:`coilbench.benchmarking.

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import enum
+import io
 import json
 import platform
 from dataclasses import dataclass, field
@@ -83,7 +84,7 @@ def write_outputs(out_dir: Path, *, scene, backend: str, result: RunResult, wall
     Each file is written atomically, summary.json last. Files of an earlier run in the same folder that this run
     does not rewrite (the ones its summary.json lists, and the standard outputs) are removed, so the folder never
     mixes two runs."""
-    from .paths import remove_stale, save_npz, write_json
+    from .paths import remove_stale, save_npz, write_json, write_text
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     old_files = [str(out_dir / f) for f in RUN_FILES]
@@ -100,8 +101,6 @@ def write_outputs(out_dir: Path, *, scene, backend: str, result: RunResult, wall
         arrays.update(result.extra.get("final_state", {}))  # a backend's full state (e.g. DER belt: der_belt.*)
         files["final_state"] = str(save_npz(out_dir / "final_state.npz", **arrays))
     if result.trace is not None:
-        import io
-        from .paths import write_text
         tr = np.asarray(result.trace, dtype=float).reshape(-1, 2)
         buf = io.StringIO()
         np.savetxt(buf, tr, delimiter=",", header="x_m,y_m", comments="", fmt="%.9e")

@@ -27,17 +27,10 @@ def register(sub) -> None:
 
 
 def _cmd(args) -> int:
-    from ..backends import check_backend
+    from ..compare import backend_list
     from ..scene import load_scene, parse_set
-    from ..schema import ConfigError
     scene = load_scene(args.scene, parse_set(args.set))
-    backends = [b.strip() for b in args.backends.split(",") if b.strip()]
-    if not backends:
-        raise ConfigError(f"--backends: must name at least one backend, got {args.backends!r}")
-    if len(set(backends)) != len(backends):
-        raise ConfigError(f"--backends: each backend at most once, got {args.backends!r}")
-    for b in backends:
-        check_backend(b, scene.kind)
+    backends = backend_list(args.backends, scene.kind)
     from ..paths import check_out_dir
     out = check_out_dir(args.out if args.out else Path("runs") / f"crosscheck-{scene.name}", "--out")
     from ..compare import crosscheck
