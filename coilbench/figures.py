@@ -158,10 +158,50 @@ def _boundary_line(ax, b, vmax: float, ls: str, tag: str = "") -> None:
             ha="right", va="bottom", color="0.2", backgroundcolor=(1, 1, 1, 0.7))
 
 
+# scene keys that vary between the runs of one (v, vb) phase sweep: the two speeds, the duration (a hysteresis
+# run injects a fixed arclength, so run.duration = lgb_per_run / v) and the state a chained run starts from
+_PHASE_SWEEP_KEYS = ("deploy.speed", "belt.speed", "run.duration", "run.initial_state")
+
+
+def phase_sweep_runs(rows) -> tuple[list[dict], list[str]]:
+    """The runs of one (v, vb) phase sweep among ``rows`` (a store may hold other sweeps) and notes naming what
+    was left out. Kept: straight rods with a pattern; the runs of hysteresis chains when there are any (a run
+    started from scratch follows another protocol than a branch); of one configuration (every scene parameter
+    but those of _PHASE_SWEEP_KEYS), the one with the most runs."""
+    import json
+    cand = [r for r in rows if r["params"].get("deploy.speed") is not None
+            and not r["derived"].get("kappa_n_bar") and _metric(r, "pattern")]  # straight rods
+    notes = []
+    chained = [r for r in cand if r.get("direction") in ("up", "down")]
+    if chained and len(chained) < len(cand):
+        other = sorted({r.get("sweep", "?") for r in cand if r.get("direction") not in ("up", "down")})
+        notes.append(f"left out {len(cand) - len(chained)} runs not on a hysteresis branch (sweeps: {', '.join(other)})")
+        cand = chained
+
+    def config(r):
+        return json.dumps({k: v for k, v in r["params"].items() if k not in _PHASE_SWEEP_KEYS}, sort_keys=True,
+                          default=str)
+    groups = defaultdict(list)
+    for r in cand:
+        groups[config(r)].append(r)
+    if len(groups) <= 1:
+        return cand, notes
+    best_key = max(groups, key=lambda k: len(groups[k]))
+    best = groups[best_key][0]["params"]
+    for k, g in groups.items():
+        if k == best_key:
+            continue
+        p = g[0]["params"]
+        diff = sorted(n for n in set(p) | set(best) if n not in _PHASE_SWEEP_KEYS and p.get(n) != best.get(n))
+        notes.append(f"left out {len(g)} runs of another configuration (sweeps: "
+                     f"{', '.join(sorted({r.get('sweep', '?') for r in g}))}; "
+                     + ", ".join(f"{n} = {p.get(n)!r} vs {best.get(n)!r}" for n in diff[:4]) + ")")
+    return groups[best_key], notes
+
+
 def fig_phase_v_vb(rows, path) -> FigureResult:
     res = FigureResult("phase-v-vb", path, 0)
-    pts = [r for r in rows if r["params"].get("deploy.speed") is not None and _metric(r, "pattern")
-           and not r["derived"].get("kappa_n_bar")]  # straight rods
+    pts, res.notes = phase_sweep_runs(rows)
     fig, ax = plt.subplots(figsize=(6.4, 5.2))
     vmax = 5.0
     if pts:

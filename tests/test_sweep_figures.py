@@ -285,3 +285,26 @@ def test_phase_diagram_reports_each_hysteresis_branch_and_speed(tmp_path):
     # pooled over both branches the two states coexist (alternating loops down to eps 0.45 going up,
     # meandering up to 0.55 going down), which the pooled boundary flags
     assert res.numbers["eps boundary meandering | alternating loops"] == "0.5000 ± 0.0500 (multistable overlap)"
+
+
+def test_phase_diagram_draws_only_the_phase_sweep_of_a_mixed_store(store, tmp_path):
+    # the store also holds grid sweeps of straight rods at v = 2 cm/s (kappa, onset): they are not on a branch
+    res = figures.draw("phase-v-vb", store, tmp_path / "p.png")
+    assert res.n_runs == 3 * 41
+    assert any(n.startswith("left out") and "not on a hysteresis branch" in n and "kappa" in n and "onset" in n
+               for n in res.notes), res.notes
+    assert res.numbers == figures.draw("phase-v-vb", store, tmp_path / "q.png", sweep="hyst").numbers
+
+
+def test_phase_diagram_keeps_one_configuration():
+    up = [("alternating loops", 0.425), ("meandering", 0.0)]
+    rows = _hyst_rows(up, up)
+    for r in rows:
+        r["params"]["deploy.height"] = 0.5
+    other = _hyst_rows([("static coiling", 0.0)], [("static coiling", 0.0)], speeds=(0.03,))
+    for r in other:
+        r["params"]["deploy.height"] = 1.0
+        r["sweep"] = "tall"
+    pts, notes = figures.phase_sweep_runs(rows + other)
+    assert len(pts) == len(rows) and all(r["params"]["deploy.height"] == 0.5 for r in pts)
+    assert notes == [f"left out {len(other)} runs of another configuration (sweeps: tall; deploy.height = 1.0 vs 0.5)"]
