@@ -6,7 +6,7 @@
 
 It orchestrates only: the runs are the packaged sweep specs (coilbench/sweeps/), run by ``coilbench sweep`` into
 the stores below; the figures are ``coilbench figure`` (coilbench.figures.draw, coilbench.fits). Two specs are
-derived from packaged ones and written into SPEC_DIR: ``phase-v-vb-v2`` (phase-v-vb's hysteresis protocol at the
+derived from packaged ones and written into SPEC_DIR: ``phase-v-vb-2cm`` (phase-v-vb's hysteresis protocol at the
 third speed V3, so that Fig. 3A has both branches at three speeds) and ``static-coil-h15`` (static-coil's grid at
 H_bar = 15 only: Fig. 2C is at H_bar = 15; the H_bar 30 and 60 runs serve Fig. 2D). With --extra the runs get
 these scene keys too (a model option) and go to stores of their own (suffix from the keys).
@@ -25,7 +25,9 @@ import json
 import math
 import subprocess
 import sys
+import time
 import tomllib
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -49,7 +51,7 @@ FIGS = {
     "2C": (["static-coil-h15"], "coil-radius"),
     "5": (["curvature-onset"], "curvature"),
     "4F": (["onset-h-wide", str(CONT_SPEC)], "onset-lgb-h"),
-    "3A": (["phase-v-vb-v2", "phase-v-vb"], "phase-v-vb"),   # the new speed first (a partial run holds it)
+    "3A": (["phase-v-vb-2cm", "phase-v-vb"], "phase-v-vb"),
 }
 PAPER_FIG3B = [("I", 0.13, "meandering"), ("II", 0.33, "stretched coiling"), ("III", 0.50, "alternating loops"),
                ("IV", 0.70, "translated coiling")]
@@ -73,9 +75,9 @@ def write_specs() -> list[Path]:
     SPEC_DIR.mkdir(parents=True, exist_ok=True)
     out = []
     s = tomllib.loads((SWEEPS / "phase-v-vb.toml").read_text())
-    s["sweep"].update(name="phase-v-vb-v2", description=f"Fig. 3A: phase-v-vb's protocol at v = {100 * V3:g} cm/s")
+    s["sweep"].update(name="phase-v-vb-2cm", description=f"Fig. 3A: phase-v-vb's protocol at v = {100 * V3:g} cm/s")
     s["hysteresis"]["speeds"] = [V3]
-    out.append(write_text(SPEC_DIR / "phase-v-vb-v2.toml", _dump(s, "Written by tools/coiling_figures_full.py spec "
+    out.append(write_text(SPEC_DIR / "phase-v-vb-2cm.toml", _dump(s, "Written by tools/coiling_figures_full.py spec "
                                                                     "from coilbench/sweeps/phase-v-vb.toml: the third speed.")))
     s = tomllib.loads((SWEEPS / "static-coil.toml").read_text())
     s["sweep"].update(name="static-coil-h15", description="Fig. 2C: static-coil's grid at H_bar = 15")
@@ -158,7 +160,43 @@ def run(figs: list[str], extra: dict) -> None:
             spec = _with_extra(_spec_path(str(name)), extra)
             cmd = ["nice", "-n", "5", str(exe), "sweep", str(spec), "--workers", "0", "--store", str(stores[store]), "-q"]
             print(" ".join(cmd), flush=True)
-            subprocess.run(cmd, check=False, cwd=ROOT)
+            with _timed(stores[store], tomllib.loads(spec.read_text())["sweep"]["name"]):
+                subprocess.run(cmd, check=False, cwd=ROOT)
+
+
+def _timing_path(store: Path) -> Path:
+    return store.with_name(store.stem + "-timing.json")
+
+
+@contextmanager
+def _timed(store: Path, sweep: str):
+    """Append the wall and CPU time [s] of one sweep invocation (the child process: user + system) and the runs
+    it finished to STORE-timing.json, which the report sums per sweep."""
+    import datetime
+    import resource
+    from coilbench.paths import write_json
+
+    def finished() -> int:
+        if not store.exists():
+            return 0
+        from coilbench.sweep.store import FINISHED, ResultStore
+        st = ResultStore(store, create=False)
+        try:
+            return sum(n for s, n in st.counts().get(sweep, {}).items() if s in FINISHED)
+        finally:
+            st.close()
+    n0, t0 = finished(), time.perf_counter()
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    try:
+        yield
+    finally:
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        rec = {"sweep": sweep, "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+               "wall_s": time.perf_counter() - t0,
+               "cpu_s": (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), "runs_finished": finished() - n0}
+        f = _timing_path(store)
+        recs = json.loads(f.read_text()) if f.exists() else []
+        write_json(f, recs + [rec])
 
 
 # ------------------------------------------------------------------------------------------------ Fig. 2C
@@ -215,29 +253,114 @@ def fig2c_table(store: Path) -> tuple[list[list], dict]:
 
 # ------------------------------------------------------------------------------------------------ Fig. 3A
 
-def fig3b_states(store: Path) -> list[list]:
+def phase_runs(store: Path) -> tuple[list[dict], list[str]]:
+    """The 'ok' runs the Fig. 3A figure draws (coilbench.figures.phase_sweep_runs) and its notes."""
+    from coilbench.figures import phase_sweep_runs
+    from coilbench.sweep.store import ResultStore
+    if not store.exists():
+        return [], []
+    st = ResultStore(store, create=False)
+    try:
+        rows = st.rows(status=("ok",))
+    finally:
+        st.close()
+    return phase_sweep_runs(rows)
+
+
+def fig3b_states(pts: list[dict]) -> list[list]:
     """The state at the paper's Fig. 3B eps of each hysteresis branch and speed: the run of the chain nearest that
     eps (runs are v/20 apart in vb, so within 0.025 in eps)."""
     from coilbench.figures import _metric
-    from coilbench.sweep.store import ResultStore
-    if not store.exists():
-        return []
-    st = ResultStore(store, create=False)
-    try:
-        rows = [r for r in st.rows(status=("ok",)) if r["sweep"].startswith("phase-v-vb")]
-    finally:
-        st.close()
     out = []
     for lab, eps, paper in PAPER_FIG3B:
-        for v in sorted({r["params"]["deploy.speed"] for r in rows}):
+        for v in sorted({r["params"]["deploy.speed"] for r in pts}):
             for d in ("up", "down"):
-                grp = [r for r in rows if r["params"]["deploy.speed"] == v and r["direction"] == d]
+                grp = [r for r in pts if r["params"]["deploy.speed"] == v and r["direction"] == d]
                 if not grp:
                     continue
                 near = min(grp, key=lambda r: abs(r["derived"]["epsilon"] - eps))
                 got = _metric(near, "pattern")
                 out.append([lab, eps, paper, 100 * v, d, near["derived"]["epsilon"], got,
                             "yes" if got == paper else "no"])
+    return out
+
+
+# the eps each pattern has in the paper (Fig. 3B points; straight at eps = 0, static coiling at eps = 1): a
+# boundary between two patterns lies between their eps
+PAPER_EPS = {"straight": 0.0, **{p: e for _, e, p in PAPER_FIG3B}, "static coiling": 1.0}
+
+
+def _boundaries(grp: list[dict]) -> dict:
+    from coilbench.figures import _metric
+    from coilbench.fits import phase_boundaries
+    return {(b.lower, b.upper): b for b in phase_boundaries([r["derived"]["epsilon"] for r in grp],
+                                                           [_metric(r, "pattern") for r in grp])}
+
+
+def fig3a_boundaries(pts: list[dict]) -> list[list]:
+    """Per speed (and pooled over the speeds) and boundary: eps_b and the slope vb/v = 1 - eps_b of each branch
+    (coilbench.fits.phase_boundaries: midpoint and half the gap between the two patterns' runs, or half their
+    overlap), the hysteresis width eps_b(down) - eps_b(up) and the bracket the paper's Fig. 3B points give."""
+    def cell(b):
+        if b is None:
+            return "-", "-"
+        return (f"{b.eps:.3f} ± {b.half_width:.3f}" + (" (overlap)" if b.overlap else ""), f"{1 - b.eps:.3f}")
+    out = []
+    speeds = sorted({r["params"]["deploy.speed"] for r in pts})
+    for v in [None] + speeds:
+        sel = [r for r in pts if v is None or r["params"]["deploy.speed"] == v]
+        up = _boundaries([r for r in sel if r["direction"] == "up"])
+        down = _boundaries([r for r in sel if r["direction"] == "down"])
+        order = list(dict.fromkeys(sorted(list(up) + list(down), key=lambda k: PAPER_EPS.get(k[0], 2.0))))
+        for pair in order:
+            u, d = up.get(pair), down.get(pair)
+            lo, hi = PAPER_EPS.get(pair[0]), PAPER_EPS.get(pair[1])
+            paper = "-" if lo is None or hi is None else f"{lo:.2f}-{hi:.2f} (vb/v {1 - hi:.2f}-{1 - lo:.2f})"
+            width = "-" if u is None or d is None else f"{d.eps - u.eps:+.3f} ± {u.half_width + d.half_width:.3f}"
+            out.append(["pooled" if v is None else f"{100 * v:g}", f"{pair[0]} | {pair[1]}", *cell(u), *cell(d),
+                        width, paper])
+    return out
+
+
+def fig3a_lines(pts: list[dict]) -> list[list]:
+    """Per branch and boundary, the line vb_b = k v + c through the per-speed boundary points
+    (coilbench.fits.boundary_lines): k (the slope, 1 - eps_b) and c (0 for a line through the origin)."""
+    from coilbench.figures import _metric
+    from coilbench.fits import FitStatus, boundary_lines
+    out = []
+    for d in ("up", "down"):
+        grp = [r for r in pts if r["direction"] == d]
+        if not grp:
+            continue
+        lines = boundary_lines([r["params"]["deploy.speed"] for r in grp], [r["params"]["belt.speed"] for r in grp],
+                               [_metric(r, "pattern") for r in grp])
+        for (lo, hi), fr in lines.items():
+            if fr.status is FitStatus.OK:
+                out.append([d, f"{lo} | {hi}", fr.n, f"{fr['k']:.3f} ± {fr.stderr['k']:.3f}",
+                            f"{100 * fr['c']:.3f} ± {100 * fr.stderr['c']:.3f}"])
+            else:
+                out.append([d, f"{lo} | {hi}", fr.n, f"- ({fr.message.split(': ', 1)[-1]})", "-"])
+    return out
+
+
+def protocol_cost(store: Path, pts: list[dict]) -> list[list]:
+    """Per sweep: runs, simulated time [s], steps, the sum of the runs' wall times [s] (from the store) and ms per
+    step; and the wall and CPU time [s] of the sweep invocations that `run` recorded (STORE-timing.json).
+    (A chained run continues the previous run's clock and step count: its own part is run.duration, at dt.)"""
+    f = _timing_path(store)
+    recs = json.loads(f.read_text()) if f.exists() else []
+    out = []
+    for sw in sorted({r["sweep"] for r in pts}):
+        g = [r for r in pts if r["sweep"] == sw]
+        wall = sum(r["wall_time_s"] or 0.0 for r in g)
+        sim = sum(r["params"]["run.duration"] for r in g)
+        steps = sum(round(r["params"]["run.duration"] / r["params"]["numerics.dt"]) for r in g)
+        mine = [x for x in recs if x["sweep"] == sw]
+        out.append([sw, len(g), f"{sim:.0f}", steps, f"{wall:.0f}",
+                    f"{1e3 * wall / steps:.3f}" if steps else "-",
+                    f"{sum(x['wall_s'] for x in mine):.0f}" if mine else "not recorded",
+                    f"{sum(x['cpu_s'] for x in mine):.0f}" if mine else "not recorded",
+                    sum(x["runs_finished"] for x in mine) if mine else "-"])
     return out
 
 
@@ -288,17 +411,68 @@ def _counts(store: Path) -> str:
     return "; ".join(f"{s}: " + ", ".join(f"{k} {n}" for k, n in sorted(v.items())) for s, v in sorted(c.items()))
 
 
-def report(out: Path, extra: dict) -> None:
+def fig3a_section(store: Path) -> list[str]:
+    from coilbench.benchmarking import markdown_table
+    pts, _ = phase_runs(store)
+    if not pts:
+        return []
+    L = ["\nBoundaries per branch: 'up' = vb stepped up from 0 to v (eps from 1 down to 0), 'down' = vb stepped back "
+         "down (eps from 0 up to 1). eps_b is the midpoint between the last run of one pattern and the first of the "
+         "next along eps (± half the gap, or half the overlap), between consecutive patterns of "
+         "coilbench.fits.PATTERN_ORDER that occur on the branch ('other' is not a phase); the slope of the boundary "
+         "line is vb/v = 1 - eps_b. Hysteresis width = eps_b(down) - eps_b(up). The paper gives no boundary values "
+         "in its text: its Fig. 3B points put each boundary between the eps of the two patterns' points "
+         "(straight at 0, I 0.13, II 0.33, III 0.50, IV 0.70, static at 1), the column 'paper bracket'.\n",
+         markdown_table(["v [cm/s]", "boundary", "up: eps_b", "up: vb/v", "down: eps_b", "down: vb/v",
+                         "hysteresis width", "paper bracket: eps (vb/v)"], fig3a_boundaries(pts)),
+         "\nLines vb_b = k v + c fitted through the per-speed boundary points of each branch (a line through the "
+         "origin has c = 0):\n",
+         markdown_table(["branch", "boundary", "speeds", "k = vb/v", "c [cm/s]"], fig3a_lines(pts)),
+         "\nState at the paper's Fig. 3B points, per speed and branch (the chain's run nearest that eps):\n",
+         markdown_table(["point", "eps", "paper", "v [cm/s]", "branch", "run eps", "this run", "same"], fig3b_states(pts)),
+         "\nCost of the protocol (one process, runs in sequence; 'runs' sums over the store's finished runs, "
+         "'invocations' over the `run` calls that finished them):\n",
+         markdown_table(["sweep", "runs", "simulated [s]", "steps", "sum of run walls [s]", "ms / step",
+                         "invocations: wall [s]", "invocations: CPU [s]", "runs finished by them"],
+                        protocol_cost(store, pts))]
+    return L
+
+
+def _old_sections(out: Path) -> dict[str, str]:
+    """The sections of an existing report: heading line -> the section's text (up to the next heading). A section
+    without its own commit line gets the one of the report's header ("repository at COMMIT")."""
+    import re
+    if not out.exists():
+        return {}
+    secs, cur, text = {}, None, out.read_text()
+    for line in text.splitlines(keepends=True):
+        if line.startswith("## "):
+            cur = line.strip()
+            secs[cur] = ""
+        if cur is not None:
+            secs[cur] += line
+    m = re.search(r"repository at ([0-9a-f]{7,}(?:[+-]dirty)?)", text.split("\n## ")[0])
+    for k, s in secs.items():
+        if m and "Written at repository" not in s:
+            head, _, rest = s.partition("\n")
+            secs[k] = f"{head}\n\nWritten at repository {m.group(1)}.{rest}"
+    return secs
+
+
+def report(out: Path, extra: dict, figs: list[str] | None = None) -> None:
+    """Write the report; with ``figs``, only those figures' sections are redrawn and the others are kept as the
+    existing report has them (each section names the commit it was written at)."""
     from coilbench.benchmarking import markdown_table
     from coilbench.commands.figure import PAPER_VALUES
     from coilbench.paths import write_text
     sfx = _suffix(extra)
     stores = _stores(extra)
     head = git_head()
+    old = _old_sections(out) if figs is not None else {}
     model = "today's model (every option at its default)" if not extra else f"the option {extra}"
     L = [f"# The coiling figures at full size: {model}\n",
          f"Written by `python tools/coiling_figures_full.py report{' --extra ...' if extra else ''}` from the stores "
-         + ", ".join(f"`{p.relative_to(ROOT)}` (Fig. {f})" for f, p in stores.items()) + f"; repository at {head}. "
+         + ", ".join(f"`{p.relative_to(ROOT)}` (Fig. {f})" for f, p in stores.items()) + "; each section names the repository commit it was written at. "
          "Runs: the packaged sweep specs, run by `python tools/coiling_figures_full.py run` (`coilbench sweep`); "
          "figures: `coilbench figure` (coilbench.figures, coilbench.fits). All DER, dl = 10 mm.\n",
          "The model: the pattern-selection study (docs/results/pattern_selection.md) found no option better "
@@ -310,19 +484,18 @@ def report(out: Path, extra: dict) -> None:
                        ("4F", "Fig. 4F: lambda_0 against H_bar (L_gb 3.3 cm): D1, beta"),
                        ("5", "Fig. 5: lambda_0 against kappa_n_bar (H_bar 15): B1, B2, kappa_c")):
         store = stores[fig]
+        if figs is not None and fig not in figs and f"## {title}" in old:
+            L.append(old[f"## {title}"].rstrip("\n") + "\n")
+            continue
         res = _draw(fig, store, sfx)
         L.append(f"## {title}\n")
-        L.append(f"Paper: {PAPER_VALUES.get(FIGS[fig][1], '-')}.\n")
+        L.append(f"Written at repository {head}. Paper: {PAPER_VALUES.get(FIGS[fig][1], '-')}.\n")
         if res["numbers"]:
             L.append(markdown_table(["quantity", "this run"], [[k, v] for k, v in res["numbers"].items()]))
         for n in res["notes"]:
             L.append(f"- {n}")
         if fig == "3A":
-            rows = fig3b_states(store)
-            if rows:
-                L.append("\nState at the paper's Fig. 3B points, per speed and branch (the chain's run nearest that eps):\n")
-                L.append(markdown_table(["point", "eps", "paper", "v [cm/s]", "branch", "run eps", "this run",
-                                         "same"], rows))
+            L += fig3a_section(store)
         if fig == "5":
             rows = fig5_states(store)
             if rows:
@@ -366,6 +539,8 @@ def main(argv=None) -> int:
             p.add_argument("--figures", default="2C,5,4F,3A", help="comma-separated: 2C, 5, 4F, 3A (running order)")
         else:
             p.add_argument("--out", default=str(DEFAULT_OUT))
+            p.add_argument("--figures", help="comma-separated: redraw only these sections (the others are kept "
+                           "from the existing report)")
     a = ap.parse_args(argv)
     if a.cmd == "spec":
         for p in write_specs():
@@ -379,7 +554,7 @@ def main(argv=None) -> int:
         out = Path(a.out)
         if extra and a.out == str(DEFAULT_OUT):
             out = out.with_name(out.stem + _suffix(extra) + ".md")
-        report(out, extra)
+        report(out, extra, None if not a.figures else [f.strip() for f in a.figures.split(",") if f.strip()])
     return 0
 
 
