@@ -205,9 +205,20 @@ def _option(root: ET.Element, s: MujocoSettings) -> None:
 SINK_VERTICES = 2
 
 
+def contact_solref(s: MujocoSettings) -> str:
+    """The rod-belt contact's solref text: (contact_timeconst [s], contact_dampratio)."""
+    return f"{_fmt(s.contact_timeconst)} {_fmt(s.contact_dampratio)}"
+
+
 def _belt_template(s):
     """The belt template with the settings' options, the belt's surface velocity and friction: (root, worldbody,
-    belt geom, friction text)."""
+    belt geom, friction text).
+
+    The belt geom carries the rod contact's solref and solimp too. MuJoCo combines the two geoms' parameters of a
+    contact (option solmix, 'average' by default; both modes reproduce two identical geoms' own): left at the
+    plane's defaults (0.02 1; 0.9 0.95 0.001) the contact run would be their mix with the settings' (time
+    constant (contact_timeconst + 0.02) / 2, impedance 0.945), and a lying rod would sink 0.09 mm instead of
+    g tc^2 (1 - d) / d = 3.3 micron at dt = 2.9 ms (docs/results/mujoco_heel_convergence.md)."""
     root = _load_template("belt")
     _option(root, s)
     wb = root.find("worldbody")
@@ -215,6 +226,8 @@ def _belt_template(s):
     belt = wb.find("geom[@name='belt']")
     belt.set("surfacevel", f"{_fmt(s.belt_speed)} 0 0 0 0 0")
     belt.set("friction", fric)
+    belt.set("solref", contact_solref(s))
+    belt.set("solimp", CONTACT_SOLIMP)
     return root, wb, belt, fric
 
 
@@ -238,7 +251,7 @@ def belt_model_xml(s: MujocoSettings, layout: RodLayout | None = None, *, sink: 
     c = fc.find("contact")
     c.set("condim", "6")
     c.set("friction", fric)
-    c.set("solref", f"{_fmt(s.contact_timeconst)} {_fmt(s.contact_dampratio)}")
+    c.set("solref", contact_solref(s))
     c.set("solimp", CONTACT_SOLIMP)
     # connect equalities for the held vertices nearest the nozzle, and twist-joint equalities for the
     # held edges (re-pointed at run time as the clamp moves up); all with the edges' stiffness
@@ -291,7 +304,7 @@ def lying_rod_xml(s: MujocoSettings, *, direction: str, length: float) -> str:
     _rod_common(fc, s, layout)
     c = fc.find("contact")
     c.set("friction", fric)
-    c.set("solref", f"{_fmt(s.contact_timeconst)} {_fmt(s.contact_dampratio)}")
+    c.set("solref", contact_solref(s))
     c.set("solimp", CONTACT_SOLIMP)
     return _tostring(root)
 
