@@ -318,35 +318,111 @@ def fig_phase_h_eps(rows, path):
                      straight_only=True)
 
 
+FIG2C_H_BAR = 15.0          # the paper's Fig. 2C height
+COIL_STARTUP_BAR = 20.0     # L_gb of trace left out besides H_bar (the initial rod laid down, the heel forming)
+
+
+def coil_turn_radii(trace_xy, lgb: float, skip_bar: float) -> list[float]:
+    """R_C as the paper's Fig. 2C inset suggests (a top view of the coil): the radius of each turn of the laid coil.
+
+    trace_xy: (n, 2) [m]; lgb [m]; skip_bar: arclength left out at the start [L_gb]. The trace past skip_bar is
+    split where the coiling direction reverses (monotone runs of the heading, :func:`patterns.metrics.turning_runs`,
+    hysteresis pi), each run is cut into successive turns of 2 pi of heading, and each turn gets a geometric
+    least-squares circle (:func:`patterns.metrics.circle_fit`). Returns the radii [L_gb] in laying order."""
+    import math
+    from .patterns.metrics import circle_fit, prepare_trace, turning_runs
+    tr = np.asarray(trace_xy, dtype=float).reshape(-1, 2)
+    if len(tr) < 10:
+        return []
+    pts, ds = prepare_trace(tr, lgb)[:2]
+    pts = pts[np.arange(len(pts)) * ds >= skip_bar]
+    if len(pts) < 10:
+        return []
+    d = np.diff(pts, axis=0)
+    theta = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    radii = []
+    for a, b in turning_runs(theta):
+        start = a
+        for i in range(a + 1, b + 1):   # a turn ends where the heading has turned by 2 pi since its start
+            if abs(theta[i] - theta[start]) >= 2 * math.pi:
+                if i - start >= 10:
+                    radii.append(float(circle_fit(pts[start:i + 1], geometric=True)[1]))
+                start = i
+    return radii
+
+
+def _turn_radii(row):
+    """coil_turn_radii of a run's trace.csv past H_bar + COIL_STARTUP_BAR (cached in the row); None without a trace."""
+    if "_turn_radii" in row:
+        return row["_turn_radii"]
+    res = None
+    f = row.get("files", {}).get("trace")
+    d = row["derived"]
+    if f and Path(f).is_file() and d.get("Lgb_m"):
+        tr = np.loadtxt(f, delimiter=",", skiprows=1, ndmin=2)
+        res = coil_turn_radii(tr, d["Lgb_m"], (d.get("H_bar") or 0.0) + COIL_STARTUP_BAR)
+    row["_turn_radii"] = res
+    return res
+
+
 def fig_coil_radius(rows, path) -> FigureResult:
+    """Fig. 2C at H_bar = FIG2C_H_BAR: R_C against R_n. R_C is the median of the turn radii (coil_turn_radii), with
+    their quartiles; runs without a trace have only the one circle fitted to the whole steady part
+    (``coil_radius_bar``), drawn as open circles beside it."""
     res = FigureResult("coil-radius", path, 0)
-    pts = [(r["derived"]["kappa_n_bar"] or 0.0, _num(r, "coil_radius_bar")) for r in rows
-           if _num(r, "coil_radius_bar") is not None]
+    static = [r for r in rows if _num(r, "coil_radius_bar") is not None]
+    sel = [r for r in static if abs((r["derived"].get("H_bar") or 0.0) - FIG2C_H_BAR) < 0.5]
+    others = sorted({round(r["derived"].get("H_bar") or 0.0, 1) for r in static} - {FIG2C_H_BAR})
+    if len(sel) < len(static):
+        res.notes.append(f"left out: {len(static) - len(sel)} static runs at H_bar "
+                         f"{', '.join(f'{h:g}' for h in others)} (Fig. 2C is at H_bar = {FIG2C_H_BAR:g})")
     fig, ax = plt.subplots(figsize=(6.0, 4.5))
     rn = np.linspace(0.6, 12, 300)
     ax.plot(rn, closed_forms.coil_radius_eq3(1 / rn), "-", color="k", lw=1, label="Eq. 3: κC(κC - κn)² = 1/8")
     ax.axhline(2.0, ls=":", color="0.5", lw=0.8)
     ax.text(11.8, 2.02, "R̄C = 2 (κn = 0)", ha="right", va="bottom", fontsize=7, color="0.4")
-    if pts:
-        res.n_runs = len(pts)
-        curved = [(1 / k, rc) for k, rc in pts if k > 0]
-        straight = [rc for k, rc in pts if k == 0]
-        if curved:
-            x, y = np.array(curved).T
-            ax.plot(x, y, "o", color="C0", label="runs")
-            dev = y / closed_forms.coil_radius_eq3(1 / x) - 1
-            res.numbers["max |R_C/Eq.3 - 1| over curved rods"] = f"{np.max(np.abs(dev)):.3f} ({len(x)} runs)"
-        if straight:
-            ax.plot(np.full(len(straight), 12.0), straight, ">", color="C3", label="runs, κn = 0 (R̄n = ∞)")
-            res.numbers["R_C at kappa_n = 0 (Eq. 3: 2)"] = (f"{np.mean(straight):.3f} ± "
-                                                          f"{np.std(straight) / max(len(straight) ** 0.5, 1):.3f}")
+    x_inf = 12.0   # where kappa_n = 0 (R_n = inf) is drawn
+    if sel:
+        res.n_runs = len(sel)
+        k = np.array([r["derived"]["kappa_n_bar"] or 0.0 for r in sel])
+        x = np.where(k > 0, 1 / np.maximum(k, 1e-12), x_inf)
+        eq3 = closed_forms.coil_radius_eq3(k)
+        one = np.array([_num(r, "coil_radius_bar") for r in sel])
+        turns = [_turn_radii(r) or [] for r in sel]
+        has = np.array([len(t) > 0 for t in turns])
+        ax.plot(x, one, "o", mfc="none", color="0.45", ms=5, label="one circle over the steady part (coil_radius_bar)")
+        if has.any():
+            med = np.array([np.median(t) if t else np.nan for t in turns])
+            q = np.array([np.percentile(t, [25, 75]) if t else [np.nan, np.nan] for t in turns])
+            ax.errorbar(x[has], med[has], yerr=[med[has] - q[has, 0], q[has, 1] - med[has]], fmt="o", color="C0",
+                        capsize=2, label="R̄C: median of the turns' circles (bars: quartiles)")
+            for name, m in (("R_C (median of turns)", med), ("coil_radius_bar (one circle)", one)):
+                ok = has & (k > 0)
+                if ok.any():
+                    dev = m[ok] / eq3[ok] - 1
+                    res.numbers[f"{name}: |R_C/Eq.3 - 1| over curved rods"] = (
+                        f"{np.min(np.abs(dev)):.3f} to {np.max(np.abs(dev)):.3f} ({int(ok.sum())} runs)")
+            z = has & (k == 0)
+            if z.any():
+                res.numbers["R_C (median of turns) at kappa_n = 0 (Eq. 3: 2)"] = (
+                    f"{np.mean(med[z]):.3f} ({int(z.sum())} runs, {sum(len(t) for t, h in zip(turns, z) if h)} turns)")
+            res.numbers["turns measured per run"] = ", ".join(str(len(t)) for t in turns)
+        else:
+            dev = one[k > 0] / eq3[k > 0] - 1
+            if dev.size:
+                res.numbers["coil_radius_bar (one circle): |R_C/Eq.3 - 1| over curved rods"] = (
+                    f"{np.min(np.abs(dev)):.3f} to {np.max(np.abs(dev)):.3f} ({dev.size} runs)")
+        if (k == 0).any():
+            z = one[k == 0]
+            res.numbers["coil_radius_bar (one circle) at kappa_n = 0 (Eq. 3: 2)"] = (
+                f"{np.mean(z):.3f} ± {np.std(z) / max(len(z) ** 0.5, 1):.3f}")
     else:
         _empty_note(ax)
-    ax.set_xlabel("R̄n = 1/κ̄n")
+    ax.set_xlabel(f"R̄n = 1/κ̄n (κ̄n = 0 drawn at {x_inf:g})")
     ax.set_ylabel("R̄C = RC / L_gb")
     ax.set_xlim(0, 12.5)
-    ax.set_ylim(0, 2.4)
-    ax.set_title("Fig. 2C: static coil radius against natural radius", fontsize=9)
+    ax.set_ylim(0, 2.6)
+    ax.set_title(f"Fig. 2C: static coil radius against natural radius, H̄ = {FIG2C_H_BAR:g}", fontsize=9)
     ax.legend(fontsize=7, loc="lower right")
     _save(fig, path)
     return res

@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 import re
 
+import numpy as np
+
 import pytest
 
 from coilbench import analysis, figures
@@ -97,8 +99,33 @@ def test_meander_tau_inversion_and_coil_figures_recover_their_constants(store, t
     assert all(_num(v) == pytest.approx(toy.TOY_TAU_A, abs=1e-3) for v in t.values()) and t
     inv = figures.draw("inversion-length", store, tmp_path / "i.png").numbers
     assert inv and all(_num(v) == pytest.approx(toy.TOY_LINV_SLOPE, abs=1e-3) for v in inv.values())
-    cr = figures.draw("coil-radius", store, tmp_path / "r.png").numbers
-    assert float(cr["R_C at kappa_n = 0 (Eq. 3: 2)"].split()[0]) == pytest.approx(2.0, abs=1e-6)
+    cr = figures.draw("coil-radius", store, tmp_path / "r.png")
+    assert float(cr.numbers["coil_radius_bar (one circle) at kappa_n = 0 (Eq. 3: 2)"].split()[0]) == pytest.approx(2.0, abs=1e-6)
+    # Fig. 2C is at H_bar = 15: the static sweep's H_bar = 30 runs are left out and said so
+    cs = figures.draw("coil-radius", store, tmp_path / "r.png", sweep="static")
+    assert cs.n_runs == 4 and cs.notes == ["left out: 4 static runs at H_bar 30 (Fig. 2C is at H_bar = 15)"]
+
+
+def _arc(p0, heading, radius, turn, n):
+    """Points of a circular arc from p0 at ``heading`` [rad], turning by ``turn`` [rad] (> 0: left)."""
+    side = 1.0 if turn > 0 else -1.0
+    c = p0 + radius * np.array([-math.sin(heading), math.cos(heading)]) * side
+    a0 = heading - side * math.pi / 2
+    a = a0 + np.linspace(0.0, turn, n)
+    return c + radius * np.column_stack([np.cos(a), np.sin(a)]), heading + turn
+
+
+def test_coil_turn_radii_fits_each_turn_and_splits_at_a_reversal():
+    # 3 left turns of radius 2 L_gb, then a reversal of the coiling direction and 3 right turns of radius 1.2
+    left, h = _arc(np.zeros(2), 0.0, 2.0 * LGB, 6 * math.pi, 3000)
+    right, _ = _arc(left[-1], h, 1.2 * LGB, -6 * math.pi, 3000)
+    radii = figures.coil_turn_radii(np.vstack([left, right[1:]]), LGB, 0.0)
+    # a turn that spanned the reversal would be no circle (its radius neither 2 nor 1.2)
+    assert len(radii) >= 4 and all(min(abs(r - 2.0), abs(r - 1.2)) < 0.02 for r in radii), radii
+    assert sum(abs(r - 2.0) < 0.02 for r in radii) >= 2 and sum(abs(r - 1.2) < 0.02 for r in radii) >= 2, radii
+    # the start-up cut: past 6 pi * 2 L_gb of arclength only the right turns remain
+    late = figures.coil_turn_radii(np.vstack([left, right[1:]]), LGB, 12.0 * math.pi + 0.5)
+    assert late and all(abs(r - 1.2) < 0.02 for r in late), late
 
 
 def test_phase_diagram_boundaries_bracket_the_true_thresholds(store, tmp_path):

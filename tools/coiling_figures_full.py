@@ -11,12 +11,11 @@ third speed V3, so that Fig. 3A has both branches at three speeds) and ``static-
 H_bar = 15 only: Fig. 2C is at H_bar = 15; the H_bar 30 and 60 runs serve Fig. 2D). With --extra the runs get
 these scene keys too (a model option) and go to stores of their own (suffix from the keys).
 
-Fig. 2C: besides the figure's ``coil_radius_bar`` (one least-squares circle through the whole steady part of the
-trace), the report measures R_C as the paper's Fig. 2C inset suggests (a top view of the coil, beside a circle of
-diameter 2 L_gb): the radius of each turn of the laid coil. The trace past the start-up (the first H_bar + 20 L_gb
-left out, as tools/crossval_full.py does) is cut into successive turns of 2 pi of heading; each turn gets a
-least-squares circle (coilbench.patterns.metrics.circle_fit) and R_C is the median over the turns (with the
-quartiles).
+Fig. 2C: R_C is measured as the paper's Fig. 2C inset suggests (a top view of the coil, beside a circle of
+diameter 2 L_gb): the radius of each turn of the laid coil, by coilbench.figures.coil_turn_radii (the trace past
+the first H_bar + 20 L_gb, split where the coiling direction reverses, cut into turns of 2 pi of heading, a
+least-squares circle per turn); R_C is the median over the turns, with the quartiles. The report tabulates it
+beside ``coil_radius_bar`` (one circle through the whole steady part of the trace).
 """
 from __future__ import annotations
 
@@ -45,7 +44,6 @@ CONT_SPEC = ROOT / "docs" / "results" / "onset_h_wide_cont.toml"
 FIG_DIR = ROOT / "docs" / "figures"
 DEFAULT_OUT = ROOT / "docs" / "results" / "coiling_figures_full.md"
 V3 = 0.02                  # m/s: Fig. 3A's third speed (the paper's points I, III and IV are at 2.0-2.3 cm/s)
-STARTUP_EXTRA = 20.0       # L_gb cut besides H_bar before the turns of Fig. 2C are measured
 # figure -> (the sweeps it needs, in running order: (spec path, store), the figure's name for coilbench figure)
 FIGS = {
     "2C": (["static-coil-h15"], "coil-radius"),
@@ -201,45 +199,24 @@ def _timed(store: Path, sweep: str):
 
 # ------------------------------------------------------------------------------------------------ Fig. 2C
 
-def turn_radii(trace, lgb: float, h_bar: float) -> list[float]:
-    """Radii [L_gb] of the circles fitted to each whole turn (2 pi of heading) of the trace past the start-up."""
-    from coilbench.patterns.metrics import circle_fit, prepare_trace
-    tr = np.asarray(trace, dtype=float).reshape(-1, 2)
-    if len(tr) < 10:
-        return []
-    pts, ds = prepare_trace(tr, lgb)[:2]
-    s = np.arange(len(pts)) * ds
-    keep = s >= h_bar + STARTUP_EXTRA
-    pts = pts[keep]
-    if len(pts) < 10:
-        return []
-    d = np.diff(pts, axis=0)
-    theta = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
-    radii, start = [], 0
-    for i in range(1, len(theta)):   # a turn ends where the heading has turned by 2 pi since its start
-        if abs(theta[i] - theta[start]) >= 2 * math.pi:
-            if i - start >= 10:
-                radii.append(float(circle_fit(pts[start:i + 1], geometric=True)[1]))
-            start = i
-    return radii
-
-
 def fig2c_table(store: Path) -> tuple[list[list], dict]:
     from solvers import closed_forms
     from coilbench.compare import load_run
+    from coilbench.figures import COIL_STARTUP_BAR, FIG2C_H_BAR, coil_turn_radii
     from coilbench.sweep.store import ResultStore
     if not store.exists():
         return [], {}
     st = ResultStore(store, create=False)
     try:
-        rows = [r for r in st.rows(status=("ok",)) if r["sweep"].startswith("static-coil")]
+        rows = [r for r in st.rows(status=("ok",)) if r["sweep"].startswith("static-coil")
+                and abs(r["derived"]["H_bar"] - FIG2C_H_BAR) < 0.5]
     finally:
         st.close()
     out, summary = [], {}
     for r in sorted(rows, key=lambda r: r["derived"]["kappa_n_bar"]):
         d = r["derived"]
         run = load_run(r["backend"], Path(r["out_dir"]))
-        radii = turn_radii(run.trace, d["Lgb_m"], d["H_bar"])
+        radii = coil_turn_radii(run.trace, d["Lgb_m"], d["H_bar"] + COIL_STARTUP_BAR)
         k = d["kappa_n_bar"] or 0.0
         eq3 = float(closed_forms.coil_radius_eq3(k)[0])
         med = float(np.median(radii)) if radii else None
