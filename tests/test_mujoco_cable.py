@@ -250,3 +250,27 @@ def test_cable_removal_of_the_deposited_rod_keeps_the_heel():
     # vertices still slipping over the belt when they left, and carried at vb from then on)
     assert np.max(np.abs(le[: sr.lo] / sr.dl - 1.0)) < 1e-2
     assert len(rr.trace) > sr.n_removed
+
+
+def test_belt_contact_runs_at_the_rods_solref_and_solimp():
+    """The belt geom carries the rod's contact solref (2 dt, 1) and solimp, so MuJoCo's average of the two geoms'
+    is the rod's (the belt's MuJoCo defaults, 0.02 1 and 0.9 0.95 0.001, would make it tc = (2 dt + 0.02) / 2,
+    impedance 0.945): every belt contact of a cable lying on a still belt has them, and the rod sinks less than
+    g tc^2 (1 - d0) / d0 of those settings (3.3 micron at dl 10 mm; measured 0.86 micron, 24 micron with the
+    belt at MuJoCo's defaults)."""
+    from coilbench.mujoco.build import CONTACT_SOLIMP
+    from coilbench.mujoco.cable import CableRod, cable_lying_xml
+    s = derive_settings(load_scene("belt-meander", {"numerics.dl": 0.01, "mujoco.dl": 0.01, "belt.speed": 0.0}))
+    xml, info = cable_lying_xml(s, direction="x", length=0.06)
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    rod = CableRod(m, info["n_nodes"], info["dl"])
+    mujoco.mj_step(m, d, int(round(1.0 / m.opt.timestep)))
+    tc = 2.0 * m.opt.timestep
+    imp = [float(v) for v in CONTACT_SOLIMP.split()]
+    assert d.ncon > 0
+    assert np.allclose(d.contact.solref[: d.ncon], [tc, 1.0], rtol=1e-6)
+    assert np.allclose(d.contact.solimp[: d.ncon, :3], imp, rtol=1e-6)
+    sink = s.radius - float(np.mean(rod.positions_top_first(d)[:, 2]))
+    bound = s.gravity * tc ** 2 * (1.0 - imp[0]) / imp[0]
+    assert 0.0 < sink < bound, (sink, bound)

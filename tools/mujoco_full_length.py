@@ -2,7 +2,7 @@
 belt-static-curved, two resolutions.
 
     python tools/mujoco_full_length.py run --point meander --backend mujoco-cable --dl 0.01 [--duration 60]
-    python tools/mujoco_full_length.py cost --dl 0.01 [--marks 40 120]         # cable cost per simulated second
+    python tools/mujoco_full_length.py cost --dl 0.01 [--marks 40 60 120]      # the cable's meander row and its cost
     python tools/mujoco_full_length.py damping --point meander --dl 0.01 --steps 10 3 1
     python tools/mujoco_full_length.py decay --dl 0.01 [--steps 10 3 1 0.5]
     python tools/mujoco_full_length.py report [--out docs/results/mujoco_full_length.md]
@@ -14,9 +14,8 @@ environment's (:func:`coilbench.benchmarking.cable_python`, ``COILBENCH_CABLE_VE
 (``resource.getrusage(RUSAGE_CHILDREN)``), its wall time, the commit and the command. Runs are made one at a
 time; the wall time of a run depends on the machine's load, the CPU time much less.
 
-``cost`` (the cable environment's Python) measures the cable's cost per simulated second of belt-meander at dl
-at 40 and 120 s of one run (:func:`cmd_cost`), into
-``runs/mujoco_full_length/cost-dlDLmm.json``. ``damping`` runs belt scenes at other joint dampings, ``decay``
+``cost`` (the cable environment's Python) runs the cable's belt-meander row at dl to the last mark and records
+its cost per simulated second at each mark (:func:`cmd_cost`), into ``runs/mujoco_full_length/cost-dlDLmm.json``. ``damping`` runs belt scenes at other joint dampings, ``decay``
 measures the damping ratio of a cantilever's free oscillation (cable at several dampings, the DER).
 
 ``report`` reads every run folder and writes the table: pattern, A, lambda, R_C (coil radius), contact distance
@@ -89,36 +88,42 @@ def cmd_run(a) -> int:
 
 
 def cmd_cost(a) -> int:
-    """The cable's cost on belt-meander at dl: one run of the longest --marks duration, deposited rod removed,
-    advanced in chunks; at each mark the CPU time so far (this process), the MuJoCo step + rebuild wall time, the
-    model's size, per simulated second. Cost per simulated second at 40 s against 120 s is the removal's target
-    (within 1.25x)."""
-    from coilbench.mujoco.cable import CableBeltSim, cable_settings
-    from coilbench.mujoco.run import BeltRun
-    from coilbench.mujoco.settings import derive_settings
-    from coilbench.paths import write_json
-    from coilbench.scene import load_scene
+    """The cable's row of belt-meander at dl and its cost: one run to the last --marks time through the runner
+    (outputs and analysis as ``coilbench run``, into :func:`run_dir` ('meander', dl, 'mujoco-cable'), with its
+    ``cost.json``), recording at each mark this process's CPU and wall time so far, per simulated second. A 40 s
+    run's cost per simulated second is CPU(40 s) / 40 s, a 120 s run's CPU(120 s) / 120 s: their ratio is the
+    removal's target (within 1.25x). Runs in the cable environment's Python."""
     import mujoco
+    from coilbench.paths import write_json
+    from coilbench.runner import run_scene
+    from coilbench.scene import load_scene
     marks = sorted(a.marks)
-    s = cable_settings(derive_settings(load_scene("belt-meander", {
-        "numerics.dl": a.dl, "mujoco.dl": a.dl, "run.duration": marks[-1]})))
-    run = BeltRun(s, sim_class=CableBeltSim)
+    sc = load_scene(POINTS["meander"], {"numerics.dl": a.dl, "mujoco.dl": a.dl, "run.duration": marks[-1]})
+    out = run_dir("meander", a.dl, "mujoco-cable")
     rows = []
-    c0 = time.process_time()
-    for t_mark in marks:
-        run.advance(max(0, int(round(t_mark / s.timestep)) - run.k))
-        sim = run.sim
-        cpu = time.process_time() - c0
-        rows.append({"t_s": sim.t, "cpu_s": cpu, "cpu_per_sim_s": cpu / max(sim.t, 1e-12),
-                     "mujoco_wall_s": sim.wall_step_s + sim.wall_rebuild_s, "rebuild_wall_s": sim.wall_rebuild_s,
-                     "rebuilds": sim.rebuilds, "model_nodes": sim.idx.n_nodes, "model_nodes_max": sim.model_nodes_max,
-                     "removed": sim.n_removed, "status": run.status.value, "message": run.message})
-        print(json.dumps(rows[-1]), flush=True)
-        if run.done and run.k < run.n_steps:
-            break
-    write_json(RUNS / f"cost-dl{a.dl * 1e3:.3g}mm.json", {"dl_m": a.dl, "timestep_s": s.timestep,
-                                                         "mujoco_version": mujoco.__version__,
-                                                         "commit": git_head(), "marks": rows})
+    c0, t0 = time.process_time(), time.perf_counter()
+
+    def progress(fraction: float, text: str = "") -> None:
+        t = fraction * marks[-1]                      # (the runner's step count over the run's)
+        while len(rows) < len(marks) and t >= marks[len(rows)] - 1e-9:
+            cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+            rows.append({"t_s": marks[len(rows)], "cpu_s": cpu, "cpu_per_sim_s": cpu / marks[len(rows)],
+                         "wall_s": wall, "wall_per_sim_s": wall / marks[len(rows)]})
+            print(json.dumps(rows[-1]), flush=True)
+
+    commit = git_head()
+    run = run_scene(sc, "mujoco-cable", out, quiet=True, progress=progress)
+    cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    write_json(out / "cost.json", {"cpu_s": cpu, "wall_s": wall, "commit": commit,
+                                   "command": ["tools/mujoco_full_length.py", "cost", "--dl", repr(a.dl), "--marks",
+                                               *map(repr, marks)]})
+    m = run.result.metrics
+    write_json(RUNS / f"cost-dl{a.dl * 1e3:.3g}mm.json", {
+        "dl_m": a.dl, "timestep_s": m.get("timestep_s"), "mujoco_version": mujoco.__version__, "commit": commit,
+        "status": run.result.status.value, "message": run.result.message, "sim_time_s": run.result.sim_time_s,
+        "model_nodes_max": m.get("model_nodes_max"), "n_nodes": m.get("n_nodes"),
+        "rebuilds": m.get("rebuilds"), "rebuild_cost_s": m.get("rebuild_cost_s"), "marks": rows})
+    print(f"{run.result.status.value}: {run.result.message} (CPU {cpu:.0f} s, wall {wall:.0f} s)", flush=True)
     return 0
 
 
@@ -322,13 +327,20 @@ def cmd_report(a) -> int:
                                   r["model_rule"]] for r in c["rows"]])]
     for f in sorted(RUNS.glob("cost-dl*mm.json")):
         c = json.loads(f.read_text())
+        mk = c["marks"]
         text += ["", f"## Cable cost per simulated second, belt-meander, dl {c['dl_m'] * 1e3:g} mm, deposited rod "
-                 f"removed (MuJoCo {c['mujoco_version']}, commit {c['commit']}; one run advanced in chunks)", "",
-                 markdown_table(["t [s]", "CPU [s]", "CPU / sim s", "MuJoCo step+rebuild wall [s]", "rebuild wall [s]",
-                                 "rebuilds", "model vertices (max)", "removed", "status"],
-                                [[m["t_s"], m["cpu_s"], m["cpu_per_sim_s"], m["mujoco_wall_s"], m["rebuild_wall_s"],
-                                  m["rebuilds"], f"{m['model_nodes']} ({m['model_nodes_max']})", m["removed"],
-                                  m["status"]] for m in c["marks"]])]
+                 f"removed (MuJoCo {c['mujoco_version']}, commit {c['commit']}; one run, CPU and wall time so far at "
+                 "each mark)", "",
+                 f"Run: {c['status']}, {c['message']}; model at most {c['model_nodes_max']} of {c['n_nodes']} "
+                 f"vertices, {c['rebuilds']} rebuilds ({fmt(c['rebuild_cost_s'])} s wall). "
+                 + (f"CPU per simulated second at {mk[-1]['t_s']:g} s over at {mk[0]['t_s']:g} s: "
+                    f"{fmt(mk[-1]['cpu_per_sim_s'] / mk[0]['cpu_per_sim_s'])}x." if len(mk) > 1 else ""), "",
+                 markdown_table(["t [s]", "CPU [s]", "CPU / sim s", "CPU / sim s since the previous mark", "wall [s]",
+                                 "wall / sim s"],
+                                [[m["t_s"], m["cpu_s"], m["cpu_per_sim_s"],
+                                  (m["cpu_s"] - p["cpu_s"]) / (m["t_s"] - p["t_s"]) if p else None,
+                                  m["wall_s"], m["wall_per_sim_s"]]
+                                 for p, m in zip([None] + mk[:-1], mk)])]
     out = Path(a.out)
     notes = out.read_text().split(NOTES_MARK, 1)[1] if out.exists() and NOTES_MARK in out.read_text() else "\n"
     write_text(out, "\n".join(text) + "\n\n" + NOTES_MARK + notes)
@@ -346,7 +358,7 @@ def main(argv=None) -> int:
     r.add_argument("--duration", type=float, default=None)
     c = sub.add_parser("cost")
     c.add_argument("--dl", type=float, default=0.01)
-    c.add_argument("--marks", type=float, nargs="+", default=[40.0, 120.0])
+    c.add_argument("--marks", type=float, nargs="+", default=[40.0, 60.0, 120.0])
     g = sub.add_parser("damping")
     g.add_argument("--point", default="meander")
     g.add_argument("--dl", type=float, default=0.01)

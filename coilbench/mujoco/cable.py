@@ -334,6 +334,10 @@ def cable_belt_xml(s: MujocoSettings, rest_top_first: np.ndarray, *, sink: bool)
     g.set("friction", fric)
     g.set("solref", f"{_fmt(2.0 * dt)} 1")
     g.set("solimp", CONTACT_SOLIMP)
+    # the belt carries the rod's solref and solimp too: MuJoCo averages the two geoms' (solmix 1 each), and the
+    # belt's MuJoCo defaults (0.02 1; 0.9 0.95 0.001) would soften the contact to tc = (2 dt + 0.02) / 2
+    belt.set("solref", g.get("solref"))
+    belt.set("solimp", CONTACT_SOLIMP)
     # the rod touches the belt but not itself, as the 4.x flexcomp (selfcollide="none") and the DER: contype 2
     # meets the belt's conaffinity 1 only through the belt's contype 1
     g.set("contype", "2")
@@ -492,9 +496,10 @@ class CableBeltSim(BeltSim):
         self._drive_feeder_and_sink(t)
 
     def _start_pose(self, points: np.ndarray) -> None:
-        """The free part on ``points`` (local vertices, tip first) by its ball joints: each joint turns its child
-        edge from the parent edge's direction onto the target's by the smallest rotation (discrete parallel
-        transport: no twist, as the DER's and the 4.x flexcomp's start frames); the clamped root straight down."""
+        """The free part on ``points`` (vertices from the tip, the model's first; more may follow) by its ball
+        joints: each joint turns its child edge from the parent edge's direction onto the target's by the smallest
+        rotation (discrete parallel transport: no twist, as the DER's and the 4.x flexcomp's start frames); the
+        clamped root straight down."""
         import mujoco
         d, idx = self.d, self.idx
         self._drive_held(0.0)
@@ -503,7 +508,7 @@ class CableBeltSim(BeltSim):
         n = idx.n_nodes
         k0 = n - 1 - self.i_low                                  # top-first index of the clamp vertex
         R = d.xmat[top[k0 - 1]].reshape(3, 3).copy()             # the clamped edge
-        pts = points[::-1]
+        pts = points[:n][::-1]                                   # the model's vertices (lo = 0), top first
         for k in range(k0, n - 1):                               # joint at top-first vertex k turns edge k
             t = pts[k + 1] - pts[k]
             t = R.T @ (t / np.linalg.norm(t))
