@@ -213,7 +213,7 @@ def fig_phase_v_vb(rows, path) -> FigureResult:
                 _pattern_scatter(ax, [100 * r["params"]["deploy.speed"] for r in grp],
                                  [100 * r["params"]["belt.speed"] for r in grp],
                                  [_metric(r, "pattern") for r in grp], marker=mk, size=22, offset=(off, 0))
-        vmax = max(vmax, 1.1 * max(100 * r["params"]["deploy.speed"] for r in pts))
+        vmax = max(vmax, 1.35 * max(100 * r["params"]["deploy.speed"] for r in pts))  # labels right of the data
         res.n_runs = len(pts)
         eps = [r["derived"]["epsilon"] for r in pts]
         labs = [_metric(r, "pattern") for r in pts]
@@ -226,11 +226,19 @@ def fig_phase_v_vb(rows, path) -> FigureResult:
                 _boundary_line(ax, b, vmax, "--")
         # hysteresis: each branch's own boundaries, pooled over v and per v (a line through the origin has the
         # same eps at every v); drawn dashed (vb stepped up) and dotted (stepped down)
+        per_branch = {d: fits.phase_boundaries([r["derived"]["epsilon"] for r in grp],
+                                               [_metric(r, "pattern") for r in grp]) for d, grp in branches} if both else {}
+        same = ({(b.lower, b.upper, b.eps, b.half_width) for b in per_branch["up"]}
+                & {(b.lower, b.upper, b.eps, b.half_width) for b in per_branch["down"]}) if both else set()
         for d, grp in branches if both else []:
-            for b in fits.phase_boundaries([r["derived"]["epsilon"] for r in grp], [_metric(r, "pattern") for r in grp]):
+            for b in per_branch[d]:
                 res.numbers[f"{d} branch: eps boundary {b.lower} | {b.upper}"] = (
                     f"{b.eps:.4f} ± {b.half_width:.4f}" + (" (multistable overlap)" if b.overlap else ""))
-                _boundary_line(ax, b, vmax, "--" if d == "up" else ":", tag="↑" if d == "up" else "↓")
+                key = (b.lower, b.upper, b.eps, b.half_width)
+                if key not in same:
+                    _boundary_line(ax, b, vmax, "--" if d == "up" else ":", tag="↑" if d == "up" else "↓")
+                elif d == "up":   # the same boundary on both branches: one line
+                    _boundary_line(ax, b, vmax, "-.", tag="↑↓")
             for v in sorted({r["params"]["deploy.speed"] for r in grp}):
                 gv = [r for r in grp if r["params"]["deploy.speed"] == v]
                 for b in fits.phase_boundaries([r["derived"]["epsilon"] for r in gv],
@@ -255,7 +263,8 @@ def fig_phase_v_vb(rows, path) -> FigureResult:
     ax.set_ylim(0, vmax)
     ax.set_xlabel("v, injection speed [cm/s]")
     ax.set_ylabel("vb, belt speed [cm/s]")
-    ax.set_title("Fig. 3A: patterns in (v, vb); boundaries vb = (1 - ε) v (dashed: vb up, dotted: vb down)"
+    ax.set_title("Fig. 3A: patterns in (v, vb); boundaries vb = (1 - ε) v\n(dashed: vb up, dotted: vb down, "
+                 "dash-dot: both)"
                  if any(r["direction"] == "down" for r in pts) else
                  "Fig. 3A: patterns in (v, vb); dashed: boundaries vb = (1 - ε) v", fontsize=9)
     from matplotlib.lines import Line2D

@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "coilbench" / "sweeps"
 SPEC_DIR = ROOT / "runs" / "coiling-figures-full" / "specs"
 # one store per figure, so that each figure is drawn from its own sweeps only
-STORES = {"2C": ROOT / "runs" / "coiling-figures-full.sqlite", "5": ROOT / "runs" / "coiling-full-5.sqlite",
+STORES = {"2C": ROOT / "runs" / "coiling-figures-full.sqlite", "5": ROOT / "runs" / "coiling-full-5-long.sqlite",
           "4F": ROOT / "runs" / "onset-h-wide.sqlite",     # the store docs/results/onset_h_wide_cont.toml names
           "3A": ROOT / "runs" / "coiling-full-3a.sqlite"}
 CONT_SPEC = ROOT / "docs" / "results" / "onset_h_wide_cont.toml"
@@ -47,7 +47,7 @@ V3 = 0.02                  # m/s: Fig. 3A's third speed (the paper's points I, I
 # figure -> (the sweeps it needs, in running order: (spec path, store), the figure's name for coilbench figure)
 FIGS = {
     "2C": (["static-coil-h15"], "coil-radius"),
-    "5": (["curvature-onset"], "curvature"),
+    "5": (["curvature-onset", "curvature-onset-mid"], "curvature"),
     "4F": (["onset-h-wide", str(CONT_SPEC)], "onset-lgb-h"),
     "3A": (["phase-v-vb-2cm", "phase-v-vb"], "phase-v-vb"),
 }
@@ -184,13 +184,13 @@ def _timed(store: Path, sweep: str):
         finally:
             st.close()
     n0, t0 = finished(), time.perf_counter()
+    started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     try:
         yield
     finally:
         r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        rec = {"sweep": sweep, "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-               "wall_s": time.perf_counter() - t0,
+        rec = {"sweep": sweep, "started": started, "wall_s": time.perf_counter() - t0,
                "cpu_s": (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), "runs_finished": finished() - n0}
         f = _timing_path(store)
         recs = json.loads(f.read_text()) if f.exists() else []
@@ -299,6 +299,26 @@ def fig3a_boundaries(pts: list[dict]) -> list[list]:
     return out
 
 
+def fig3a_ranges(pts: list[dict]) -> list[list]:
+    """Per pattern and branch: the eps range over which the branch's runs carry it, per speed and pooled
+    ('min-max (runs)'); the hysteresis of a state is the difference of its ranges on the two branches."""
+    from coilbench.figures import _metric
+    from coilbench.fits import PATTERN_ORDER
+    speeds = sorted({r["params"]["deploy.speed"] for r in pts})
+    labs = {id(r): _metric(r, "pattern") for r in pts}
+    present = [p for p in PATTERN_ORDER + ("other",) if p in labs.values()]
+
+    def rng(grp):
+        e = sorted(r["derived"]["epsilon"] for r in grp)
+        return f"{e[0]:.2f}-{e[-1]:.2f} ({len(e)})" if e else "-"
+    out = []
+    for p in present:
+        for d in ("up", "down"):
+            g = [r for r in pts if labs[id(r)] == p and r["direction"] == d]
+            out.append([p, d] + [rng([r for r in g if r["params"]["deploy.speed"] == v]) for v in speeds] + [rng(g)])
+    return out
+
+
 def fig3a_lines(pts: list[dict]) -> list[list]:
     """Per branch and boundary, the line vb_b = k v + c through the per-speed boundary points
     (coilbench.fits.boundary_lines): k (the slope, 1 - eps_b) and c (0 for a line through the origin)."""
@@ -311,7 +331,8 @@ def fig3a_lines(pts: list[dict]) -> list[list]:
             continue
         lines = boundary_lines([r["params"]["deploy.speed"] for r in grp], [r["params"]["belt.speed"] for r in grp],
                                [_metric(r, "pattern") for r in grp])
-        for (lo, hi), fr in lines.items():
+        for (lo, hi), fr in sorted(lines.items(), key=lambda kv: (PAPER_EPS.get(kv[0][0], 2.0),
+                                                                  PAPER_EPS.get(kv[0][1], 2.0))):
             if fr.status is FitStatus.OK:
                 out.append([d, f"{lo} | {hi}", fr.n, f"{fr['k']:.3f} ± {fr.stderr['k']:.3f}",
                             f"{100 * fr['c']:.3f} ± {100 * fr.stderr['c']:.3f}"])
@@ -341,24 +362,43 @@ def protocol_cost(store: Path, pts: list[dict]) -> list[list]:
     return out
 
 
-def fig5_states(store: Path) -> list:
-    """(kappa_n_bar, eps values, [pattern per eps]) of the curvature-onset runs."""
-    from coilbench.figures import _metric
+def fig5_states(store: Path) -> tuple[list, list[str]]:
+    """The Fig. 5 runs per kappa_n_bar and eps: rows (kappa_n_bar, eps values, [cell per eps]), each cell the
+    state of each run there (seed > 0 tagged): 'meandering A, lambda' when the figure can use it (a regular
+    meander, coilbench.figures.meander_groups), else the label and why it is left out; and per eps the
+    kappa_n_bar values where the model lays a usable meander."""
+    from collections import defaultdict
+    from coilbench.figures import _metric, _num, _regularity
     from coilbench.sweep.store import ResultStore
     if not store.exists():
-        return []
+        return [], []
     st = ResultStore(store, create=False)
     try:
         rows = st.rows(status=("ok",))
     finally:
         st.close()
-    eps = sorted({round(r["derived"]["epsilon"], 3) for r in rows})
-    out = []
-    for k in sorted({round(r["derived"]["kappa_n_bar"], 3) for r in rows}):
-        by = {round(r["derived"]["epsilon"], 3): _metric(r, "pattern") for r in rows
-              if round(r["derived"]["kappa_n_bar"], 3) == k}
-        out.append((k, eps, [by.get(e, "") for e in eps]))
-    return out
+    cells, usable = defaultdict(list), defaultdict(list)
+    for r in sorted(rows, key=lambda r: r["params"].get("run.seed") or 0):
+        k, e = round(r["derived"]["kappa_n_bar"] or 0.0, 3), round(r["derived"]["epsilon"], 3)
+        seed = r["params"].get("run.seed") or 0
+        pat = _metric(r, "pattern")
+        tag = f" (seed {seed})" if seed else ""
+        if pat == "meandering":
+            reg = _regularity(r)
+            if reg is None or reg["regular"]:
+                cells[k, e].append(f"meandering, A {_num(r, 'amplitude_bar'):.2f}, λ {_num(r, 'wavelength_bar'):.2f}{tag}")
+                usable[e].append(k)
+                continue
+            cells[k, e].append(f"meandering, irregular: {reg['reason']}{tag}")
+        else:
+            n, gap = _num(r, "loop_count"), _num(r, "straight_gap_bar")
+            loops = f" ({n:.0f} loops, straight {gap:.0f} L_gb between them)" if n and gap else ""
+            cells[k, e].append(f"{pat}{loops}{tag}")
+    eps = sorted({e for _, e in cells})
+    out = [(k, eps, ["; ".join(cells.get((k, e), [])) for e in eps]) for k in sorted({k for k, _ in cells})]
+    ranges = [f"eps {e:g}: usable meanders at kappa_n_bar " + (", ".join(f"{k:g}" for k in sorted(set(usable[e])))
+                                                             or "none") for e in eps]
+    return out, ranges
 
 
 # ------------------------------------------------------------------------------------------------ report
@@ -402,8 +442,14 @@ def fig3a_section(store: Path) -> list[str]:
          "(straight at 0, I 0.13, II 0.33, III 0.50, IV 0.70, static at 1), the column 'paper bracket'.\n",
          markdown_table(["v [cm/s]", "boundary", "up: eps_b", "up: vb/v", "down: eps_b", "down: vb/v",
                          "hysteresis width", "paper bracket: eps (vb/v)"], fig3a_boundaries(pts)),
+         "\nEps range of each state per branch (min-max over the branch's runs that carry it, and their number), per "
+         "speed [cm/s] and pooled:\n",
+         markdown_table(["state", "branch"] + [f"v = {100 * v:g}" for v in
+                                               sorted({r["params"]["deploy.speed"] for r in pts})] + ["pooled"],
+                        fig3a_ranges(pts)),
          "\nLines vb_b = k v + c fitted through the per-speed boundary points of each branch (a line through the "
-         "origin has c = 0):\n",
+         "origin has c = 0). ± is the fit's standard error: it is 0 when the boundary falls in the same eps cell at "
+         "every speed; the boundaries themselves are resolved to the eps grid, ± 0.025 (vb steps of v/20):\n",
          markdown_table(["branch", "boundary", "speeds", "k = vb/v", "c [cm/s]"], fig3a_lines(pts)),
          "\nState at the paper's Fig. 3B points, per speed and branch (the chain's run nearest that eps):\n",
          markdown_table(["point", "eps", "paper", "v [cm/s]", "branch", "run eps", "this run", "same"], fig3b_states(pts)),
@@ -474,16 +520,28 @@ def report(out: Path, extra: dict, figs: list[str] | None = None) -> None:
         if fig == "3A":
             L += fig3a_section(store)
         if fig == "5":
-            rows = fig5_states(store)
+            rows, ranges = fig5_states(store)
             if rows:
-                L.append("\nPattern of each run (the figure fits lambda_0 per kappa_n_bar from >= 3 eps values of "
-                         "regular meanders; coilbench.figures.onset_table):\n")
+                L.append("\nState of each run (A, λ in L_gb over the analysed window, the last 70 % of the trace). The "
+                         "figure uses a run if it is a regular meander (coilbench.figures.meander_groups: each half of "
+                         "the window a sinusoid, R^2 >= 0.8, no self-crossing, the halves' λ within 10 % and A within "
+                         "20 %), and fits A0 and λ0 at a kappa_n_bar from >= 3 eps values of such runs "
+                         "(coilbench.figures.onset_table: A = A0 eps^1/2, λ = λ0 + s eps, Eqs. 4-5, the paper's "
+                         "measurement), then Eqs. 7-8 through the λ0 (coilbench.fits.fit_curvature_threshold):\n")
                 L.append(markdown_table(["kappa_n_bar"] + [f"eps {e:g}" for e in rows[0][1]], [[k] + v for k, _, v in rows]))
+                L.append("")
+                L += [f"- {t}" for t in ranges]
         if fig == "2C":
+            from coilbench.figures import COIL_STARTUP_BAR, FIG2C_H_BAR
             rows, _ = fig2c_table(store)
             if rows:
-                L.append("\nR_C per turn (the definition in the module doc: median of the circles fitted to each "
-                         "turn past the start-up), beside the figure's whole-window circle fit and Eq. 3:\n")
+                L.append("\n**R_C, as drawn** (coilbench.figures.coil_turn_radii; the paper's Fig. 2C inset is a top "
+                         "view of the coil beside a circle of diameter 2 L_gb): the trace past its first H_bar + "
+                         f"{COIL_STARTUP_BAR:g} L_gb is split where the coiling direction reverses, each run of one "
+                         "direction is cut into turns of 2 pi of heading, each turn gets a geometric least-squares "
+                         "circle, and R_C is the median of the turns' radii (q25, q75: their quartiles). Only runs "
+                         f"at H_bar = {FIG2C_H_BAR:g} (the paper's). Beside it the metric coil_radius_bar, one circle "
+                         "through the whole steady part of the trace, and Eq. 3 (kappa_C (kappa_C - kappa_n)^2 = 1/8):\n")
                 L.append(markdown_table(["kappa_n_bar", "R_n", "pattern", "turns", "R_C (median of turns)", "q25", "q75",
                                          "coil_radius_bar (one circle)", "Eq. 3", "R_C / Eq. 3 - 1"], rows))
         if res["png"]:
