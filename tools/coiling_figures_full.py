@@ -294,8 +294,10 @@ def fig3a_boundaries(pts: list[dict]) -> list[list]:
             lo, hi = PAPER_EPS.get(pair[0]), PAPER_EPS.get(pair[1])
             paper = "-" if lo is None or hi is None else f"{lo:.2f}-{hi:.2f} (vb/v {1 - hi:.2f}-{1 - lo:.2f})"
             width = "-" if u is None or d is None else f"{d.eps - u.eps:+.3f} ± {u.half_width + d.half_width:.3f}"
+            inside = " / ".join("-" if b is None or lo is None or hi is None else
+                                "yes" if lo <= b.eps <= hi else "no" for b in (u, d))
             out.append(["pooled" if v is None else f"{100 * v:g}", f"{pair[0]} | {pair[1]}", *cell(u), *cell(d),
-                        width, paper])
+                        width, paper, inside])
     return out
 
 
@@ -441,7 +443,8 @@ def fig3a_section(store: Path) -> list[str]:
          "in its text: its Fig. 3B points put each boundary between the eps of the two patterns' points "
          "(straight at 0, I 0.13, II 0.33, III 0.50, IV 0.70, static at 1), the column 'paper bracket'.\n",
          markdown_table(["v [cm/s]", "boundary", "up: eps_b", "up: vb/v", "down: eps_b", "down: vb/v",
-                         "hysteresis width", "paper bracket: eps (vb/v)"], fig3a_boundaries(pts)),
+                         "hysteresis width", "paper bracket: eps (vb/v)", "in the bracket (up / down)"],
+                        fig3a_boundaries(pts)),
          "\nEps range of each state per branch (min-max over the branch's runs that carry it, and their number), per "
          "speed [cm/s] and pooled:\n",
          markdown_table(["state", "branch"] + [f"v = {100 * v:g}" for v in
