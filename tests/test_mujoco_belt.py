@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
@@ -51,11 +52,59 @@ def test_lying_rod_is_carried_at_belt_speed_without_rolling(direction):
     assert spin_speed < 1e-3 * vb, spin_speed
 
 
-def test_rolling_friction_is_what_stops_rolling():
-    """Control: with (almost) no rolling friction a rod lying across the belt rolls and lags the belt."""
-    sc = belt(mujoco__rolling_friction=1e-9, mujoco__torsional_friction=1e-9)
-    v, spin_speed = _carried_velocity(sc, "y")
-    assert v[0] < 0.99 * sc["belt.speed"] and spin_speed > 0.01 * sc["belt.speed"]
+def _rolling_rod(scene, *, condim: int | None = None):
+    """A rod lying across the belt (:func:`lying_rod_xml`, direction 'y'): (model, data, RodIndex); ``condim`` set on
+    both the belt geom and the rod's contact (MuJoCo uses the larger of the two)."""
+    xml = lying_rod_xml(derive_settings(scene), direction="y", length=0.05)
+    if condim is not None:
+        root = ET.fromstring(xml)
+        for el in (root.find("worldbody/geom[@name='belt']"), root.find("worldbody/flexcomp/contact")):
+            el.set("condim", str(condim))
+        xml = ET.tostring(root, encoding="unicode")
+    m = mujoco.MjModel.from_xml_string(xml)
+    return m, mujoco.MjData(m), RodIndex(m)
+
+
+def test_without_rolling_friction_the_rod_rolls_on_the_belt():
+    """Control: with sliding friction only (condim 3: no rolling or torsional constraint) a rod lying across the belt,
+    set going by the belt's sliding friction, keeps rolling without slipping: it lags the belt by its surface
+    speed omega r0 (measured 0.94 vb and 0.06 vb; the split is the ratio of the rod's mass and spin inertia)."""
+    sc = belt()
+    vb = sc["belt.speed"]
+    m, d, idx = _rolling_rod(sc, condim=3)
+    mujoco.mj_step(m, d, int(0.5 / m.opt.timestep))
+    x0, th0, t0 = idx.positions(d).mean(0), idx.twist(d).copy(), d.time
+    mujoco.mj_step(m, d, int(1.0 / m.opt.timestep))
+    v = (idx.positions(d).mean(0)[0] - x0[0]) / (d.time - t0)
+    spin = np.mean(np.abs(idx.twist(d) - th0)) / (d.time - t0) * sc["rod.radius"]
+    assert v < 0.99 * vb and spin > 0.01 * vb, (v / vb, spin / vb)
+    assert abs(v + spin - vb) < 1e-3 * vb, (v / vb, spin / vb)           # the contact line moves with the belt
+
+
+def test_rolling_friction_stops_the_rolling_on_the_coulomb_time():
+    """With rolling friction mu_r (condim 6) the rolling mode u = vb - v_c = omega r0 (no slip) is decelerated by the
+    torque mu_r m g: (I + m r0^2) du/dt = -mu_r m g r0, from u0 = vb / (1 + I / (m r0^2)) (the belt's start); so it
+    stops at t_stop = vb r0 / (mu_r g), whatever the spin inertia I. Coulomb's law: linear in time, u(t_stop / 2) =
+    u0 / 2 (measured 0.54 u0 at mu_r = 2e-5 m, t_stop = 0.16 s; the start takes 9 ms and the regularised cone rounds
+    the stop), and stopped by 2 t_stop. mu_r = 2e-5 m is just above MuJoCo's smallest friction coefficient 1e-5
+    (mjMINMU; a smaller value is raised to it). A contact softer than the settings' (the belt geom's solref/solimp
+    left at MuJoCo's defaults, averaged with the rod's) creeps instead: u(t_stop / 2) = 0.95 u0, 0.71 u0 at 2 t_stop."""
+    mu_r = 2e-5
+    sc = belt(mujoco__rolling_friction=mu_r)
+    vb, r0 = sc["belt.speed"], sc["rod.radius"]
+    t_stop = vb * r0 / (mu_r * sc["run.gravity"])
+    m, d, idx = _rolling_rod(sc)
+    td = idx.twist_dadr[idx.twist_dadr >= 0]
+    ts, us = [], []
+    while d.time < 2.0 * t_stop:
+        mujoco.mj_step(m, d)
+        ts.append(d.time)
+        us.append(abs(np.mean(d.qvel[td])) * r0)
+    ts, us = np.array(ts), np.array(us)
+    u0 = us.max()
+    assert u0 > 0.01 * vb, u0 / vb                                          # it was set rolling
+    assert abs(np.interp(0.5 * t_stop, ts, us) / u0 - 0.5) < 0.1, np.interp(0.5 * t_stop, ts, us) / u0
+    assert us[-1] < 0.01 * u0, us[-1] / u0
 
 
 def test_fed_length_matches_v_t_within_one_segment_and_nozzle_error():
@@ -63,18 +112,28 @@ def test_fed_length_matches_v_t_within_one_segment_and_nozzle_error():
     sim = BeltSim.build(derive_settings(sc))
     dl, v, H = sim.dl, sc["deploy.speed"], sc["deploy.height"]
     L0 = sim.layout.i_nozzle * dl
-    clamp = []
+    weight = sc["rod.density"] * math.pi * sc["rod.radius"] ** 2 * sc["run.gravity"] * H
+    clamp, force = [], []
     for _ in range(int(round(sc["run.duration"] / sim.m.opt.timestep))):
         sim.step()
         fed = sim.fed_length() - L0
         assert abs(fed - v * sim.t) <= dl, (sim.t, fed, v * sim.t)
         clamp.append(sim.clamp_height() - H)
         # the held part is clamped: the lowest held vertex sits where the feeder puts it, to within the
-        # compliance of its constraint (the edges' stiffness, derived for strain max_stretch under the static
-        # weight; x2 for the transient when the window moves up; measured 1.05 max_stretch dl)
+        # compliance of its constraints under the force F they carry. They have the edges' stiffness, derived so
+        # that the suspended rod's weight W stretches an edge by max_stretch dl: an offset of at most
+        # max_stretch dl |F| / W (x2 for the transient when the window moves up). F is W while the rod hangs
+        # and a compression once its tip is stuck on the belt and fed into it: 49 W at most, 35 ms after the
+        # touchdown (the column's dynamic buckling), 24 W at 0.18 s; measured offsets 0.16 micron per W hanging
+        # and 7.4 micron at 49 W (the constraint's impedance 0.99 makes it stiffer than derived).
         xh = sim.positions()[sim.i_low]
-        tol = 2.0 * sc["mujoco.max_stretch"] * dl
-        assert abs(xh[2] - sim.clamp_height()) < tol and np.hypot(xh[0], xh[1]) < tol
+        f = np.linalg.norm(sim.clamp_force())
+        force.append((sim.t, f / weight))
+        tol = 2.0 * sc["mujoco.max_stretch"] * dl * max(1.0, f / weight)
+        assert abs(xh[2] - sim.clamp_height()) < tol and np.hypot(xh[0], xh[1]) < tol, (sim.t, f / weight)
+    force = np.array(force)
+    hanging = force[(force[:, 0] > 0.08) & (force[:, 0] < 0.12), 1]     # start-up decayed, the tip lands at 0.15 s
+    assert np.all(np.abs(hanging - 1.0) < 0.1), hanging    # the clamp carries the hanging rod's weight
     # measured arclength of the free part = released edges (stretch under max_stretch)
     x = sim.positions()
     arc = np.sum(np.linalg.norm(np.diff(x[: sim.i_low + 1], axis=0), axis=1))
@@ -298,23 +357,32 @@ def test_deposited_rod_leaves_the_model_and_stays_in_the_trace():
 
 def test_removing_the_deposited_rod_leaves_the_heel_unchanged():
     """At the default keep_behind (belt.alpha L_gb = 5 L_gb) the sink clamp stands in for the removed rod: a curved
-    rod (H = 5 cm, dl = 5 mm; 13 vertices removed by t = 15 s) keeps the whole-rod run's heel within 0.15 r0
-    (measured 0.03-0.06 r0 over 11-18 s) and its heel twist. (A keep_behind of 0.45 L_gb, inside the coil being
-    laid, moved the heel by 10-25 r0: the distance matters.)"""
-    sc = load_scene("belt-static-curved", {"deploy.height": 0.05, "numerics.dl": 5e-3, "run.duration": 15.0})
+    rod (H = 5 cm, dl = 5 mm; 12 vertices removed by t = 15 s) keeps the heel and heel twist of a run whose model is
+    rebuilt at the same times but removes nothing (keep_behind 1 m). Tolerance 0.01 r0, below the creep the sink
+    stops: in the whole-rod run the lying rod 2-10 L_gb behind the contact point creeps over the belt by 0.02-0.04 mm
+    (0.015-0.025 r0) in 3 s, where the sink holds it still. Measured 0.003 r0 at 15 s; with a free end instead of the
+    sink (BeltSim.sink_clamp False) 0.026 r0.
+    Not against the whole-rod run ('keep'): the rebuilds alone differ from it by the constraint solver's round-off
+    (1e-10 m, test_a_rebuild_that_removes_nothing_continues_the_run), which this heel amplifies (stick and slip on
+    the belt are a threshold) to 0.06-0.29 r0 over 6-18 s; a 1e-4 relative change of run.perturbation moves it by
+    0.07-0.18 r0. (A keep_behind of 0.45 L_gb, inside the coil being laid, moved the heel by 10-25 r0: the distance
+    matters.)"""
+    sc = load_scene("belt-static-curved", {"deploy.height": 0.05, "numerics.dl": 5e-3, "run.duration": 15.0,
+                                           "mujoco.deposited": "remove"})
     runs = {}
-    for dep in ("keep", "remove"):
-        sim = BeltSim.build(derive_settings(sc.with_overrides({"mujoco.deposited": dep})))
+    for name, keep_behind in (("rebuilds", 1.0), ("remove", 0.0)):
+        sim = BeltSim.build(derive_settings(sc.with_overrides({"mujoco.keep_behind": keep_behind})))
         for _ in range(int(round(sc["run.duration"] / sim.settings.timestep))):
             sim.step()
-        runs[dep] = sim
-    a, b = runs["keep"], runs["remove"]
+        runs[name] = sim
+    a, b = runs["rebuilds"], runs["remove"]
     assert b.lo >= 10 and a.lo == 0 and b.keep_behind == math.ceil(5 * sc.derived()["Lgb_m"] / 5e-3)
+    assert a.rebuilds == b.rebuilds >= 4, (a.rebuilds, b.rebuilds)
     xa, xb = a.positions(), b.positions()
     ic = a.contact_index(xa)
     assert ic == b.contact_index(xb) and a.i_low == b.i_low
     heel = np.linalg.norm(xa[ic: a.i_low + 1] - xb[ic: a.i_low + 1], axis=1)
-    assert heel.max() < 0.15 * a.r0, heel.max() / a.r0
+    assert heel.max() < 0.01 * a.r0, heel.max() / a.r0
     assert abs(b.heel_twist() - a.heel_twist()) < 0.02 * max(abs(a.heel_twist()), 0.1), (a.heel_twist(), b.heel_twist())
 
 

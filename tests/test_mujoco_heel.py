@@ -38,13 +38,17 @@ def test_static_heel_is_at_rest_and_inextensible(ladder):
 
 
 def test_static_heel_converges_at_first_order_or_better(ladder):
-    """Observed order of rho_1 (the crossing of z = L_gb) from the three levels, and the finest level within 1 %
-    of the BVP (the contact's penetration of 0.07-0.09 mm lowers the rod: about -0.35 %)."""
+    """Observed order of rho_1 (the crossing of z = L_gb) from the three levels (measured 1.77), and the finest level
+    within 1 % of the BVP (issue 19's target). Tighter, from the ladder itself: at first order or better the error at
+    2.5 mm is at most half the 5 mm level's (+0.081 %), so within 0.1 % (measured +0.026 %; the contact's
+    penetration, 1.3-3.3 micron, lowers the rod by < 0.2 % r0). With the belt geom's solref/solimp left at MuJoCo's
+    defaults (averaged with the rod's: 0.07-0.09 mm penetration) the finest level was -0.34 %."""
     runs, ref = ladder
     q = [r["rho_1"] for r in runs]
     order = math.log2(abs(q[0] - q[1]) / abs(q[1] - q[2]))
     assert order >= 1.0, (q, order)
     assert abs(q[-1] / ref["rho_1"] - 1.0) < 0.01, (q[-1], ref["rho_1"])
+    assert abs(q[-1] / ref["rho_1"] - 1.0) < 1e-3, (q[-1], ref["rho_1"])
 
 
 def test_static_heel_matches_the_bvp_at_its_own_rest_height(ladder):

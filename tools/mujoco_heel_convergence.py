@@ -13,14 +13,14 @@ coilbench.mujoco.settings.derive_settings, unless a variant changes one of them)
   solvers.closed_forms.hanging_cantilever_tip; error |tip - tip_ref| / L of the tip relative to the first vertex.
 - ``floor`` (rod and contact, static): the belt scene's heel at rest, coilbench.mujoco.heel (a rod clamped
   vertically at H = 0.2 m resting on the belt plane, frictionless), against solvers.closed_forms.heel_on_floor.
-  Variants, one change each: the belt geom given the rod contact's solref/solimp (the generator leaves it at
-  MuJoCo's defaults, which MuJoCo averages with the rod's), the contact's time constant fixed (not 2 timestep), MuJoCo's default solimp, a
-  contact margin of r0 / 4, 100 times stiffer edge constraints, the time step fixed at 0.5 ms, the RK4 and Euler
+  Variants, one change each: the belt geom's solref/solimp left at MuJoCo's defaults (which MuJoCo averages with
+  the rod's; the generator gives the belt the rod contact's), the contact's time constant fixed (not 2 timestep),
+  MuJoCo's default solimp (both geoms), a contact margin of r0 / 4, 100 times stiffer edge constraints, the time step fixed at 0.5 ms, the RK4 and Euler
   integrators at 0.5 ms, and Coulomb friction (condim 6, mu = belt.mu: the static state then depends on the path).
 - ``belt`` (the whole belt scene at eps = 0, belt.speed = deploy.speed, as tools/belt_matched_accuracy.py): MuJoCo
   and the DER, run.duration --belt-duration; variants that leave the static heel unchanged (H = 0.4933 m: the
   MuJoCo start pose's tip 3.3 mm above the belt at every dl instead of 3.2 + (0 .. dl) mm; the time step and
-  contact time constant fixed).
+  contact time constant fixed; the belt geom's solref/solimp at MuJoCo's defaults).
 
 Observable: rho_1, the horizontal distance from the nozzle axis at which the suspended centreline, walked down from
 the nozzle, crosses z = L_gb (coilbench.compare.crossing_distance); rho_half and rho_2 at L_gb / 2 and 2 L_gb.
@@ -100,10 +100,10 @@ def part_rod(dls) -> dict:
 # ------------------------------------------------------------------------------------------------- floor
 FLOOR_VARIANTS = {          # name: (what changes, scene overrides, relax_floor_heel keywords)
     "rule": ("the generator's settings", {}, {}),
-    "matched": ("the belt geom with the rod contact's solref/solimp (not averaged with MuJoCo's defaults)", {},
-                {"matched_belt": True}),
+    "averaged": ("the belt geom's solref/solimp at MuJoCo's defaults (averaged with the rod's)", {},
+                 {"belt_defaults": True}),
     "timeconst": ("contact time constant fixed at 5.8 ms", {"mujoco.contact_timeconst": 5.8e-3}, {}),
-    "solimp": ("MuJoCo's default solimp 0.9 0.95 0.001", {}, {"solimp": "0.9 0.95 0.001"}),
+    "solimp": ("MuJoCo's default solimp 0.9 0.95 0.001 (both geoms)", {}, {"solimp": "0.9 0.95 0.001"}),
     "margin": ("contact margin r0 / 4", {}, {"margin": "QUARTER_R0"}),
     "edges": ("edge constraints 100x stiffer (max_stretch 1e-5)", {"mujoco.max_stretch": 1e-5}, {}),
     "dt": ("time step fixed at 0.5 ms", {"mujoco.timestep": FIXED_DT}, {}),
@@ -158,23 +158,24 @@ def part_floor(dls, variants) -> dict:
 
 
 # ------------------------------------------------------------------------------------------------- belt
-MATCHED = "matched_belt"    # not a scene key: the belt geom given the rod contact's solref/solimp for that run
+AVERAGED = "belt_defaults"    # not a scene key: the belt geom's solref/solimp left at MuJoCo's defaults for that run
 
 
 @contextlib.contextmanager
-def matched_belt_contact(on: bool):
-    """While active (on), the belt generator gives the belt geom the rod contact's solref and solimp
-    (coilbench.mujoco.heel.floor_heel_xml's matched_belt, for the whole belt scene)."""
+def averaged_belt_contact(on: bool):
+    """While active (on), the belt generator leaves the belt geom's solref and solimp at MuJoCo's defaults, which
+    MuJoCo averages with the rod contact's (coilbench.mujoco.heel.floor_heel_xml's belt_defaults, for the whole
+    belt scene): the contact the generator made before it gave the belt the rod's parameters."""
     from coilbench.mujoco import build
     orig = build._belt_template
 
-    def matched(s):
+    def averaged(s):
         root, wb, belt, fric = orig(s)
-        belt.set("solref", f"{build._fmt(s.contact_timeconst)} {build._fmt(s.contact_dampratio)}")
-        belt.set("solimp", build.CONTACT_SOLIMP)
+        belt.attrib.pop("solref")
+        belt.attrib.pop("solimp")
         return root, wb, belt, fric
     if on:
-        build._belt_template = matched
+        build._belt_template = averaged
     try:
         yield
     finally:
@@ -187,8 +188,10 @@ BELT_VARIANTS = {           # name: (what changes, backend, scene overrides)
                  {"deploy.height": 0.4933}),
     "mujoco-h-dt": ("MuJoCo, H = 0.4933 m, time step 0.5 ms, contact time constant 1 ms", "mujoco",
                     {"deploy.height": 0.4933, "mujoco.timestep": FIXED_DT, "mujoco.contact_timeconst": 1e-3}),
-    "mujoco-h-matched": ("MuJoCo, H = 0.4933 m, the belt geom with the rod contact's solref/solimp", "mujoco",
-                         {"deploy.height": 0.4933, MATCHED: True}),
+    "mujoco-averaged": ("MuJoCo, the belt geom's solref/solimp at MuJoCo's defaults (averaged)", "mujoco",
+                        {AVERAGED: True}),
+    "mujoco-h-averaged": ("MuJoCo, H = 0.4933 m, the belt geom's solref/solimp at MuJoCo's defaults", "mujoco",
+                          {"deploy.height": 0.4933, AVERAGED: True}),
     "der": ("DER, the preset's settings", "der", {}),
     "der-h": ("DER, H = 0.4933 m", "der", {"deploy.height": 0.4933}),
 }
@@ -203,13 +206,13 @@ def part_belt(dls, variants, duration, perturbation) -> dict:
     for name in variants:
         _, backend, over = BELT_VARIANTS[name]
         over = dict(over)
-        matched = bool(over.pop(MATCHED, False))
+        averaged = bool(over.pop(AVERAGED, False))
         vals, vrows = [], []
         for dl in dls:
             base = load_scene("belt-meander")
             sc = load_scene("belt-meander", {"run.duration": duration, "belt.speed": base["deploy.speed"],
                                              "numerics.dl": dl, "run.perturbation": perturbation, **over})
-            with tempfile.TemporaryDirectory() as tmp, matched_belt_contact(matched):
+            with tempfile.TemporaryDirectory() as tmp, averaged_belt_contact(averaged):
                 c0 = time.process_time()
                 r = run_scene(sc, backend, tmp, quiet=True)
                 cpu = time.process_time() - c0

@@ -406,6 +406,15 @@ class BeltSim:
         """Height [m] of the lowest held vertex, the effective nozzle."""
         return float(self.z_top0[self.i_low] + self.feeder_z(self.d.time))
 
+    def clamp_force(self) -> np.ndarray:
+        """Force (3,) [N] the feeder's connect equalities exerted on the held vertices in the last step (MuJoCo's
+        constraint forces; +z up): the suspended rod's weight while it hangs, less once the belt carries part of
+        it, downward while the rod is pushed into the belt."""
+        import mujoco
+        d = self.d
+        rows = np.isin(d.efc_id, self.hold_eq) & (d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+        return np.asarray(d.efc_force[rows], dtype=float).reshape(-1, 3).sum(axis=0)
+
     def fed_length(self) -> float:
         """Free arclength below the clamp, in whole edges: i_low * dl [m]."""
         return self.i_low * self.dl

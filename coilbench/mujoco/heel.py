@@ -5,7 +5,7 @@ lower part lying along +x: the belt scene's suspended rod without the feeding, t
 With a frictionless plane (condim 1) the static state is unique and is the boundary-value problem
 :func:`solvers.closed_forms.heel_on_floor`; with friction it depends on the path to it. The model is the belt
 generator's (:mod:`coilbench.mujoco.build`: rod, edge constraints, contact solref/solimp from the resolved
-settings), with the first edge pinned (``<pin id="0 1"/>``: vertex 0 at H + dl, vertex 1 at H).
+settings, on the rod and the belt), with the first edge pinned (``<pin id="0 1"/>``: vertex 0 at H + dl, vertex 1 at H).
 
 It starts from the heel's guess (straight down, a quarter circle of radius 2 L_gb meeting the plane, then
 straight along +x at z = r0) and relaxes dynamically with a viscous force -c m v on every vertex.
@@ -22,7 +22,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from .build import CONTACT_SOLIMP, RodLayout, _belt_template, _fmt, _rod_common, _tostring
+from .build import CONTACT_SOLIMP, RodLayout, _belt_template, _fmt, _rod_common, _tostring, contact_solref
 from .rod import RodIndex
 from .settings import MujocoSettings
 
@@ -49,16 +49,16 @@ def heel_guess(s_arc: np.ndarray, *, height: float, radius: float, lgb: float) -
 
 
 def floor_heel_xml(s: MujocoSettings, *, lying: float, condim: int = 1, solimp: str = CONTACT_SOLIMP,
-                   margin: float = 0.0, matched_belt: bool = False) -> tuple[str, RodLayout]:
+                   margin: float = 0.0, belt_defaults: bool = False) -> tuple[str, RodLayout]:
     """MJCF text and layout of the static heel: ``s`` a resolved belt scene (its H, rod, dl, time step, edge and
     contact settings), ``lying`` [m] the rod beyond the nozzle height's worth (total free length H + lying).
-    condim 1: frictionless; otherwise the belt's friction. solimp, margin [m]: the rod's contact.
+    condim 1: frictionless; otherwise the belt's friction. solimp: the contact's (both geoms); margin [m]: the rod's.
 
-    matched_belt: give the belt geom the rod contact's solref and solimp too. The generator sets them on the rod
-    only, and MuJoCo averages the two geoms' (option solmix 'average') with the belt's defaults (0.02 1;
-    0.9 0.95 0.001): the contact's time constant is (contact_timeconst + 0.02) / 2 and its impedance about 0.945,
-    and a lying rod sinks 0.09 mm at dt = 2.9 ms (26 times g tc^2 (1 - d) / d = 3.3 micron of the settings alone),
-    0.06 mm however small the time step."""
+    belt_defaults: leave the belt geom's solref and solimp at MuJoCo's defaults (0.02 1; 0.9 0.95 0.001), as the
+    generator did before it gave the belt the rod contact's: MuJoCo then averages the two geoms' (option solmix
+    'average'), the contact's time constant is (contact_timeconst + 0.02) / 2 and its impedance about 0.945, and a
+    lying rod sinks 0.09 mm at dt = 2.9 ms (26 times g tc^2 (1 - d) / d = 3.3 micron of the settings alone),
+    0.06 mm however small the time step. For comparison only."""
     dl, H = s.dl, s.height
     n_free = int(math.ceil((H + lying) / dl))
     rest = np.zeros((n_free + 2, 3))
@@ -77,11 +77,13 @@ def floor_heel_xml(s: MujocoSettings, *, lying: float, condim: int = 1, solimp: 
     c = fc.find("contact")
     c.set("condim", str(condim))
     c.set("friction", fric)
-    c.set("solref", f"{_fmt(s.contact_timeconst)} {_fmt(s.contact_dampratio)}")
+    c.set("solref", contact_solref(s))
     c.set("solimp", solimp)
     c.set("margin", _fmt(margin))
-    if matched_belt:
-        belt.set("solref", c.get("solref"))
+    if belt_defaults:
+        belt.attrib.pop("solref")
+        belt.attrib.pop("solimp")
+    else:
         belt.set("solimp", solimp)
     if condim == 1:
         belt.set("condim", "1")
@@ -91,7 +93,7 @@ def floor_heel_xml(s: MujocoSettings, *, lying: float, condim: int = 1, solimp: 
 
 def relax_floor_heel(s: MujocoSettings, *, lying: float, t_relax: float, damping: float, condim: int = 1,
                      solimp: str = CONTACT_SOLIMP, margin: float = 0.0, integrator: str = "discrete",
-                     matched_belt: bool = False) -> dict:
+                     belt_defaults: bool = False) -> dict:
     """Relax the static heel for ``t_relax`` [s] at the viscous rate ``damping`` [1/s] with ``integrator``
     ('discrete', 'Euler' or 'RK4'; the other keywords: :func:`floor_heel_xml`); returns positions (n, 3) [m], the observables, the largest speed left
     [m/s], the largest edge strain, steps and CPU [s]; finite False (and no observables) if MuJoCo reported a
@@ -99,7 +101,7 @@ def relax_floor_heel(s: MujocoSettings, *, lying: float, t_relax: float, damping
     import mujoco
     from ..compare import HEEL_HEIGHTS, crossing_distance
     xml, layout = floor_heel_xml(s, lying=lying, condim=condim, solimp=solimp, margin=margin,
-                                 matched_belt=matched_belt)
+                                 belt_defaults=belt_defaults)
     m = mujoco.MjModel.from_xml_string(xml)
     m.opt.integrator = {"discrete": mujoco.mjtIntegrator.mjINT_DISCRETE, "Euler": mujoco.mjtIntegrator.mjINT_EULER,
                         "RK4": mujoco.mjtIntegrator.mjINT_RK4}[integrator]

@@ -13,8 +13,9 @@ in :func:`coilbench.mujoco.settings.derive_settings` and repeated here in each k
   (edge-equality) constraints, with k = g L_susp / (max_stretch dl^2): the stiffness at which the weight of
   the suspended rod (length L_susp = H, or the cantilever length) stretches an edge by max_stretch.
 - ``mujoco.contact_timeconst``: 2 * timestep (the smallest time constant MuJoCo's solref accepts, i.e. the
-  stiffest stable contact), damping ratio 1. A lying vertex then sinks about g (2 dt)^2 into the belt
-  (0.17-0.22 r0 measured at dt = 2.9 ms with the diagnostic script `git show 367781f:tools/mujoco_belt_diagnose.py`).
+  stiffest stable contact), damping ratio 1, solimp (0.99, 0.999, 1e-4), set on both the rod and the belt geom so
+  that MuJoCo's mixing of the two (option solmix) keeps them. A lying rod then sinks g tc^2 (1 - d) / d into the
+  belt: 3.3 micron (0.002 r0) at dt = 2.9 ms (docs/results/mujoco_heel_convergence.md).
 - ``mujoco.perturbation``: run.perturbation, with the DER's field shape (the same seed gives the same
   initial shape in both backends; the earlier 0.1 mm tip tilt was 20 times smaller than the DER's 2 mm and
   delayed the lateral instability, measured with the same script).
