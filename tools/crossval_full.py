@@ -46,7 +46,14 @@ ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "coilbench" / "sweeps"
 STORE_DER = ROOT / "runs" / "crossval-der.sqlite"
 STORE_DER_MEANDER = ROOT / "runs" / "crossval-der-meander.sqlite"   # its own store: runs beside the presets
-STORE_MUJOCO = ROOT / "runs" / "crossval-mujoco.sqlite"
+# MuJoCo: the current model (since f64239e the belt geom carries the rod contact's solref/solimp, so the rod-belt
+# contact has the settings' parameters); the runs made before it, with the belt contact averaged with MuJoCo's
+# defaults (time constant 12.9 ms, a lying rod sank 0.087 mm), stay in their own store for comparison
+STORE_MUJOCO = ROOT / "runs" / "crossval-mujoco-contact.sqlite"
+STORE_MUJOCO_AVERAGED = ROOT / "runs" / "crossval-mujoco.sqlite"
+MUJOCO_MODELS = {STORE_MUJOCO: "contact fix", STORE_MUJOCO_AVERAGED: "averaged contact"}
+MUJOCO_MODEL_TEXT = {"contact fix": "belt contact with the rod's solref/solimp (f64239e, the default)",
+                     "averaged contact": "belt contact averaged with MuJoCo's defaults (runs before f64239e)"}
 DEFAULT_OUT = ROOT / "docs" / "results" / "crossval_full.md"
 
 PRESETS = {"I meander": "belt-meander", "II stretched": "belt-stretched", "III alternating": "belt-alternating",
@@ -62,6 +69,7 @@ MEANDER_V = 0.02                       # deploy.speed [m/s]
 MEANDER_DL = 0.01                      # [m]
 MEANDER_SEEDS_DER = (0, 1, 2)
 MEANDER_SEEDS_MUJOCO = (0,)
+MEANDER_SEEDS_MUJOCO_MORE = (1, 2)     # crossval-meander-seeds-mujoco: so that both models have three seeds
 MIN_DEPOSIT = 105.0                    # L_gb
 STARTUP_EXTRA = 20.0                   # L_gb cut besides H_bar
 STEADY_MIN = 70.0                      # L_gb analysed at least
@@ -100,10 +108,11 @@ def preset_points(backend: str) -> list[dict]:
     return pts
 
 
-def meander_points(backend: str) -> list[tuple[str, dict]]:
+def meander_points(backend: str, seeds: tuple[int, ...] | None = None) -> list[tuple[str, dict]]:
     from coilbench.scene import load_scene
     lgb = load_scene("belt-meander").derived()["Lgb_m"]
-    seeds = MEANDER_SEEDS_DER if backend == "der" else MEANDER_SEEDS_MUJOCO
+    if seeds is None:
+        seeds = MEANDER_SEEDS_DER if backend == "der" else MEANDER_SEEDS_MUJOCO
     pts = []
     for seed in seeds:
         for h in MEANDER_H:
@@ -151,6 +160,10 @@ def write_specs() -> list[Path]:
             f"crossval-meander-{backend}", backend,
             f"meandering range, H_bar 15 and 33, eps 0.05-0.5, v = 2 cm/s, {backend}", common,
             meander_points(backend))))
+    out.append(write_text(SWEEPS / "crossval-meander-seeds-mujoco.toml", _spec_text(
+        "crossval-meander-seeds-mujoco", "mujoco", "meandering range, H_bar 15 and 33, eps 0.05-0.5, v = 2 cm/s, "
+        f"seeds {', '.join(map(str, MEANDER_SEEDS_MUJOCO_MORE))}, mujoco", common,
+        meander_points("mujoco", MEANDER_SEEDS_MUJOCO_MORE))))
     return out
 
 
@@ -161,7 +174,8 @@ def run(only: str | None, names: list[str] | None = None) -> None:
     for backend in ("der", "mujoco"):
         if only and backend != only:
             continue
-        kinds = ("presets", "meander") + (("presets-seeds", "presets-fine") if backend == "mujoco" else ())
+        kinds = (("presets", "presets-fine", "presets-seeds", "meander-seeds", "meander") if backend == "mujoco" else
+                 ("presets", "meander"))
         specs = [SWEEPS / f"crossval-{kind}-{backend}.toml" for kind in kinds]
         if names:   # in the order given
             specs = [SWEEPS / f"{n}.toml" for n in names if SWEEPS / f"{n}.toml" in specs]
@@ -241,7 +255,7 @@ def collect() -> list[dict]:
     from coilbench.scene import load_scene
     from coilbench.sweep.store import ResultStore
     recs = []
-    for store_path in (STORE_DER, STORE_DER_MEANDER, STORE_MUJOCO):
+    for store_path in (STORE_DER, STORE_DER_MEANDER, STORE_MUJOCO, STORE_MUJOCO_AVERAGED):
         if not store_path.exists():
             continue
         store = ResultStore(store_path, create=False)
@@ -251,7 +265,9 @@ def collect() -> list[dict]:
             store.close()
         for row in rows:
             kind = "presets" if row["sweep"].startswith("crossval-presets") else "meander"
-            rec = {"kind": kind, "backend": row["backend"], "status": row["status"], "message": row["message"],
+            # the runs of MuJoCo's earlier belt contact are told apart as backend 'mujoco-averaged'
+            backend = row["backend"] + ("-averaged" if store_path == STORE_MUJOCO_AVERAGED else "")
+            rec = {"kind": kind, "backend": backend, "status": row["status"], "message": row["message"],
                    "dl": row["params"]["numerics.dl"], "seed": row["params"]["run.seed"],
                    "H_bar": row["derived"]["H_bar"], "eps": row["derived"]["epsilon"],
                    "label": _label_of(kind, row["values"], row["derived"]), "wall_s": row.get("wall_time_s"),
@@ -344,7 +360,7 @@ def reasons(pair: dict, item: dict, recs: list[dict], pairs: list[dict] = ()) ->
                    "the coiling sense picked the other way")
     cxy = pair.get("contact_xy_m") or {}
     if name in ("contact_distance", "heel_rms", "heel_twist") and ld == lo:
-        a, b = cxy.get("der"), cxy.get(o["backend"])
+        a, b = cxy.get("der"), cxy.get(o["run"].backend)
         lgb = d["scene"].derived()["Lgb_m"]
         if a is not None and b is not None:
             gap = math.hypot(b[0] - a[0], b[1] - a[1]) / lgb
@@ -391,9 +407,13 @@ def _expected() -> dict:
     for backend in ("der", "mujoco"):
         for label, p in preset_points(backend):
             exp[("presets", label, backend, p["numerics.dl"], p["run.seed"])] = True
-        for label, p in meander_points(backend):
+        for label, p in meander_points(backend) + (meander_points(backend, MEANDER_SEEDS_MUJOCO_MORE)
+                                                   if backend == "mujoco" else []):
             exp[("meander", label, backend, MEANDER_DL, p["run.seed"])] = True
     return exp
+
+
+BACKEND_NAMES = {"der": "DER", "mujoco": "MuJoCo 4, contact fix", "mujoco-averaged": "MuJoCo 4, averaged contact"}
 
 
 def state_map_png(recs: list[dict], path: Path) -> Path | None:
@@ -428,7 +448,7 @@ def state_map_png(recs: list[dict], path: Path) -> Path | None:
         ax.set_ylim(10, 39)
         ax.set_yticks(MEANDER_H)
         ax.set_xlabel("eps = (v - vb)/v")
-        name = {"der": "DER", "mujoco": "MuJoCo 4"}.get(be, be)
+        name = BACKEND_NAMES.get(be, be)
         ax.set_title(f"{name}: seeds {', '.join(map(str, seeds))} (left to right); hollow: not steady", fontsize=8)
     axes[0][0].set_ylabel("H_bar = H / L_gb")
     handles = [Patch(facecolor=PATTERN_COLORS.get(p, PATTERN_COLORS["other"]), edgecolor="k", label=p)
@@ -451,7 +471,8 @@ def report(out: Path) -> None:
     png = state_map_png(recs, out.with_name(out.stem + "_state_map.png"))
     L = [f"# Cross-validation past the start-up: the DER against MuJoCo 4\n",
          f"Written by `python tools/crossval_full.py report` from the stores "
-         + ", ".join(f"`{p.relative_to(ROOT)}`" for p in (STORE_DER, STORE_DER_MEANDER, STORE_MUJOCO)) + f" (sweeps `coilbench/sweeps/crossval-*.toml`, run by "
+         + ", ".join(f"`{p.relative_to(ROOT)}`" for p in (STORE_DER, STORE_DER_MEANDER, STORE_MUJOCO, STORE_MUJOCO_AVERAGED))
+         + f" (sweeps `coilbench/sweeps/crossval-*.toml`, run by "
          f"`python tools/crossval_full.py run`); repository at {git_head()} when the report was written.\n",
          "## Method\n",
          f"- Every run deposits at least {MIN_DEPOSIT:g} L_gb and at least {STEADY_MIN:g} L_gb past the start-up "
@@ -472,6 +493,11 @@ def report(out: Path) -> None:
          "(both backends at the same dl: mujoco.dl = 0). MuJoCo's belt has Coulomb friction mu = 0.5 and removes "
          "the lying rod behind the contact (mujoco.deposited = 'remove', keep_behind derived); the DER slides "
          "frictionlessly and sticks nodes below belt.stick_speed.",
+         f"- **MuJoCo models**: backend `mujoco` = {MUJOCO_MODEL_TEXT['contact fix']} (store "
+         f"`{STORE_MUJOCO.relative_to(ROOT)}`); backend `mujoco-averaged` = {MUJOCO_MODEL_TEXT['averaged contact']}: "
+         "the belt contact's solref/solimp were averaged with the plane's MuJoCo defaults (time constant 12.9 ms, "
+         "impedance 0.945; a lying rod sank 0.087 mm instead of 3.3 micron; store "
+         f"`{STORE_MUJOCO_AVERAGED.relative_to(ROOT)}`, kept for comparison). Each is compared with the same DER runs.",
          "- The reasons for a disagreement are derived from the runs (`reasons()`): a different label is a "
          "different selected state (and seed-dependent when a backend's label varies over the seeds at that dl); "
          "a window whose halves differ is not steady; a metric that changes by more than half the tolerance "
@@ -503,7 +529,8 @@ def report(out: Path) -> None:
     for p in pairs:
         groups[(p["kind"], p["label"], p["dl"], p["backend"])].append(p)
     vrows, fails = [], []
-    for (kind, label, dl, be), ps in sorted(groups.items(), key=lambda kv: (kv[0][0] != "presets", kv[0][1], -kv[0][2])):
+    for (kind, label, dl, be), ps in sorted(groups.items(), key=lambda kv: (kv[0][0] != "presets", kv[0][1], -kv[0][2],
+                                                                           kv[0][3])):
         for name in METRIC_ORDER:
             its = [(p, it) for p in ps for it in p["items"] if it["name"] == name]
             if not its:
@@ -512,54 +539,63 @@ def report(out: Path) -> None:
             if name == "cost_per_sim_second":
                 vals = "; ".join(f"seed {p['seed']}: " + ", ".join(f"{k} {_f(v)}" for k, v in it["values"].items())
                                  for p, it in its)
-                vrows.append([kind, label, 1e3 * dl, name, vals, "information", "info", ""])
+                vrows.append([kind, label, 1e3 * dl, be, name, vals, "information", "info", ""])
                 continue
             n_pass = sum(1 for _, it in judged if it["passed"])
             verdict = ("n/a" if not judged else "PASS" if n_pass == len(judged) else
                        "FAIL" if n_pass == 0 else f"MIXED")
             vals = "; ".join(f"s{p['seed']}: " + "/".join(_f(v) for v in it["values"].values()) for p, it in its)
             why = sorted({reasons(p, it, recs, pairs) for p, it in judged if not it["passed"]})
-            vrows.append([kind, label, 1e3 * dl, name, vals, its[0][1]["tolerance"],
+            vrows.append([kind, label, 1e3 * dl, be, name, vals, its[0][1]["tolerance"],
                           f"{verdict} ({n_pass}/{len(judged)})", " | ".join(why)])
             for p, it in judged:
                 if not it["passed"]:
                     fails.append((p, it))
     summ = defaultdict(lambda: defaultdict(int))
     for row in vrows:
-        if row[6] != "info":
-            summ[(row[0], row[3])][row[6].split(" ")[0]] += 1
-    L.append("Summary: the number of (point, dl) verdicts per metric.\n")
-    L.append(markdown_table(["set", "metric", "PASS", "MIXED", "FAIL", "n/a"],
-                            [[k[0], k[1], v.get("PASS", 0), v.get("MIXED", 0), v.get("FAIL", 0), v.get("n/a", 0)]
-                             for k, v in sorted(summ.items(), key=lambda kv: (kv[0][0] != "presets",
-                                                                               METRIC_ORDER.index(kv[0][1])))]))
+        if row[7] != "info":
+            summ[(row[0], row[3], row[4])][row[7].split(" ")[0]] += 1
+    L.append("Summary: the number of (point, dl) verdicts per metric, per MuJoCo model.\n")
+    L.append(markdown_table(["set", "MuJoCo model", "metric", "PASS", "MIXED", "FAIL", "n/a"],
+                            [[k[0], k[1], k[2], v.get("PASS", 0), v.get("MIXED", 0), v.get("FAIL", 0), v.get("n/a", 0)]
+                             for k, v in sorted(summ.items(), key=lambda kv: (kv[0][0] != "presets", kv[0][1],
+                                                                               METRIC_ORDER.index(kv[0][2])))]))
     L.append("\nValues: per seed, DER / MuJoCo (heel_rms: the RMS distance itself).\n")
-    L.append(markdown_table(["set", "point", "dl [mm]", "metric", "values", "tolerance", "verdict", "reason"], vrows))
+    L.append(markdown_table(["set", "point", "dl [mm]", "MuJoCo model", "metric", "values", "tolerance", "verdict",
+                             "reason"], vrows))
     # ---- the meander range as a state table
     L.append("\n## The meandering range (H_bar 15 and 33, eps 0.05-0.5): states past the start-up\n")
     mr = [r for r in recs if r["kind"] == "meander" and "run" in r]
     cells = defaultdict(lambda: defaultdict(list))
-    for r in mr:
+    for r in sorted(mr, key=lambda r: r["seed"]):
         m = r["run"].metrics
         st = m.get("pattern") or "none"
         detail = "" if st == "meandering" else (f" ({m.get('loop_count') or 0} loops, "
                                                 f"{100 * (m.get('straight_fraction') or 0):.0f} % straight)")
-        cells[(r["H_bar"], r["eps"])][r["backend"]].append(f"{st}{'' if r['steady']['steady'] else '*'}{detail}")
+        cells[(r["H_bar"], r["eps"])][r["backend"]].append(f"s{r['seed']}: {st}{'' if r['steady']['steady'] else '*'}"
+                                                           f"{detail}")
+    models = [b for b in ("mujoco", "mujoco-averaged") if any(r["backend"] == b for r in mr)]
+
+    def agreement(der_l, oth):
+        return ("n/a" if not der_l or not oth else
+                "same" if all(x.rstrip("*") in der_l for x in oth) and len(set(der_l)) == 1 and
+                len({x.rstrip('*') for x in oth}) == 1 and der_l[0] == oth[0].rstrip("*") else
+                "overlap" if any(x.rstrip("*") in der_l for x in oth) else "different")
     mrows = []
     for (h, e), by in sorted(cells.items()):
-        der_l = [x.split(" (")[0].rstrip("*") for x in by.get("der", [])]
-        oth = [x.split(" (")[0] for x in by.get("mujoco", [])]
-        agree = ("n/a" if not der_l or not oth else
-                 "same" if all(x.rstrip("*") in der_l for x in oth) and len(set(der_l)) == 1 and
-                 len({x.rstrip('*') for x in oth}) == 1 and der_l[0] == oth[0].rstrip("*") else
-                 "overlap" if any(x.rstrip("*") in der_l for x in oth) else "different")
-        meander = {k: sum(1 for x in v if x.rstrip("*") == "meandering") for k, v in by.items()}
-        mrows.append([h, e, ", ".join(by.get("der", [])), ", ".join(by.get("mujoco", [])), agree,
-                      f"DER {meander.get('der', 0)}/{len(by.get('der', []))}, MuJoCo {meander.get('mujoco', 0)}/{len(oth)}"])
-    L.append("Labels per seed (0, 1, 2 in order); * = not steady over the window; for a state other than a meander, "
+        def state(x):
+            return x.split(": ", 1)[1].split(" (")[0]
+        der_l = [state(x).rstrip("*") for x in by.get("der", [])]
+        meander = {k: sum(1 for x in v if state(x).rstrip("*") == "meandering") for k, v in by.items()}
+        mrows.append([h, e, ", ".join(by.get("der", []))] + [", ".join(by.get(b, [])) for b in models]
+                     + [agreement(der_l, [state(x) for x in by.get(b, [])]) for b in models]
+                     + [", ".join(f"{BACKEND_NAMES[b].split(',')[0] if b == 'der' else BACKEND_NAMES[b]} "
+                                  f"{meander.get(b, 0)}/{len(by.get(b, []))}" for b in ["der"] + models)])
+    L.append("Labels per seed (sN: seed N); * = not steady over the window; for a state other than a meander, "
              "the loops in the window and the fraction of it in straight stretches (coilbench.patterns.metrics). "
              "The paper meanders over the whole range.\n")
-    L.append(markdown_table(["H_bar", "eps", "DER", "MuJoCo", "DER vs MuJoCo", "meandering runs"], mrows))
+    L.append(markdown_table(["H_bar", "eps", "DER"] + [BACKEND_NAMES[b] for b in models]
+                            + [f"DER vs {BACKEND_NAMES[b]}" for b in models] + ["meandering runs"], mrows))
     if png:
         L.append(f"\n![state maps]({png.name})\n")
     # ---- missing
