@@ -686,7 +686,8 @@ def fig_curvature(rows, path) -> FigureResult:
     res = FigureResult("curvature", path, 0)
     table = onset_table(rows)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4.2))
-    rn = np.linspace(1.0, 20, 200)
+    rn = np.linspace(1.0, 22.0, 200)
+    x_inf = 24.0   # where kappa_n = 0 (R_n = inf) is drawn, past the R_n axis
     paper_l0 = np.where(1 / rn < 0.189, 11.2 - 1.76 ** 2 * 0.189, -1.76 ** 2 / rn + 11.2)
     a2.plot(rn, paper_l0, ":", color="k", label="paper H̄=15: B1=1.76, B2=11.2, κc=0.189")
     a1.plot(rn, paper_l0 / 3.20, ":", color="k", label="paper (λ0/C2)")
@@ -710,10 +711,10 @@ def fig_curvature(rows, path) -> FigureResult:
             l0 = np.array([kv[1]["lambda"]["lambda0"] for kv in g])
             s0 = np.array([kv[1]["lambda"].stderr["lambda0"] for kv in g])
             res.n_runs += sum(kv[1]["n"] for kv in g)
-            x = np.where(k > 0, 1 / np.maximum(k, 1e-12), rn.max())
+            x = np.where(k > 0, 1 / np.maximum(k, 1e-12), x_inf)
             lab = f"Lgb={lgb:g} cm, H̄={h:g}"
             a1.errorbar(x, a0, yerr=sa, fmt="o", color=f"C{i}", label=lab)
-            a2.errorbar(x, l0, yerr=s0, fmt="o", color=f"C{i}", label=lab + " (κn = 0 at right edge)")
+            a2.errorbar(x, l0, yerr=s0, fmt="o", color=f"C{i}", label=lab)
             res.numbers[f"{lab}: kappa_n_bar values (runs)"] = ", ".join(f"{kv[0]:g} ({kv[1]['n']})" for kv in g)
             kk = 1 / rn
             fr = fits.fit_curvature_threshold(k, l0)
@@ -746,6 +747,9 @@ def fig_curvature(rows, path) -> FigureResult:
     else:
         _empty_note(a1)
         _empty_note(a2)
+    for ax in (a1, a2):
+        ax.set_xticks([1, 5, 10, 15, 20, x_inf], ["1", "5", "10", "15", "20", "∞"])
+        ax.axvline(0.5 * (rn.max() + x_inf), color="0.8", lw=0.6)
     _finish_panels(fig, path, (a1, "R̄n = 1/κ̄n", "Ā0", "Fig. 5A: A0 against R̄n; solid: the same hinge fitted to A0"),
                    (a2, "R̄n = 1/κ̄n", "λ̄0", "Fig. 5B: λ̄0 against R̄n; solid: fit of Eqs. 7-8"))
     return res
