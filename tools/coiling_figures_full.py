@@ -403,6 +403,39 @@ def fig5_states(store: Path) -> tuple[list, list[str]]:
     return out, ranges
 
 
+FIG5_PROTOCOL = (
+    "\nProtocol: the sweeps curvature-onset (eps 0.05, 0.075, 0.1, 0.125) and curvature-onset-mid (eps 0.0625, "
+    "0.0875), kappa_n_bar 0-0.5, H_bar 15, v 2 cm/s, dl 10 mm, dt 10 ms, seed 0, 540 s per run (327 L_gb of trace). "
+    "Near onset the meander grows slowly and beats before it is steady (about 100 L_gb at eps 0.05), so the runs "
+    "are long enough for the analysed window, the last 70 % of the trace, to start past that. At 90 s (53 L_gb; "
+    "the 27 runs of runs/coiling-full-5.sqlite) 7 of the 9 eps 0.05 runs were still straight with a meander "
+    "starting at the end of the trace, 4 of the 9 eps 0.1 runs were still beating or had laid a loop, and the 8 "
+    "curved rods at eps 0.2 laid straight + loops: 'other', 9 meanders in all. The eps stay below 0.15 because "
+    "the curved rods lay the straight + isolated loops state of both models (docs/results/pattern_selection.md; "
+    "the classifier labels it 'stretched coiling': loops tens of L_gb apart) at eps 0.2, and at kappa_n_bar "
+    "0.1-0.2 already from eps 0.1 (the table below); it is not a meander and is left out. A0 and "
+    "lambda_0 are therefore extrapolations from eps 0.05-0.125 to eps = 0, as the paper's are from its own range.\n")
+
+
+def fig5_beside(numbers: dict) -> list[list]:
+    """The curvature figure's fitted B1, B2, kappa_c and lambda_0(0) at H_bar 15, beside the paper's, with the
+    number of lambda_0 points (kappa_n_bar values) each fit used."""
+    from coilbench.fits import PAPER
+    lab = next((k[:-len(": B1")] for k in numbers if k.endswith("H̄=15: B1")), None)
+    if lab is None:
+        return []
+    pts = numbers.get(f"{lab}: rms residual of lambda_0 fit", "")
+    n = pts[pts.find("(") + 1:pts.find(" points")] if "points" in pts else "-"
+    out = [[q, f"{PAPER[key][0]:g} ± {PAPER[key][1]:g}", numbers[f"{lab}: {name}"].split("= ")[-1], n]
+           for q, key, name in (("B1", "B1@15", "B1"), ("B2", "B2@15", "B2"), ("kappa_c", "kappa_c@15", "kappa_c"))]
+    out.append(["lambda_0(kappa_n = 0)", "10.62 (Eq. 8 with the paper's B1, B2, kappa_c; 10.44 from D1, beta)",
+                numbers[f"{lab}: lambda0_0"].split("= ")[-1], n])
+    if f"{lab}: kappa_c from A0" in numbers:
+        out.append(["kappa_c from the A0 hinge", "(A0 = lambda_0 / C2: the same kappa_c)",
+                    numbers[f"{lab}: kappa_c from A0"].split("= ")[-1], n])
+    return out
+
+
 # ------------------------------------------------------------------------------------------------ report
 
 def _draw(fig: str, store: Path, sfx: str) -> dict:
@@ -523,6 +556,12 @@ def report(out: Path, extra: dict, figs: list[str] | None = None) -> None:
         if fig == "3A":
             L += fig3a_section(store)
         if fig == "5":
+            L.append(FIG5_PROTOCOL)
+            beside = fig5_beside(res["numbers"])
+            if beside:
+                L.append("\nBeside the paper (errors: 1 sigma of the hinge fit, its covariance scaled by the residuals; "
+                         "points: the kappa_n_bar values with a lambda_0):\n")
+                L.append(markdown_table(["quantity", "paper (H_bar 15)", "this run", "points"], beside))
             rows, ranges = fig5_states(store)
             if rows:
                 L.append("\nState of each run (A, λ in L_gb over the analysed window, the last 70 % of the trace). The "
