@@ -221,7 +221,7 @@ def test_cable_removal_of_the_deposited_rod_keeps_the_heel():
     """belt-meander's rod at H = 6 cm, dl = 5 mm, 6 s, keep_behind ~ L_gb: with the deposited rod removed (the
     model a window of keep_behind behind the contact point, the sink welded to the belt) the heel and the contact
     point follow the run that keeps the whole rod: the suspended rod within 0.05 L_gb RMS at the end (measured
-    5e-4 L_gb), the mean contact distance within 2 % (measured 0.13 %); the model holds fewer vertices than the
+    1.8e-3 L_gb), the mean contact distance within 2 % (measured 0.08 %); the model holds fewer vertices than the
     whole rod; its edges stay dl long and the trace keeps its removed part."""
     from coilbench.mujoco.cable import CableBeltSim, cable_settings
     from coilbench.mujoco.run import BeltRun
@@ -253,13 +253,12 @@ def test_cable_removal_of_the_deposited_rod_keeps_the_heel():
 
 
 def test_belt_contact_runs_at_the_rods_solref_and_solimp():
-    """The belt geom carries the rod's contact solref (2 dt, 1) and solimp, so MuJoCo's average of the two geoms'
-    is the rod's (the belt's MuJoCo defaults, 0.02 1 and 0.9 0.95 0.001, would make it tc = (2 dt + 0.02) / 2,
-    impedance 0.945): every belt contact of a cable lying on a still belt has them, and the rod sinks less than
-    g tc^2 (1 - d0) / d0 of those settings (3.3 micron at dl 10 mm; measured 0.86 micron, 24 micron with the
-    belt at MuJoCo's defaults)."""
-    from coilbench.mujoco.build import CONTACT_SOLIMP
-    from coilbench.mujoco.cable import CableRod, cable_lying_xml
+    """The belt geom carries the rod's contact solref (2 dt, 1) and solimp (CABLE_CONTACT_SOLIMP), so MuJoCo's
+    average of the two geoms' is the rod's (the belt's MuJoCo default solref, 0.02 1, would make it
+    tc = (2 dt + 0.02) / 2): every belt contact of a cable lying on a still belt has them, and the rod sinks
+    0.2-0.3 of g tc^2 (1 - d0) / d0 of those settings (measured 0.25-0.26 of it at three contact settings, the
+    capsule chain's geometry: 9.4 micron at dl 10 mm; the averaged contact sank 24 micron, 0.65 of it)."""
+    from coilbench.mujoco.cable import CABLE_CONTACT_SOLIMP, CableRod, cable_lying_xml
     s = derive_settings(load_scene("belt-meander", {"numerics.dl": 0.01, "mujoco.dl": 0.01, "belt.speed": 0.0}))
     xml, info = cable_lying_xml(s, direction="x", length=0.06)
     m = mujoco.MjModel.from_xml_string(xml)
@@ -267,10 +266,10 @@ def test_belt_contact_runs_at_the_rods_solref_and_solimp():
     rod = CableRod(m, info["n_nodes"], info["dl"])
     mujoco.mj_step(m, d, int(round(1.0 / m.opt.timestep)))
     tc = 2.0 * m.opt.timestep
-    imp = [float(v) for v in CONTACT_SOLIMP.split()]
+    imp = [float(v) for v in CABLE_CONTACT_SOLIMP.split()]
     assert d.ncon > 0
     assert np.allclose(d.contact.solref[: d.ncon], [tc, 1.0], rtol=1e-6)
     assert np.allclose(d.contact.solimp[: d.ncon, :3], imp, rtol=1e-6)
     sink = s.radius - float(np.mean(rod.positions_top_first(d)[:, 2]))
-    bound = s.gravity * tc ** 2 * (1.0 - imp[0]) / imp[0]
-    assert 0.0 < sink < bound, (sink, bound)
+    scale = s.gravity * tc ** 2 * (1.0 - imp[0]) / imp[0]
+    assert 0.2 < sink / scale < 0.3, (sink, scale)

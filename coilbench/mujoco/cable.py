@@ -19,9 +19,10 @@ Derived settings beyond :mod:`coilbench.mujoco.settings` (all documented, none t
   the damping ratio N dt omega / 2 (measured on a cantilever's free oscillation, tools/mujoco_full_length.py
   decay). On the heel's pendulum mode, CABLE_DAMPING_STEPS timestep sqrt(g / L_gb) / 2, reported as the metric
   ``heel_damping_ratio``: at dl 5 mm it equals the DER's implicit-Euler dissipation at its belt step (0.087 vs
-  0.086), at 10 mm it is 3.5x that; N = 3 and 1 diverged on the belt presets within 3 s
-  (docs/results/mujoco_full_length.md). The cantilever instead uses critical damping of its first mode, 2 k_b / omega_1, to
-  reach statics fast.
+  0.086), at 10 mm it is 3.5x that (docs/results/mujoco_full_length.md). The cantilever instead uses critical
+  damping of its first mode, 2 k_b / omega_1, to reach statics fast.
+- belt contact: solref (2 dt, 1) and :data:`CABLE_CONTACT_SOLIMP` on the rod and on the belt geom, so that MuJoCo's
+  mixing of the two keeps them.
 
 Belt scenes run on :class:`CableBeltSim`, the 4.x flexcomp's :class:`coilbench.mujoco.belt.BeltSim` with the
 cable's model and state: the same injector bookkeeping, deposited-rod removal (a window of the rod in the model,
@@ -38,13 +39,19 @@ import numpy as np
 
 from ..result import RunResult, Status
 from .belt import BeltSim
-from .build import CONTACT_SOLIMP, _fmt, _tostring, _vec
+from .build import _fmt, _tostring, _vec
 from .settings import MujocoSettings
 
 CANTILEVER_HEIGHT = 0.3
 #: Belt joint damping, in bending times of one segment: c = CABLE_DAMPING_STEPS * (E I / dl) * timestep.
 CABLE_DAMPING_STEPS = 10.0
 
+
+#: solimp of the cable's belt contact (rod and belt geom): MuJoCo's default impedance. With the 4.x flexcomp's
+#: stiffer CONTACT_SOLIMP (0.99 0.999 1e-4) the lying capsule chain chatters on the belt: on belt-meander at
+#: H = 6 cm, dl 5 mm, 4-6 s, its lying vertices move vertically at 2.8 mm/s RMS and slide forward at 1.5 mm/s
+#: (6.5 % of v), against 0.37 and 0.09 mm/s with this solimp (both at solref 2 dt, 1).
+CABLE_CONTACT_SOLIMP = "0.9 0.95 0.001"
 
 #: MuJoCo integrator of the cable models (joint damping implicit; the plugin's moments explicit either way)
 CABLE_INTEGRATOR = "implicitfast"
@@ -333,11 +340,11 @@ def cable_belt_xml(s: MujocoSettings, rest_top_first: np.ndarray, *, sink: bool)
     g.set("condim", "6")
     g.set("friction", fric)
     g.set("solref", f"{_fmt(2.0 * dt)} 1")
-    g.set("solimp", CONTACT_SOLIMP)
+    g.set("solimp", CABLE_CONTACT_SOLIMP)
     # the belt carries the rod's solref and solimp too: MuJoCo averages the two geoms' (solmix 1 each), and the
-    # belt's MuJoCo defaults (0.02 1; 0.9 0.95 0.001) would soften the contact to tc = (2 dt + 0.02) / 2
+    # belt's MuJoCo default solref (0.02 1) would soften the contact to tc = (2 dt + 0.02) / 2
     belt.set("solref", g.get("solref"))
-    belt.set("solimp", CONTACT_SOLIMP)
+    belt.set("solimp", CABLE_CONTACT_SOLIMP)
     # the rod touches the belt but not itself, as the 4.x flexcomp (selfcollide="none") and the DER: contype 2
     # meets the belt's conaffinity 1 only through the belt's contype 1
     g.set("contype", "2")
