@@ -62,9 +62,9 @@ SECTIONS = {"mujoco": [
     P("mujoco.keep_behind", 0.0, "m", "belt scenes, mujoco.deposited = 'remove': the length of lying rod kept in "
       "the model behind the contact point, where a clamp moving with the belt holds it; 0 = derive: belt.alpha * "
       "L_gb (the DER's frozen-rod distance). At least L_gb: nearer, the clamp reaches into the rod being laid (at "
-      "0.45 L_gb a curved rod's heel moved by 10-25 r0). belt-meander at 60 s against the whole rod: wavelength "
-      "-2.5 % at 5 L_gb, -2.4 % at 10, -0.7 % at 20 L_gb, which costs 1.4 times more per simulated second at 120 s "
-      "than at 40 s (docs/results/mujoco_heel_convergence.md)", lo=0.0, hi=100.0),
+      "0.45 L_gb a curved rod's heel moved by 10-25 r0). belt-meander at 60 s against the whole rod (MuJoCo 4.2.0): "
+      "amplitude -0.23 %, wavelength -0.09 %, heel twist +0.57 % at 5 L_gb, at 0.55 CPU s per simulated second, flat "
+      "to 300 s (docs/results/mujoco_heel_convergence.md)", lo=0.0, hi=100.0),
     P("mujoco.record_stride", 0, "-", "steps between recorded frames; 0 = derive: about 0.05 s of sim time",
       lo=0, hi=10**9),
 ]}
