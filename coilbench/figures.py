@@ -684,7 +684,8 @@ def fig_onset_lgb_h(rows, path) -> FigureResult:
 
 def fig_curvature(rows, path) -> FigureResult:
     res = FigureResult("curvature", path, 0)
-    table = onset_table(rows)
+    excluded: list = []
+    table = onset_table(rows, excluded)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4.2))
     rn = np.linspace(1.0, 22.0, 200)
     x_inf = 24.0   # where kappa_n = 0 (R_n = inf) is drawn, past the R_n axis
@@ -744,6 +745,20 @@ def fig_curvature(rows, path) -> FigureResult:
             if lines:
                 a2.text(0.25, 0.35, f"{lab}, not used (< 3 meandering ε):\n" + "\n".join(lines), transform=a2.transAxes,
                         fontsize=6, va="bottom", color=f"C{i}")
+            # the runs left out of the curvatures that are used (not a regular meander)
+            out = defaultdict(list)
+            for key, eps, seed, why in sorted(excluded, key=lambda t: (t[0], t[1], t[2] or 0)):
+                if key in table and key[:2] == (lgb, h):
+                    out[key[2]].append(f"ε {eps:.4g}" + (f" seed {seed}" if seed else "") + f": {why}")
+            for kn, why in sorted(out.items()):
+                res.notes.append(f"{lab}: kappa_n_bar={kn:g}: left out " + "; ".join(why))
+            if out:
+                def _eps_list(why):
+                    es = list(dict.fromkeys(w.split(":")[0][2:] for w in why))
+                    return ", ".join(es[:6]) + (f", ... ({len(why)} runs)" if len(es) > 6 else "")
+                a2.text(0.25, 0.05, "left out (not a regular meander):\n" + "\n".join(
+                    f"κ̄n = {kn:g}: ε {_eps_list(why)}" for kn, why in sorted(out.items())),
+                    transform=a2.transAxes, fontsize=6, va="bottom", color=f"C{i}")
     else:
         _empty_note(a1)
         _empty_note(a2)

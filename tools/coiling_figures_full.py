@@ -381,7 +381,7 @@ def fig5_states(store: Path) -> tuple[list, list[str]]:
         st.close()
     cells, usable = defaultdict(list), defaultdict(list)
     for r in sorted(rows, key=lambda r: r["params"].get("run.seed") or 0):
-        k, e = round(r["derived"]["kappa_n_bar"] or 0.0, 3), round(r["derived"]["epsilon"], 3)
+        k, e = round(r["derived"]["kappa_n_bar"] or 0.0, 3), round(r["derived"]["epsilon"], 4)
         seed = r["params"].get("run.seed") or 0
         pat = _metric(r, "pattern")
         tag = f" (seed {seed})" if seed else ""
@@ -415,6 +415,35 @@ FIG5_PROTOCOL = (
     "the classifier labels it 'stretched coiling': loops tens of L_gb apart) at eps 0.2, and at kappa_n_bar "
     "0.1-0.2 already from eps 0.1 (the table below); it is not a meander and is left out. A0 and "
     "lambda_0 are therefore extrapolations from eps 0.05-0.125 to eps = 0, as the paper's are from its own range.\n")
+
+
+def fig5_common_eps(store: Path) -> list[str]:
+    """B1, B2, kappa_c, lambda_0(0) refitted (coilbench.figures.onset_table, coilbench.fits) from the runs at the
+    eps values where every kappa_n_bar of the store lays a regular meander: a check that the fit does not come
+    from the different eps ranges of the curvatures."""
+    from coilbench import fits
+    from coilbench.figures import meander_groups, onset_table
+    from coilbench.sweep.store import ResultStore
+    if not store.exists():
+        return []
+    st = ResultStore(store, create=False)
+    try:
+        rows = st.rows(status=("ok",))
+    finally:
+        st.close()
+    groups = meander_groups(rows)
+    if not groups:
+        return []
+    common = set.intersection(*({round(e, 4) for e, _, _ in g} for g in groups.values()))
+    sub = [r for r in rows if round(r["derived"]["epsilon"], 4) in common]
+    table = onset_table(sub)
+    ks = sorted(table)
+    fr = fits.fit_curvature_threshold([k[2] for k in ks], [table[k]["lambda"]["lambda0"] for k in ks])
+    head = (f"Refitted from the eps where every kappa_n_bar meanders ({', '.join(f'{e:g}' for e in sorted(common))}; "
+            f"{len(ks)} kappa_n_bar values): ")
+    if fr.status is not fits.FitStatus.OK:
+        return [head + fr.message]
+    return [head + ", ".join(fr.text(n) for n in ("B1", "B2", "kappa_c", "lambda0_0")) + f" (rms {fr.rms:.3f})"]
 
 
 def fig5_beside(numbers: dict) -> list[list]:
@@ -562,6 +591,7 @@ def report(out: Path, extra: dict, figs: list[str] | None = None) -> None:
                 L.append("\nBeside the paper (errors: 1 sigma of the hinge fit, its covariance scaled by the residuals; "
                          "points: the kappa_n_bar values with a lambda_0):\n")
                 L.append(markdown_table(["quantity", "paper (H_bar 15)", "this run", "points"], beside))
+                L += ["", *(f"- {t}" for t in fig5_common_eps(store))]
             rows, ranges = fig5_states(store)
             if rows:
                 L.append("\nState of each run (A, λ in L_gb over the analysed window, the last 70 % of the trace). The "
