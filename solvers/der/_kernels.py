@@ -113,26 +113,19 @@ def update_frames(x, d1_old, t_old, ref_twist_old, d1, d2, tangent, ref_twist):
         d2[j, 2] = t[0] * d1[j, 1] - t[1] * d1[j, 0]
     ref_twist[0] = 0.0
     ref_twist[ne] = 0.0
+    two_pi = 2.0 * np.pi
     for i in range(1, ne):
         _transport_into(d1[i - 1], tangent[i - 1], tangent[i], u)
         t = tangent[i]
-        # rotate u about t by ref_twist_old[i]
+        # the signed angle phi from u to d1[i] about t, continued from ref_twist_old[i]: ang + (phi - ang) taken
+        # in [-pi, pi] (the same as rotating u by ang first and adding the angle from there, without cos, sin)
+        w0 = u[1] * d1[i, 2] - u[2] * d1[i, 1]
+        w1 = u[2] * d1[i, 0] - u[0] * d1[i, 2]
+        w2 = u[0] * d1[i, 1] - u[1] * d1[i, 0]
+        phi = np.arctan2(t[0] * w0 + t[1] * w1 + t[2] * w2, u[0] * d1[i, 0] + u[1] * d1[i, 1] + u[2] * d1[i, 2])
         ang = ref_twist_old[i]
-        c = np.cos(ang)
-        s_ = np.sin(ang)
-        tu = t[0] * u[0] + t[1] * u[1] + t[2] * u[2]
-        c0 = t[1] * u[2] - t[2] * u[1]
-        c1 = t[2] * u[0] - t[0] * u[2]
-        c2 = t[0] * u[1] - t[1] * u[0]
-        r0 = u[0] * c + c0 * s_ + t[0] * tu * (1.0 - c)
-        r1 = u[1] * c + c1 * s_ + t[1] * tu * (1.0 - c)
-        r2 = u[2] * c + c2 * s_ + t[2] * tu * (1.0 - c)
-        # signed angle from r to d1[i] about t
-        w0 = r1 * d1[i, 2] - r2 * d1[i, 1]
-        w1 = r2 * d1[i, 0] - r0 * d1[i, 2]
-        w2 = r0 * d1[i, 1] - r1 * d1[i, 0]
-        ref_twist[i] = ang + np.arctan2(t[0] * w0 + t[1] * w1 + t[2] * w2,
-                                        r0 * d1[i, 0] + r1 * d1[i, 1] + r2 * d1[i, 2])
+        dphi = phi - ang
+        ref_twist[i] = ang + (dphi - two_pi * np.round(dphi / two_pi))
 
 
 @njit(cache=True)
@@ -521,6 +514,12 @@ def _map_joint_sparse(g8, H8, g11, H11, tmp, want_hessian):
 def _add_banded(ab, pos, i0, Hl, m):
     """Add the lower triangle of the symmetric m x m local block Hl at global offset i0 into the lower band
     of ab (ab[BAND + k, j] = H[j + k, j], k >= 0, over the compressed free DOFs; see :func:`mirror_band`)."""
+    p0 = pos[i0]
+    if p0 >= 0 and pos[i0 + m - 1] == p0 + m - 1:  # every DOF of the block free (pos increases by one per free DOF)
+        for a in range(m):
+            for b in range(a + 1):
+                ab[BAND + a - b, p0 + b] += Hl[a, b]
+        return
     for a in range(m):
         pa = pos[i0 + a]
         if pa < 0:
@@ -608,55 +607,39 @@ def _holonomy(x, t_base, om, Ps, want_hessian):
 
 
 @njit(cache=True, inline="always")
-def _gauge(g11, H11, om_e, om_f, Ps_e, Ps_f, wa, wb, A, want_hessian):
-    """Transform one joint's gradient g11 (11,) and Hessian H11 (11, 11) (in place) from the frame transported
-    from the present tangents to the frame transported from the base tangents: the joint's energy is
-    F(x, theta_e + s psi_e(x), theta_f + s psi_f(x)) (s = HOLONOMY_SIGN), so with the Jacobian
-    J = I + s (u_theta_e wa^T + u_theta_f wb^T) (wa, wb: om_e, om_f placed on the joint's nodes)
-        gradient J^T g,  Hessian J^T H J + s (g_theta_e Psi_e + g_theta_f Psi_f).
-    wa, wb (11,), A (2, 11) scratch."""
+def _gauge(g8, H8, om_e, om_f, Ps_e, Ps_f, want_hessian):
+    """Transform one joint's gradient g8 (8,) and Hessian H8 (8, 8) in its local variables y = (e, f, theta_e,
+    theta_f) (in place) from the frame transported from the present tangents to the frame transported from the
+    base tangents: the joint's energy is F(e, f, theta_e + s psi_e(e), theta_f + s psi_f(f)) (s = HOLONOMY_SIGN;
+    om_e, Ps_e (3,), (3, 3) the gradient and Hessian of psi_e in e, the same of f), so with the Jacobian
+    J = I + s (u_6 [om_e, 0, 0, 0]^T + u_7 [0, om_f, 0, 0]^T)
+        gradient J^T g,  Hessian J^T H J + s (g_theta_e Ps_e + g_theta_f Ps_f)  (in the e-e and f-f blocks).
+    The map to the joint's 11 DOFs (:func:`_map_joint_sparse`) is linear, so transforming before it is exact."""
     s = HOLONOMY_SIGN
-    for k in range(11):
-        wa[k] = 0.0
-        wb[k] = 0.0
-    for k in range(3):
-        wa[k] = -om_e[k]      # e = x_i - x_{i-1}
-        wa[4 + k] = om_e[k]
-        wb[4 + k] = -om_f[k]  # f = x_{i+1} - x_i
-        wb[8 + k] = om_f[k]
-    ge = g11[3]
-    gf = g11[7]
+    ge = g8[6]
+    gf = g8[7]
     if want_hessian:
-        # H J: wa is nonzero in columns 0-2, 4-6, wb in 4-6, 8-10
-        for r in range(11):
-            h3 = s * H11[r, 3]
-            h7 = s * H11[r, 7]
+        # H J: columns 0-2 get s H[:, 6] om_e, columns 3-5 get s H[:, 7] om_f
+        for r in range(8):
+            h6 = s * H8[r, 6]
+            h7 = s * H8[r, 7]
             for k in range(3):
-                H11[r, k] += h3 * wa[k]
-                H11[r, 4 + k] += h3 * wa[4 + k] + h7 * wb[4 + k]
-                H11[r, 8 + k] += h7 * wb[8 + k]
-        # J^T (H J)
-        for c in range(11):
-            A[0, c] = s * H11[3, c]
-            A[1, c] = s * H11[7, c]
-        for k in range(3):
-            for c in range(11):
-                H11[k, c] += wa[k] * A[0, c]
-                H11[4 + k, c] += wa[4 + k] * A[0, c] + wb[4 + k] * A[1, c]
-                H11[8 + k, c] += wb[8 + k] * A[1, c]
+                H8[r, k] += h6 * om_e[k]
+                H8[r, 3 + k] += h7 * om_f[k]
+        # J^T (H J): rows 0-2 get s om_e (HJ)[6, :], rows 3-5 get s om_f (HJ)[7, :]
+        for c in range(8):
+            a6 = s * H8[6, c]
+            a7 = s * H8[7, c]
+            for k in range(3):
+                H8[k, c] += om_e[k] * a6
+                H8[3 + k, c] += om_f[k] * a7
         for k in range(3):
             for m in range(3):
-                pe = s * ge * Ps_e[k, m]
-                pf = s * gf * Ps_f[k, m]
-                H11[k, m] += pe
-                H11[4 + k, 4 + m] += pe + pf
-                H11[k, 4 + m] -= pe
-                H11[4 + k, m] -= pe
-                H11[8 + k, 8 + m] += pf
-                H11[4 + k, 8 + m] -= pf
-                H11[8 + k, 4 + m] -= pf
-    for k in range(11):
-        g11[k] += s * (ge * wa[k] + gf * wb[k])
+                H8[k, m] += s * ge * Ps_e[k, m]
+                H8[3 + k, 3 + m] += s * gf * Ps_f[k, m]
+    for k in range(3):
+        g8[k] += s * ge * om_e[k]
+        g8[3 + k] += s * gf * om_f[k]
 
 
 @njit(cache=True)
@@ -681,7 +664,8 @@ def assemble(x, theta, d1, d2, ref_twist, t_base, l_rest, l_vor, kappa1_rest, ka
     EA [N], EI, GJ [N m^2]. pos (4 n_nodes - 1,) int64: compressed index of each free DOF, -1 if fixed.
     grad and ab are overwritten (ab only if want_hessian). energies (3,) <- (stretch, bend, twist) [J].
     skip_fixed: leave out the edges and joints whose DOFs are all fixed (their gradient entries at fixed DOFs
-    and their energies, constant within a solve, are then missing).
+    and their energies, constant within a solve, are then missing), and of a joint whose three nodes are fixed
+    compute only its angles' entries (its gradient entries at the nodes are then missing).
     """
     n = x.shape[0]
     ne = n - 1
@@ -727,9 +711,6 @@ def assemble(x, theta, d1, d2, ref_twist, t_base, l_rest, l_vor, kappa1_rest, ka
     # holonomy of the frame transport from t_base, per edge (see _gauge)
     Ps = np.empty((ne, 3, 3))
     gauge = _holonomy(x, t_base, om, Ps, want_hessian)
-    wa = np.empty(11)
-    wb = np.empty(11)
-    A = np.empty((2, 11))
     # bending and twisting
     g11 = np.empty(11)
     H11 = np.empty((11, 11))
@@ -763,6 +744,58 @@ def assemble(x, theta, d1, d2, ref_twist, t_base, l_rest, l_vor, kappa1_rest, ka
         ct = GJ / l_vor[i]
         mt = theta[i] - theta[i - 1] + ref_twist[i] - twist_rest[i]
         et += 0.5 * ct * mt * mt
+        if skip_fixed and _all_fixed(pos, 4 * i - 4, 3) and _all_fixed(pos, 4 * i, 3) and _all_fixed(pos, 4 * i + 4, 3):
+            # the joint's three nodes held: only its two angles' entries, those of the full kernels below (the
+            # frames' holonomy does not touch them); d m1 / d theta = m2, d m2 / d theta = -m1
+            _joint_tangents_into(e, f, s)
+            kb = s[3]
+            kbm1e = _dot(kb, m1[i - 1])
+            kbm1f = _dot(kb, m1[i])
+            kbm2e = _dot(kb, m2[i - 1])
+            kbm2f = _dot(kb, m2[i])
+            if per_edge:
+                # A = (kb.m2e, -kb.m1e, kb.m2f, -kb.m1f): d/d theta_e (-kb.m1e, -kb.m2e, 0, 0), second derivative
+                # (-kb.m2e, kb.m1e, 0, 0); theta_f alike on the last two
+                cb = 0.5 * EI / l_vor[i]
+                dA[0] = kbm2e - kre[i, 0]
+                dA[1] = -kbm1e - kre[i, 1]
+                dA[2] = kbm2f - kre[i, 2]
+                dA[3] = -kbm1f - kre[i, 3]
+                for r in range(4):
+                    eb += 0.5 * cb * dA[r] * dA[r]
+                ge = cb * (dA[0] * -kbm1e + dA[1] * -kbm2e) - ct * mt
+                gf = cb * (dA[2] * -kbm1f + dA[3] * -kbm2f) + ct * mt
+                hee = ct + cb * (kbm1e * kbm1e - dA[0] * kbm2e) + cb * (kbm2e * kbm2e + dA[1] * kbm1e)
+                hff = ct + cb * (kbm1f * kbm1f - dA[2] * kbm2f) + cb * (kbm2f * kbm2f + dA[3] * kbm1f)
+                hef = -ct
+            else:
+                # k1 = kb.(m2e + m2f) / 2: d/d theta_e -kb.m1e / 2, second derivative -kb.m2e / 2;
+                # k2 = -kb.(m1e + m1f) / 2: d/d theta_e -kb.m2e / 2, second derivative kb.m1e / 2
+                cb = EI / l_vor[i]
+                dk1 = 0.5 * (kbm2e + kbm2f) - kappa1_rest[i]
+                dk2 = -0.5 * (kbm1e + kbm1f) - kappa2_rest[i]
+                eb += 0.5 * cb * (dk1 * dk1 + dk2 * dk2)
+                g1e = -0.5 * kbm1e
+                g1f = -0.5 * kbm1f
+                g2e = -0.5 * kbm2e
+                g2f = -0.5 * kbm2f
+                ge = cb * (dk1 * g1e + dk2 * g2e) - ct * mt
+                gf = cb * (dk1 * g1f + dk2 * g2f) + ct * mt
+                hee = cb * (g1e * g1e - dk1 * 0.5 * kbm2e + g2e * g2e + dk2 * 0.5 * kbm1e) + ct
+                hff = cb * (g1f * g1f - dk1 * 0.5 * kbm2f + g2f * g2f + dk2 * 0.5 * kbm1f) + ct
+                hef = cb * (g1f * g1e + g2f * g2e) - ct
+            grad[4 * i - 1] += ge
+            grad[4 * i + 3] += gf
+            if want_hessian:
+                pe = pos[4 * i - 1]
+                pf = pos[4 * i + 3]
+                if pe >= 0:
+                    ab[BAND, pe] += hee
+                if pf >= 0:
+                    ab[BAND, pf] += hff
+                if pe >= 0 and pf >= 0:
+                    ab[BAND + pf - pe, pe] += hef
+            continue
         if per_edge:
             _bend_edges_local_into(e, f, m1[i - 1], m2[i - 1], m1[i], m2[i], A4, gA, HA, gm, Hm, G6, H6, w6, M4, s,
                                    want_hessian)
@@ -797,10 +830,10 @@ def assemble(x, theta, d1, d2, ref_twist, t_base, l_rest, l_vor, kappa1_rest, ka
                             + ct * (gm[a] * gm[b] + mt * Hm[a, b])
                         H8[a, b] = v
                         H8[b, a] = v
-        _map_joint_sparse(g8, H8, g11, H11, tmp, want_hessian)
         if gauge and (om[i - 1, 0] != 0.0 or om[i - 1, 1] != 0.0 or om[i - 1, 2] != 0.0 or om[i, 0] != 0.0
                       or om[i, 1] != 0.0 or om[i, 2] != 0.0):
-            _gauge(g11, H11, om[i - 1], om[i], Ps[i - 1], Ps[i], wa, wb, A, want_hessian)
+            _gauge(g8, H8, om[i - 1], om[i], Ps[i - 1], Ps[i], want_hessian)
+        _map_joint_sparse(g8, H8, g11, H11, tmp, want_hessian)
         for a in range(11):
             grad[4 * i - 4 + a] += g11[a]
         if want_hessian:
@@ -917,11 +950,13 @@ def ldlt_band(ab, n, W, D):
         kmax = BAND if j + BAND < n else n - 1 - j
         for k in range(1, kmax + 1):
             col[k] = W[j, k]
-        for k in range(1, kmax + 1):
-            ck = col[k] / d
-            for m in range(1, k + 1):
-                W[j + m, k - m] -= ck * col[m]
-            W[j, k] = ck
+            W[j, k] = col[k] / d
+        # the update of the trailing columns j + m, A[j + k, j + m] -= L[j + k, j] A[j + m, j] (k >= m): the
+        # inner loop runs along one column, W[j + m, 0 .. kmax - m], contiguous in memory
+        for m in range(1, kmax + 1):
+            cm = col[m]
+            for k in range(m, kmax + 1):
+                W[j + m, k - m] -= W[j, k] * cm
     return True
 
 

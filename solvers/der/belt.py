@@ -323,7 +323,7 @@ class BeltSimulation:
         self._vib = belt_vibration_modes(p.seed, p.belt_vibration, tuple(p.belt_vibration_band),
                                          p.belt_vibration_modes)
         self.n_slips = 0  # stuck nodes that slipped again (friction 'coulomb')
-        self._step_const = None  # (parameters, settings, environment), the compiled step's constant arguments
+        self._step_const = None  # (parameters, settings, environment, arguments): the compiled step's constant arguments
 
     def belt_lateral(self, t: float) -> float:
         """Lateral (y) displacement of the belt surface at time t [s]: y_b(t) [m] (0 without belt_vibration)."""
@@ -427,17 +427,16 @@ class BeltSimulation:
         """The arguments of :func:`solvers.der._kernels.belt_step` that only the parameters set (computed again
         when the parameters change, e.g. at a belt-speed switch): (EA, EI, GJ, twist, n_inj, injector travel per
         step, r0, frozen-twist distance, dt, a, b, gravity, force_tol, max_iter, stick_speed)."""
-        p = self.p
-        key = (p, self.settings, self.env)
+        p, settings, env = self.p, self.settings, self.env
         cached = self._step_const
-        if cached is not None and all(a is b for a, b in zip(cached[0], key)):
-            return cached[1]
+        if cached is not None and cached[0] is p and cached[1] is settings and cached[2] is env:
+            return cached[3]
         m, dt = self.mat, p.dt
         c = self.env.damping
         args = (m.EA, m.EI, m.GJ if p.twist else 0.0, p.twist, self.n_inj, p.speed * dt, m.radius, p.alpha * self.lgb,
                 dt, 1.0 / dt ** 2 + c / dt, 1.0 / dt, p.gravity, self.settings.force_tol, self.settings.max_iter,
                 p.stick_speed)
-        self._step_const = (key, args)
+        self._step_const = (p, settings, env, args)
         return args
 
     def _advance_compiled(self) -> bool:

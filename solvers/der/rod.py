@@ -234,16 +234,20 @@ class Rod:
             u = np.asarray(d1_new, dtype=float)
         u = u - (u @ t) * t
         u = u / np.linalg.norm(u)
-        self.x = np.ascontiguousarray(np.vstack([self.x, x_new]))
-        self.v = np.ascontiguousarray(np.vstack([self.v, np.zeros(3) if v_new is None else v_new]))
+        # np.concatenate and the compiled cross product: np.vstack and np.cross cost ~10x more on 3-vectors, and
+        # this runs at every injection of a belt run
+        def row(a, r):
+            return np.concatenate((a, np.reshape(r, (1, 3))))
+        self.x = row(self.x, x_new)
+        self.v = row(self.v, np.zeros(3) if v_new is None else v_new)
         self.theta = np.append(self.theta, theta_new)
         self.omega = np.append(self.omega, 0.0)
-        self.tangent = np.ascontiguousarray(np.vstack([self.tangent, t]))
-        self.d1 = np.ascontiguousarray(np.vstack([self.d1, u]))
-        self.d2 = np.ascontiguousarray(np.vstack([self.d2, np.cross(t, u)]))
+        self.tangent = row(self.tangent, t)
+        self.d1 = row(self.d1, u)
+        self.d2 = row(self.d2, K._cross(t, u))
         # reference twist at the old last node
         w = K._transport(self.d1[-2], self.tangent[-2], t)
-        rt = float(np.arctan2(t @ np.cross(w, u), w @ u))
+        rt = float(np.arctan2(t @ K._cross(w, u), w @ u))
         self.ref_twist = np.append(self.ref_twist, 0.0)
         self.ref_twist[-2] = rt
         self.l_rest = np.append(self.l_rest, le if l_rest_new is None else l_rest_new)
