@@ -389,8 +389,8 @@ def fig_coil_radius(rows, path) -> FigureResult:
     rn = np.linspace(0.6, 12, 300)
     ax.plot(rn, closed_forms.coil_radius_eq3(1 / rn), "-", color="k", lw=1, label="Eq. 3: κC(κC - κn)² = 1/8")
     ax.axhline(2.0, ls=":", color="0.5", lw=0.8)
-    ax.text(11.8, 2.02, "R̄C = 2 (κn = 0)", ha="right", va="bottom", fontsize=7, color="0.4")
-    x_inf = 12.0   # where kappa_n = 0 (R_n = inf) is drawn
+    ax.text(7.5, 2.02, "R̄C = 2 (κn = 0)", ha="center", va="bottom", fontsize=7, color="0.4")
+    x_inf = 13.5   # where kappa_n = 0 (R_n = inf) is drawn, past the R_n axis
     if sel:
         res.n_runs = len(sel)
         k = np.array([r["derived"]["kappa_n_bar"] or 0.0 for r in sel])
@@ -427,9 +427,11 @@ def fig_coil_radius(rows, path) -> FigureResult:
                 f"{np.mean(z):.3f} ± {np.std(z) / max(len(z) ** 0.5, 1):.3f}")
     else:
         _empty_note(ax)
-    ax.set_xlabel(f"R̄n = 1/κ̄n (κ̄n = 0 drawn at {x_inf:g})")
+    ax.set_xlabel("R̄n = 1/κ̄n")
     ax.set_ylabel("R̄C = RC / L_gb")
-    ax.set_xlim(0, 12.5)
+    ax.set_xticks([0, 2, 4, 6, 8, 10, 12, x_inf], ["0", "2", "4", "6", "8", "10", "12", "∞"])
+    ax.axvline(0.5 * (rn.max() + x_inf), color="0.8", lw=0.6)
+    ax.set_xlim(0, 14.0)
     ax.set_ylim(0, 2.6)
     ax.set_title(f"Fig. 2C: static coil radius against natural radius, H̄ = {FIG2C_H_BAR:g}", fontsize=9)
     ax.legend(fontsize=7, loc="lower right")

@@ -417,10 +417,11 @@ FIG5_PROTOCOL = (
     "lambda_0 are therefore extrapolations from eps 0.05-0.125 to eps = 0, as the paper's are from its own range.\n")
 
 
-def fig5_common_eps(store: Path) -> list[str]:
-    """B1, B2, kappa_c, lambda_0(0) refitted (coilbench.figures.onset_table, coilbench.fits) from the runs at the
-    eps values where every kappa_n_bar of the store lays a regular meander: a check that the fit does not come
-    from the different eps ranges of the curvatures."""
+def fig5_checks(store: Path) -> list[str]:
+    """Two checks of the Fig. 5 fit: B1, B2, kappa_c, lambda_0(0) refitted (coilbench.figures.onset_table,
+    coilbench.fits) from the runs at the eps values where every kappa_n_bar of the store lays a regular meander
+    (the fit does not come from the curvatures' different eps ranges); and how much lambda_0 and A0 fall from
+    kappa_n_bar 0 to the largest, beside the paper's Eq. 7."""
     from coilbench import fits
     from coilbench.figures import meander_groups, onset_table
     from coilbench.sweep.store import ResultStore
@@ -441,9 +442,21 @@ def fig5_common_eps(store: Path) -> list[str]:
     fr = fits.fit_curvature_threshold([k[2] for k in ks], [table[k]["lambda"]["lambda0"] for k in ks])
     head = (f"Refitted from the eps where every kappa_n_bar meanders ({', '.join(f'{e:g}' for e in sorted(common))}; "
             f"{len(ks)} kappa_n_bar values): ")
-    if fr.status is not fits.FitStatus.OK:
-        return [head + fr.message]
-    return [head + ", ".join(fr.text(n) for n in ("B1", "B2", "kappa_c", "lambda0_0")) + f" (rms {fr.rms:.3f})"]
+    out = [head + (fr.message if fr.status is not fits.FitStatus.OK else
+                   ", ".join(fr.text(n) for n in ("B1", "B2", "kappa_c", "lambda0_0")) + f" (rms {fr.rms:.3f})")]
+    # how much lambda_0 and A0 fall over the curvatures, beside the paper's Eq. 7 (and A0 = lambda_0 / C2)
+    full = onset_table(rows)
+    k0, k1 = min(full), max(full)
+    if k0[2] == 0.0 and k1[2] > 0.0:
+        kn = k1[2]
+        paper0, b1, b2, kc = 10.62, fits.PAPER["B1@15"][0], fits.PAPER["B2@15"][0], fits.PAPER["kappa_c@15"][0]
+        paper1 = paper0 if kn < kc else b2 - b1 ** 2 * kn
+        c2 = fits.PAPER["C2"][0]
+        for q, name, scale, how in (("lambda0", "lambda", 1.0, "Eq. 7"), ("A0", "A0", c2, f"Eq. 7 over C2 = {c2:g}")):
+            v0, v1 = full[k0][name][q], full[k1][name][q]
+            out.append(f"{q} from kappa_n_bar 0 to {kn:g}: {v0:.3f} -> {v1:.3f} ({100 * (v1 / v0 - 1):+.1f} %); "
+                       f"paper ({how}): {paper0 / scale:.2f} -> {paper1 / scale:.2f} ({100 * (paper1 / paper0 - 1):+.1f} %)")
+    return out
 
 
 def fig5_beside(numbers: dict) -> list[list]:
@@ -455,13 +468,18 @@ def fig5_beside(numbers: dict) -> list[list]:
         return []
     pts = numbers.get(f"{lab}: rms residual of lambda_0 fit", "")
     n = pts[pts.find("(") + 1:pts.find(" points")] if "points" in pts else "-"
-    out = [[q, f"{PAPER[key][0]:g} ± {PAPER[key][1]:g}", numbers[f"{lab}: {name}"].split("= ")[-1], n]
-           for q, key, name in (("B1", "B1@15", "B1"), ("B2", "B2@15", "B2"), ("kappa_c", "kappa_c@15", "kappa_c"))]
+    def sigmas(got: str, ref: float, ref_err: float) -> str:
+        v, e = (float(x) for x in got.split(" ± "))
+        return f"{(v - ref) / math.hypot(e, ref_err):+.0f}"
+    out = []
+    for q, key, name in (("B1", "B1@15", "B1"), ("B2", "B2@15", "B2"), ("kappa_c", "kappa_c@15", "kappa_c")):
+        got = numbers[f"{lab}: {name}"].split("= ")[-1]
+        out.append([q, f"{PAPER[key][0]:g} ± {PAPER[key][1]:g}", got, sigmas(got, *PAPER[key]), n])
     out.append(["lambda_0(kappa_n = 0)", "10.62 (Eq. 8 with the paper's B1, B2, kappa_c; 10.44 from D1, beta)",
-                numbers[f"{lab}: lambda0_0"].split("= ")[-1], n])
+                numbers[f"{lab}: lambda0_0"].split("= ")[-1], "-", n])
     if f"{lab}: kappa_c from A0" in numbers:
         out.append(["kappa_c from the A0 hinge", "(A0 = lambda_0 / C2: the same kappa_c)",
-                    numbers[f"{lab}: kappa_c from A0"].split("= ")[-1], n])
+                    numbers[f"{lab}: kappa_c from A0"].split("= ")[-1], "-", n])
     return out
 
 
@@ -589,9 +607,10 @@ def report(out: Path, extra: dict, figs: list[str] | None = None) -> None:
             beside = fig5_beside(res["numbers"])
             if beside:
                 L.append("\nBeside the paper (errors: 1 sigma of the hinge fit, its covariance scaled by the residuals; "
-                         "points: the kappa_n_bar values with a lambda_0):\n")
-                L.append(markdown_table(["quantity", "paper (H_bar 15)", "this run", "points"], beside))
-                L += ["", *(f"- {t}" for t in fig5_common_eps(store))]
+                         "difference: over both errors combined; points: the kappa_n_bar values with a lambda_0):\n")
+                L.append(markdown_table(["quantity", "paper (H_bar 15)", "this run", "difference [sigma]", "points"],
+                                        beside))
+                L += ["", *(f"- {t}" for t in fig5_checks(store))]
             rows, ranges = fig5_states(store)
             if rows:
                 L.append("\nState of each run (A, λ in L_gb over the analysed window, the last 70 % of the trace). The "
