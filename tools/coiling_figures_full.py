@@ -197,21 +197,23 @@ def _timed(store: Path, sweep: str):
         write_json(f, recs + [rec])
 
 
+def _ok_rows(store: Path) -> list[dict]:
+    """The finished ('ok') runs of a store, [] when it does not exist."""
+    from coilbench.sweep.store import ResultStore
+    if not store.exists():
+        return []
+    with ResultStore(store, create=False) as st:
+        return st.rows(status=("ok",))
+
+
 # ------------------------------------------------------------------------------------------------ Fig. 2C
 
 def fig2c_table(store: Path) -> tuple[list[list], dict]:
     from solvers import closed_forms
     from coilbench.compare import load_run
     from coilbench.figures import COIL_STARTUP_BAR, FIG2C_H_BAR, coil_turn_radii
-    from coilbench.sweep.store import ResultStore
-    if not store.exists():
-        return [], {}
-    st = ResultStore(store, create=False)
-    try:
-        rows = [r for r in st.rows(status=("ok",)) if r["sweep"].startswith("static-coil")
-                and abs(r["derived"]["H_bar"] - FIG2C_H_BAR) < 0.5]
-    finally:
-        st.close()
+    rows = [r for r in _ok_rows(store) if r["sweep"].startswith("static-coil")
+            and abs(r["derived"]["H_bar"] - FIG2C_H_BAR) < 0.5]
     out, summary = [], {}
     for r in sorted(rows, key=lambda r: r["derived"]["kappa_n_bar"]):
         d = r["derived"]
@@ -371,14 +373,7 @@ def fig5_states(store: Path) -> tuple[list, list[str]]:
     kappa_n_bar values where the model lays a usable meander."""
     from collections import defaultdict
     from coilbench.figures import _metric, _num, _regularity
-    from coilbench.sweep.store import ResultStore
-    if not store.exists():
-        return [], []
-    st = ResultStore(store, create=False)
-    try:
-        rows = st.rows(status=("ok",))
-    finally:
-        st.close()
+    rows = _ok_rows(store)
     cells, usable = defaultdict(list), defaultdict(list)
     for r in sorted(rows, key=lambda r: r["params"].get("run.seed") or 0):
         k, e = round(r["derived"]["kappa_n_bar"] or 0.0, 3), round(r["derived"]["epsilon"], 4)
@@ -424,14 +419,7 @@ def fig5_checks(store: Path) -> list[str]:
     kappa_n_bar 0 to the largest, beside the paper's Eq. 7."""
     from coilbench import fits
     from coilbench.figures import meander_groups, onset_table
-    from coilbench.sweep.store import ResultStore
-    if not store.exists():
-        return []
-    st = ResultStore(store, create=False)
-    try:
-        rows = st.rows(status=("ok",))
-    finally:
-        st.close()
+    rows = _ok_rows(store)
     groups = meander_groups(rows)
     if not groups:
         return []
@@ -449,7 +437,8 @@ def fig5_checks(store: Path) -> list[str]:
     k0, k1 = min(full), max(full)
     if k0[2] == 0.0 and k1[2] > 0.0:
         kn = k1[2]
-        paper0, b1, b2, kc = 10.62, fits.PAPER["B1@15"][0], fits.PAPER["B2@15"][0], fits.PAPER["kappa_c@15"][0]
+        b1, b2, kc = fits.PAPER["B1@15"][0], fits.PAPER["B2@15"][0], fits.PAPER["kappa_c@15"][0]
+        paper0 = b2 - b1 ** 2 * kc   # lambda_0(0) of Eq. 8
         paper1 = paper0 if kn < kc else b2 - b1 ** 2 * kn
         c2 = fits.PAPER["C2"][0]
         for q, name, scale, how in (("lambda0", "lambda", 1.0, "Eq. 7"), ("A0", "A0", c2, f"Eq. 7 over C2 = {c2:g}")):
@@ -475,7 +464,9 @@ def fig5_beside(numbers: dict) -> list[list]:
     for q, key, name in (("B1", "B1@15", "B1"), ("B2", "B2@15", "B2"), ("kappa_c", "kappa_c@15", "kappa_c")):
         got = numbers[f"{lab}: {name}"].split("= ")[-1]
         out.append([q, f"{PAPER[key][0]:g} ± {PAPER[key][1]:g}", got, sigmas(got, *PAPER[key]), n])
-    out.append(["lambda_0(kappa_n = 0)", "10.62 (Eq. 8 with the paper's B1, B2, kappa_c; 10.44 from D1, beta)",
+    l00 = PAPER["B2@15"][0] - PAPER["B1@15"][0] ** 2 * PAPER["kappa_c@15"][0]
+    l0d = PAPER["D1"][0] * math.log(15.0) + PAPER["beta"][0]
+    out.append(["lambda_0(kappa_n = 0)", f"{l00:.2f} (Eq. 8 with the paper's B1, B2, kappa_c; {l0d:.2f} from D1, beta)",
                 numbers[f"{lab}: lambda0_0"].split("= ")[-1], "-", n])
     if f"{lab}: kappa_c from A0" in numbers:
         out.append(["kappa_c from the A0 hinge", "(A0 = lambda_0 / C2: the same kappa_c)",
