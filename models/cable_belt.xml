@@ -3,7 +3,8 @@
      MuJoCo 4 removed composite cables (use belt.xml there).
      Defaults: the coiling study's rod (r0 = 1.6 mm, rho = 1180 kg/m^3, E = 1.3 MPa, G = E/3) as a short
      vertical rod, 21 vertices at dl = 4 mm, its root (top) welded to the feeder (initial="none").
-     coilbench.mujoco.cable rewrites the option, belt, vertex list, plugin moduli, joint damping and geom. -->
+     coilbench.mujoco.cable rewrites the option, belt (solref and solimp as the rod's), vertex list, plugin
+     moduli, joint damping and geom. -->
 <mujoco model="coilbench-cable-belt">
   <include file="scene.xml"/>
   <extension>
@@ -26,7 +27,8 @@
           <config key="bend" value="1.3e6"/>
           <config key="vmax" value="0"/>
         </plugin>
-        <!-- joint damping [N m s/rad] = 10 (E I / dl) timestep: measured to keep the explicit plugin stable -->
+        <!-- joint damping [N m s/rad] = CABLE_DAMPING_STEPS (E I / dl) timestep: stiffness-proportional damping,
+             zeta = CABLE_DAMPING_STEPS timestep omega / 2 in every mode (coilbench.mujoco.cable.cable_damping) -->
         <joint kind="main" damping="8.4e-6"/>
         <!-- capsule radius r0 [m]; mass per segment rho pi r0^2 dl [kg] -->
         <geom type="capsule" size="0.0016" mass="3.8e-5" rgba="0.2 0.4 0.9 1" condim="6"
