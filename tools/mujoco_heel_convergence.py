@@ -20,7 +20,8 @@ coilbench.mujoco.settings.derive_settings, unless a variant changes one of them)
 - ``belt`` (the whole belt scene at eps = 0, belt.speed = deploy.speed, as tools/belt_matched_accuracy.py): MuJoCo
   and the DER, run.duration --belt-duration; variants that leave the static heel unchanged (H = 0.4933 m: the
   MuJoCo start pose's tip 3.3 mm above the belt at every dl instead of 3.2 + (0 .. dl) mm; the time step and
-  contact time constant fixed; the belt geom's solref/solimp at MuJoCo's defaults).
+  contact time constant fixed; the belt geom's solref/solimp at MuJoCo's defaults; the contact time constant fixed
+  at 12.9 ms or 30 ms instead of 2 timestep).
 
 Observable: rho_1, the horizontal distance from the nozzle axis at which the suspended centreline, walked down from
 the nozzle, crosses z = L_gb (coilbench.compare.crossing_distance); rho_half and rho_2 at L_gb / 2 and 2 L_gb.
@@ -190,6 +191,8 @@ BELT_VARIANTS = {           # name: (what changes, backend, scene overrides)
                     {"deploy.height": 0.4933, "mujoco.timestep": FIXED_DT, "mujoco.contact_timeconst": 1e-3}),
     "mujoco-averaged": ("MuJoCo, the belt geom's solref/solimp at MuJoCo's defaults (averaged)", "mujoco",
                         {AVERAGED: True}),
+    "mujoco-tc13": ("MuJoCo, contact time constant fixed at 12.9 ms", "mujoco", {"mujoco.contact_timeconst": 0.0129}),
+    "mujoco-tc30": ("MuJoCo, contact time constant fixed at 30 ms", "mujoco", {"mujoco.contact_timeconst": 0.03}),
     "mujoco-h-averaged": ("MuJoCo, H = 0.4933 m, the belt geom's solref/solimp at MuJoCo's defaults", "mujoco",
                           {"deploy.height": 0.4933, AVERAGED: True}),
     "der": ("DER, the preset's settings", "der", {}),
