@@ -4,7 +4,8 @@ The same iteration written with NumPy: the kernels' assembly (checked against so
 tests/test_der_kernels.py), end moments by solvers.der.reference.end_moment, scipy's banded LU
 (``scipy.linalg.solve_banded``) in place of the banded LDL^T, the displacement cap and the backtracking line
 search in NumPy, the Hessian assembled at every evaluation; chord steps (the solve's last Newton matrix
-reused below chord_ratio tol) as the kernel takes them. Same signature and return value as
+reused below chord_ratio tol, a fresh one after a chord step that left more than K.CHORD_REFRESH_RATIO of the
+residual) as the kernel takes them. Same signature and return value as
 ``solvers.der.stepper.newton``, so a test can swap it in.
 """
 from __future__ import annotations
@@ -70,6 +71,7 @@ def newton(rod, q, q0, u0, fixed, a, b, fext, settings, loads=None, scale=1.0, m
 
     r, res, phi = state(q)
     updates = 0
+    stale = False  # the last chord step left more than K.CHORD_REFRESH_RATIO of the residual
     while True:
         if not np.isfinite(res):
             return False, q, updates, res, "non-finite residual"
@@ -77,7 +79,7 @@ def newton(rod, q, q0, u0, fixed, a, b, fext, settings, loads=None, scale=1.0, m
             return True, q, updates, res, w
         if updates >= settings.max_iter:
             return False, q, updates, res, f"no convergence in {settings.max_iter} Newton iterations"
-        chord = matrix is not None and res < chord_ratio * tol
+        chord = matrix is not None and res < chord_ratio * tol and not stale
         if not chord:
             _evaluate(rod, q, w, GJ, loads, scale, kv)  # the Hessian at q
             matrix = w.ab.copy()
@@ -106,6 +108,7 @@ def newton(rod, q, q0, u0, fixed, a, b, fext, settings, loads=None, scale=1.0, m
             matrix = None
             r, res, phi = state(q)
             continue
+        stale = chord and rest > K.CHORD_REFRESH_RATIO * res
         stagnated = np.max(np.abs(qt - q)) < 1e-14 * (1.0 + np.max(np.abs(qt)))
         q, r, res, phi = qt, rt, rest, phit
         if not np.all(np.isfinite(q)):

@@ -928,6 +928,10 @@ DYNAMIC_CHORD_RATIO = 1e6  # implicit Euler: the first update from the predictor
 # tol to 1e2-1e4 tol (measured on belt-meander), and the later ones reuse the first Newton matrix. On belt-meander
 # (measured per step, side by side): 1e4: 2.39 updates; 1e6: 2.67 updates, 15-25 % less time in the Newton solve
 # (one Hessian and one factorisation per step); always reusing it: 3.02 updates, slower again.
+CHORD_REFRESH_RATIO = 0.1  # a chord step that leaves more than this fraction of the residual is followed by a
+# fresh Newton step (the factorised matrix is too far from the iterate's: at an injection on belt-meander the chord
+# steps contracted by 0.2-0.6 each and took 12 updates). Measured on belt-meander to 40 L_gb, side by side: 2.81
+# updates per step without the refresh, 2.75 at 0.3, 2.70 at 0.1, 2.62 at 0.03 (more Hessians; 0.1 the fastest)
 HESSIAN_FIRST_RATIO = 1e3  # an iterate whose predecessor's residual was above this times tol gets its Hessian
 # with its gradient (it is unlikely to be accepted); otherwise the gradient first, the Hessian only if needed
 
@@ -1106,7 +1110,8 @@ def newton_solve(q, q0, u0, d1_old, t_old, rt_old, l_rest, l_vor, k1r, k2r, twr,
     M, sf (n_free,), qt (n_dofs,), L (n_free, BAND + 1), D (n_free,) scratch (L, D: the factors).
     chord_ratio [-] >= 0: an iterate whose residual is below chord_ratio tol is updated with the Newton matrix
     already factorised in this solve (a chord step: no new Hessian), kept only if it lowers the largest
-    residual (else a fresh Newton step from the same iterate); trial iterates then get their gradient alone.
+    residual (else a fresh Newton step from the same iterate); trial iterates then get their gradient alone. A chord
+    step that leaves more than CHORD_REFRESH_RATIO of the residual is followed by a fresh Newton step.
     chord_ratio = 0: full Newton, a Hessian with the gradient at every trial iterate whose predecessor's
     residual was above HESSIAN_FIRST_RATIO tol.
     kre: the bending form, as in :func:`assemble`.
@@ -1142,6 +1147,7 @@ def newton_solve(q, q0, u0, d1_old, t_old, rt_old, l_rest, l_vor, k1r, k2r, twr,
     phi = _merit(q, q0, u0, free, M, a, b, fext, en)
     has_hessian = True
     factored = False
+    stale = False  # the last chord step contracted the residual by less than CHORD_REFRESH_RATIO
     updates = 0
     while True:
         if not np.isfinite(res):
@@ -1150,7 +1156,7 @@ def newton_solve(q, q0, u0, d1_old, t_old, rt_old, l_rest, l_vor, k1r, k2r, twr,
             return CONVERGED, updates, res
         if updates >= max_iter:
             return MAX_ITER, updates, res
-        chord = factored and not has_hessian and res < chord_ratio * tol
+        chord = factored and not has_hessian and res < chord_ratio * tol and not stale
         if not chord:
             if not has_hessian:
                 evaluate(q, d1_old, t_old, rt_old, l_rest, l_vor, k1r, k2r, twr, kre, EA, EI, GJ, pos, m_edges, m_axes,
@@ -1225,6 +1231,7 @@ def newton_solve(q, q0, u0, d1_old, t_old, rt_old, l_rest, l_vor, k1r, k2r, twr,
             v = abs(q[i])
             if v > qmax:
                 qmax = v
+        stale = chord and res_t > CHORD_REFRESH_RATIO * res
         res = res_t
         phi = phi_t
         has_hessian = want_h
