@@ -233,6 +233,129 @@ def part_belt(dls, variants, duration, perturbation) -> dict:
     return {"duration_s": duration, "perturbation_m": perturbation, "rows": rows}
 
 
+# ------------------------------------------------------------------------------------------------- landing
+T_MEAN = (7.0, 12.0)     # [s] window of the time-averaged heel (the clamp's sawtooth, period dl / v, averages out)
+T_FROM = 5.0             # [s] the DER's time whose rod a 'from-der' run starts from
+LAND = (0.0129, 3.0, 4.0)   # contact time constant [s] held to LAND[1] [s], ramped linearly to 2 timestep by LAND[2]
+
+LANDING_VARIANTS = {        # name: (what changes, backend, scene overrides, how the run starts)
+    "der": ("DER, the preset's settings", "der", {}, None),
+    "der-coulomb": ("DER, belt.friction = 'coulomb' (mu = belt.mu)", "der", {"belt.friction": "coulomb"}, None),
+    "mujoco": ("MuJoCo, the generator's settings", "mujoco", {}, None),
+    "mujoco-land13": (f"MuJoCo, contact time constant {1e3 * LAND[0]:g} ms to {LAND[1]:g} s, then ramped to 2 dt by "
+                      f"{LAND[2]:g} s", "mujoco", {}, "land"),
+    "mujoco-from-der": (f"MuJoCo from the DER's rod at {T_FROM:g} s (same dl), the generator's settings", "mujoco", {},
+                        "from-der"),
+    "mujoco-mu0.25": ("MuJoCo, belt friction 0.25", "mujoco", {"mujoco.friction": 0.25}, None),
+    "mujoco-mu1": ("MuJoCo, belt friction 1.0", "mujoco", {"mujoco.friction": 1.0}, None),
+}
+
+
+def _belt_scene(dl, duration, over=None):
+    from coilbench.scene import load_scene
+    base = load_scene("belt-meander")
+    return load_scene("belt-meander", {"run.duration": duration, "belt.speed": base["deploy.speed"],
+                                       "numerics.dl": dl, "run.perturbation": 0.0, **(over or {})})
+
+
+def _der_heel_series(sc, t_end, t_from=0.0):
+    """The DER belt run of scene ``sc`` to t_end: (times, rho_1 [m] at every step from t_from on, final rod)."""
+    from coilbench.backends.der import belt_params
+    from coilbench.compare import heel_observables
+    from solvers.der.belt import BeltSimulation
+    mat, bp = belt_params(sc)
+    sim = BeltSimulation(mat, bp)
+    lgb = sc.derived()["Lgb_m"]
+    ts, vals = [], []
+
+    def on_step(q):
+        if q.t >= t_from - 1e-9:
+            ts.append(q.t)
+            vals.append(heel_observables(q.rod.x, height=sc["deploy.height"], radius=sc["rod.radius"],
+                                         lgb=lgb)["rho_1"])
+    sim.run(t_end, on_step=on_step)
+    return ts, vals, sim.rod.x.copy()
+
+
+def _contact_timeconst_hook(sim, s):
+    """Per step: the belt contact's time constant (rod and belt geom) from LAND, the settings' after LAND[2]."""
+    import mujoco
+    tc0, t0, t1 = LAND
+    t = sim.t
+    tc = tc0 if t < t0 else (s.contact_timeconst if t >= t1 else tc0 + (s.contact_timeconst - tc0) * (t - t0) / (t1 - t0))
+    g = mujoco.mj_name2id(sim.m, mujoco.mjtObj.mjOBJ_GEOM, "belt")
+    sim.m.geom_solref[g, 0] = tc
+    sim.m.flex_solref[:, 0] = tc
+
+
+def landing_run(name, dl) -> dict:
+    """Time-averaged rho_1 over T_MEAN of one variant at edge length dl (rho_1 sampled every 10 ms)."""
+    from coilbench.compare import heel_observables
+    from coilbench.mujoco.belt import BeltSim
+    from coilbench.mujoco.heel import flow_lag, place_belt_rod
+    from coilbench.mujoco.settings import derive_settings
+    _, backend, over, start = LANDING_VARIANTS[name]
+    t1, t2 = T_MEAN
+    c0 = time.process_time()
+    row = {"variant": name, "dl_m": dl}
+    if backend == "der":
+        sc = _belt_scene(dl, t2, over)
+        ts, vals, _ = _der_heel_series(sc, t2, t1)
+        row["timestep_s"] = sc["numerics.dt"]
+    else:
+        sc = _belt_scene(dl, t2 + 1.0, over)
+        s = derive_settings(sc)
+        sim = BeltSim.build(s)
+        lag = 0.0
+        if start == "from-der":
+            lag = flow_lag(sim)
+            _, _, x_der = _der_heel_series(_belt_scene(dl, T_FROM), T_FROM, T_FROM)
+            while sim.t < T_FROM + lag - 1e-9:
+                sim.step()
+            row["strain_after_placing"] = place_belt_rod(sim, x_der)
+        hook = _contact_timeconst_hook if start == "land" else None
+        if hook is not None:
+            rebuild = sim.rebuild
+
+            def rebuilt(*a, **k):
+                rebuild(*a, **k)
+                hook(sim, s)
+            sim.rebuild = rebuilt
+        every = max(1, int(round(0.01 / s.timestep)))
+        lgb = sc.derived()["Lgb_m"]
+        ts, vals, k = [], [], 0
+        while sim.t < t2 + lag - 1e-9 and not sim.failure:
+            if hook is not None:
+                hook(sim, s)
+            sim.step()
+            k += 1
+            if sim.t >= t1 + lag - 1e-9 and k % every == 0:
+                ts.append(sim.t - lag)
+                vals.append(heel_observables(sim.positions(), height=s.height, radius=s.radius, lgb=lgb)["rho_1"])
+        row["timestep_s"] = s.timestep
+        row["status"] = sim.failure or "ok"
+    v = np.array([x for x in vals if x is not None])
+    row.update({"rho_1_mean": float(v.mean()) if v.size else None, "rho_1_std": float(v.std()) if v.size else None,
+                "rho_1_end": vals[-1] if vals else None, "samples": int(v.size), "cpu_s": time.process_time() - c0})
+    print(f"[landing] {name} dl={dl:g}: mean rho_1 {fmt(mm(row['rho_1_mean']), 6)} mm, std "
+          f"{fmt(mm(row['rho_1_std']), 3)} mm, cpu {row['cpu_s']:.1f} s", flush=True)
+    return row
+
+
+def part_landing(dls, variants) -> dict:
+    rows = []
+    for name in variants:
+        vrows = [landing_run(name, dl) for dl in dls]
+        for row, p in zip(vrows, orders([r["rho_1_mean"] for r in vrows])):
+            row["order_self"] = p
+        rows += vrows
+    ref = {r["dl_m"]: r["rho_1_mean"] for r in rows if r["variant"] == "der"}
+    for r in rows:
+        if ref.get(r["dl_m"]) and r["rho_1_mean"] is not None:
+            r["vs_der_same_dl"] = r["rho_1_mean"] / ref[r["dl_m"]] - 1.0
+    return {"window_s": list(T_MEAN), "from_der_s": T_FROM, "land": list(LAND), "rows": rows}
+
+
 # ------------------------------------------------------------------------------------------------- report
 def mm(v):
     return None if v is None else 1e3 * v
@@ -275,6 +398,17 @@ def report(res: dict) -> str:
               mm(x.get("rho_2")), mm(x.get("contact_distance")), x.get("order_self"), x["cpu_s"]]
              for x in b["rows"]], nd=4))
         lines.append("")
+    if "landing" in res:
+        b = res["landing"]
+        lines += [f"## landing: belt-meander at eps = 0, planar, rho_1 averaged over t = {b['window_s'][0]:g}-"
+                  f"{b['window_s'][1]:g} s (every 10 ms; the DER every step)", ""]
+        lines.append(markdown_table(
+            ["variant", "dl [mm]", "dt [ms]", "mean rho_1 [mm]", "std [mm]", "rho_1 at the end [mm]",
+             "vs DER (same dl)", "order (self)", "cpu [s]"],
+            [[LANDING_VARIANTS[x["variant"]][0], mm(x["dl_m"]), mm(x["timestep_s"]), fmt(mm(x.get("rho_1_mean")), 6),
+              mm(x.get("rho_1_std")), mm(x.get("rho_1_end")), x.get("vs_der_same_dl"), x.get("order_self"), x["cpu_s"]]
+             for x in b["rows"]], nd=4))
+        lines.append("")
     return "\n".join(lines)
 
 
@@ -289,18 +423,23 @@ def main(argv=None) -> int:
     ap.add_argument("--belt-duration", type=float, default=10.0, help="run.duration of the belt part [s]")
     ap.add_argument("--belt-perturbation", type=float, default=0.0, help="run.perturbation of the belt part [m] "
                     "(0: planar, as docs/results/belt_matched_accuracy.md)")
+    ap.add_argument("--landing-dl", default="10e-3,5e-3,2.5e-3", help="edge lengths of the landing part [m], halving")
+    ap.add_argument("--landing-variants", default=",".join(LANDING_VARIANTS))
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
     parts = [p for p in a.parts.split(",") if p]
     out = runs_dir("mujoco-heel") if a.out is None else __import__("pathlib").Path(a.out)
     for p in parts:
-        if p not in ("rod", "floor", "belt", "report"):
-            ap.error(f"--parts: each must be rod, floor, belt or report (only rewrite OUT/heel.md), got {p!r}")
+        if p not in ("rod", "floor", "belt", "landing", "report"):
+            ap.error(f"--parts: each must be rod, floor, belt, landing or report (only rewrite OUT/heel.md), got {p!r}")
     dls = [float(x) for x in a.dl.split(",") if x]
     bdls = [float(x) for x in a.belt_dl.split(",") if x]
     fv = [x for x in a.floor_variants.split(",") if x]
     bv = [x for x in a.belt_variants.split(",") if x]
-    for v, known, opt in ((fv, FLOOR_VARIANTS, "--floor-variants"), (bv, BELT_VARIANTS, "--belt-variants")):
+    lv = [x for x in a.landing_variants.split(",") if x]
+    ldls = [float(x) for x in a.landing_dl.split(",") if x]
+    for v, known, opt in ((fv, FLOOR_VARIANTS, "--floor-variants"), (bv, BELT_VARIANTS, "--belt-variants"),
+                          (lv, LANDING_VARIANTS, "--landing-variants")):
         bad = [x for x in v if x not in known]
         if bad:
             ap.error(f"{opt}: unknown {bad!r}; known: {list(known)}")
@@ -311,6 +450,8 @@ def main(argv=None) -> int:
         res["floor"] = part_floor(dls, fv)
     if "belt" in parts:
         res["belt"] = part_belt(bdls, bv, a.belt_duration, a.belt_perturbation)
+    if "landing" in parts:
+        res["landing"] = part_landing(ldls, lv)
     out.mkdir(parents=True, exist_ok=True)
     if (out / "heel.json").exists():      # parts run before into this folder are kept (the report holds all)
         res = {**json.loads((out / "heel.json").read_text()), **res}

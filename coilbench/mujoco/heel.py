@@ -144,3 +144,49 @@ def floor_reference(s: MujocoSettings, z_rest: float | None = None) -> dict:
     line = np.stack([y[2], np.zeros_like(y[2]), y[3]], axis=1)
     return {"s_star_m": ref["s_star"], "touchdown_x_m": ref["touchdown_x"],
             **{k: crossing_distance(line, f * s.lgb) for k, f in HEEL_HEIGHTS.items()}}
+
+
+# ------------------------------------------------------------------------------------------------- the belt heel
+def flow_lag(sim) -> float:
+    """Time [s] by which the belt run ``sim`` (:class:`coilbench.mujoco.belt.BeltSim`) lags a run that starts with
+    the free rod reaching the belt (the DER's start, node 0 at z = r0): its start pose's tip is
+    start_z - r0 above that, and the rod is fed at v, so at t + lag its free rod is as long as the other's at t."""
+    return float((sim.layout.start_points[0, 2] - sim.r0) / sim.v)
+
+
+def place_belt_rod(sim, x_ref: np.ndarray) -> float:
+    """Put the free rod of the running belt scene ``sim`` on the centreline ``x_ref`` (n, 3) [m] (another run's rod,
+    either ordering; its end nearest the nozzle is taken as the fed end), vertex by vertex at the same arclength
+    from the nozzle (0, 0, H); beyond x_ref's far end along its last edge. Velocities: the steady flow's, v along the
+    tangent towards the tip, and the belt's (vb, 0, 0) for vertices lying on it (z < r0 (1 + CONTACT_TOL)).
+    Twist and reference frames are left as they are (a planar run). Returns the largest edge strain after it."""
+    import mujoco
+    from .belt import CONTACT_TOL
+    x = np.asarray(x_ref, dtype=float)
+    H = sim.H
+    if np.linalg.norm(x[0] - [0.0, 0.0, H]) > np.linalg.norm(x[-1] - [0.0, 0.0, H]):
+        x = x[::-1]
+    top = int(np.argmin(np.linalg.norm(x - [0.0, 0.0, H], axis=1)))
+    x = x[top:]
+    s_ref = (H - x[0, 2]) + np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(x, axis=0), axis=1))])
+    lo, il = sim.lo, sim.i_low
+    ii = np.arange(lo, il)
+    s_i = (H - sim.clamp_height()) + (il - ii) * sim.dl
+    new = np.stack([np.interp(s_i, s_ref, x[:, k]) for k in range(3)], axis=1)
+    far = s_i > s_ref[-1]
+    if far.any():
+        e = (x[-1] - x[-2]) / np.linalg.norm(x[-1] - x[-2])
+        new[far] = x[-1] + (s_i[far] - s_ref[-1])[:, None] * e
+    idx, d = sim.idx, sim.d
+    loc = ii - lo
+    above = np.vstack([new[1:], sim.positions()[il: il + 1]])      # each vertex's neighbour towards the nozzle
+    below = np.vstack([new[:1] + (new[:1] - new[1:2]), new[:-1]])
+    t = below - above
+    vel = sim.v * t / np.linalg.norm(t, axis=1)[:, None]
+    vel[new[:, 2] < sim.r0 * (1.0 + CONTACT_TOL)] = [sim.vb, 0.0, 0.0]
+    ok = idx.vert_qadr[loc, 0] >= 0
+    d.qpos[idx.vert_qadr[loc[ok]].ravel()] = (new[ok] - idx.rest_positions[loc[ok]]).ravel()
+    d.qvel[idx.vert_dadr[loc[ok]].ravel()] = vel[ok].ravel()
+    d.qacc_warmstart[:] = 0.0
+    mujoco.mj_forward(sim.m, d)
+    return sim.max_strain()
