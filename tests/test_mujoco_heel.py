@@ -68,3 +68,39 @@ def test_friction_keeps_the_path_of_the_relaxation():
     free = relax_floor_heel(s, lying=LYING, t_relax=4.0, damping=10.0)
     stuck = relax_floor_heel(s, lying=LYING, t_relax=4.0, damping=10.0, condim=6)
     assert abs(stuck["rho_1"] / free["rho_1"] - 1.0) > 0.1
+
+
+def test_from_the_ders_landed_rod_mujoco_keeps_the_ders_belt_heel():
+    """The belt heel at eps = 0 (vb = v) is set by the start-up, not by the steady laying: started from the DER's
+    rod at 5 s (same dl, 10 mm), MuJoCo at the generator's settings keeps the DER's heel, rho_1 averaged over
+    7-10 s within 1 % of the DER's (measured -0.2 % over 7-12 s), without the stick-slip of its own start-up (rho_1's
+    standard deviation 0.09 mm against 0.23 mm), while its own start-up leaves it 12 % further out (20.27 mm)."""
+    import numpy as np
+    from coilbench.backends.der import belt_params
+    from coilbench.compare import heel_observables
+    from coilbench.mujoco.belt import BeltSim
+    from coilbench.mujoco.heel import belt_heel_series, flow_lag, place_belt_rod
+    from solvers.der.belt import BeltSimulation
+    base = load_scene("belt-meander")
+    sc = load_scene("belt-meander", {"run.duration": 11.0, "belt.speed": base["deploy.speed"], "numerics.dl": 10e-3,
+                                     "run.perturbation": 0.0})
+    lgb = sc.derived()["Lgb_m"]
+    der = BeltSimulation(*belt_params(sc))
+    der_rho, x5 = [], {}
+
+    def on_step(q):
+        if abs(q.t - 5.0) < 1e-9:
+            x5["x"] = q.rod.x.copy()
+        if q.t >= 7.0 - 1e-9:
+            der_rho.append(heel_observables(q.rod.x, height=sc["deploy.height"], radius=sc["rod.radius"],
+                                            lgb=lgb)["rho_1"])
+    der.run(10.0, on_step=on_step)
+    sim = BeltSim.build(derive_settings(sc))
+    lag = flow_lag(sim)
+    while sim.t < 5.0 + lag - 1e-9:
+        sim.step()
+    assert place_belt_rod(sim, x5["x"]) < 1e-2
+    _, rho = belt_heel_series(sim, 10.0, 7.0, lag=lag)
+    assert not sim.failure
+    assert abs(np.mean(rho) / np.mean(der_rho) - 1.0) < 0.01, (np.mean(rho), np.mean(der_rho))
+    assert np.std(rho) < 0.15e-3

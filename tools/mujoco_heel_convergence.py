@@ -290,9 +290,8 @@ def _contact_timeconst_hook(sim, s):
 
 def landing_run(name, dl) -> dict:
     """Time-averaged rho_1 over T_MEAN of one variant at edge length dl (rho_1 sampled every 10 ms)."""
-    from coilbench.compare import heel_observables
     from coilbench.mujoco.belt import BeltSim
-    from coilbench.mujoco.heel import flow_lag, place_belt_rod
+    from coilbench.mujoco.heel import belt_heel_series, flow_lag, place_belt_rod
     from coilbench.mujoco.settings import derive_settings
     _, backend, over, start = LANDING_VARIANTS[name]
     t1, t2 = T_MEAN
@@ -313,25 +312,8 @@ def landing_run(name, dl) -> dict:
             while sim.t < T_FROM + lag - 1e-9:
                 sim.step()
             row["strain_after_placing"] = place_belt_rod(sim, x_der)
-        hook = _contact_timeconst_hook if start == "land" else None
-        if hook is not None:
-            rebuild = sim.rebuild
-
-            def rebuilt(*a, **k):
-                rebuild(*a, **k)
-                hook(sim, s)
-            sim.rebuild = rebuilt
-        every = max(1, int(round(0.01 / s.timestep)))
-        lgb = sc.derived()["Lgb_m"]
-        ts, vals, k = [], [], 0
-        while sim.t < t2 + lag - 1e-9 and not sim.failure:
-            if hook is not None:
-                hook(sim, s)
-            sim.step()
-            k += 1
-            if sim.t >= t1 + lag - 1e-9 and k % every == 0:
-                ts.append(sim.t - lag)
-                vals.append(heel_observables(sim.positions(), height=s.height, radius=s.radius, lgb=lgb)["rho_1"])
+        hook = (lambda q: _contact_timeconst_hook(q, s)) if start == "land" else None
+        ts, vals = belt_heel_series(sim, t2, t1, lag=lag, before_step=hook)
         row["timestep_s"] = s.timestep
         row["status"] = sim.failure or "ok"
     v = np.array([x for x in vals if x is not None])

@@ -190,3 +190,31 @@ def place_belt_rod(sim, x_ref: np.ndarray) -> float:
     d.qacc_warmstart[:] = 0.0
     mujoco.mj_forward(sim.m, d)
     return sim.max_strain()
+
+
+def belt_heel_series(sim, t_end: float, t_from: float = 0.0, *, every: float = 0.01, lag: float = 0.0,
+                     before_step=None) -> tuple[list, list]:
+    """Step the belt run ``sim`` to t_end + lag [s]; rho_1 [m] (:func:`coilbench.compare.heel_observables`) every
+    ``every`` [s] from t_from + lag on, with the times less lag [s]. before_step(sim), if given, is called before
+    every step and after every rebuild of the model (for a change of the model's parameters that must persist).
+    Stops early if MuJoCo rejects a step (sim.failure)."""
+    from ..compare import heel_observables
+    s = sim.settings
+    if before_step is not None:
+        rebuild = sim.rebuild
+
+        def rebuilt(*a, **k):
+            rebuild(*a, **k)
+            before_step(sim)
+        sim.rebuild = rebuilt
+    n_every = max(1, int(round(every / s.timestep)))
+    ts, vals, k = [], [], 0
+    while sim.t < t_end + lag - 1e-9 and not sim.failure:
+        if before_step is not None:
+            before_step(sim)
+        sim.step()
+        k += 1
+        if sim.t >= t_from + lag - 1e-9 and k % n_every == 0:
+            ts.append(sim.t - lag)
+            vals.append(heel_observables(sim.positions(), height=s.height, radius=s.radius, lgb=s.lgb)["rho_1"])
+    return ts, vals
