@@ -328,13 +328,15 @@ def cmd_report(a) -> int:
     for f in sorted(RUNS.glob("cost-dl*mm.json")):
         c = json.loads(f.read_text())
         mk = c["marks"]
+        # the removal's target compares a 40 s run with a longer one: the 40 s mark when there is one
+        ref = next((m for m in mk if m["t_s"] == 40.0), mk[0])
         text += ["", f"## Cable cost per simulated second, belt-meander, dl {c['dl_m'] * 1e3:g} mm, deposited rod "
                  f"removed (MuJoCo {c['mujoco_version']}, commit {c['commit']}; one run, CPU and wall time so far at "
                  "each mark)", "",
                  f"Run: {c['status']}, {c['message']}; model at most {c['model_nodes_max']} of {c['n_nodes']} "
                  f"vertices, {c['rebuilds']} rebuilds ({fmt(c['rebuild_cost_s'])} s wall). "
-                 + (f"CPU per simulated second at {mk[-1]['t_s']:g} s over at {mk[0]['t_s']:g} s: "
-                    f"{fmt(mk[-1]['cpu_per_sim_s'] / mk[0]['cpu_per_sim_s'])}x." if len(mk) > 1 else ""), "",
+                 + (f"CPU per simulated second at {mk[-1]['t_s']:g} s over at {ref['t_s']:g} s: "
+                    f"{fmt(mk[-1]['cpu_per_sim_s'] / ref['cpu_per_sim_s'])}x." if ref is not mk[-1] else ""), "",
                  markdown_table(["t [s]", "CPU [s]", "CPU / sim s", "CPU / sim s since the previous mark", "wall [s]",
                                  "wall / sim s"],
                                 [[m["t_s"], m["cpu_s"], m["cpu_per_sim_s"],
