@@ -13,6 +13,9 @@ pytestmark = pytest.mark.cable
 
 import mujoco  # noqa: E402  (tests/conftest.py collects this file only with the matching MuJoCo major)
 
+if int(mujoco.__version__.split(".")[0]) >= 4:      # the file named on the command line in the main environment
+    pytest.skip(f"MuJoCo {mujoco.__version__}: the cable tests need MuJoCo 3.x (.venv-cable)", allow_module_level=True)
+
 from coilbench.mujoco.settings import derive_settings  # noqa: E402
 from coilbench.scene import load_scene  # noqa: E402
 from coilbench.schema import ConfigError  # noqa: E402
