@@ -248,3 +248,56 @@ def test_static_solve_equal_to_reference_path(reference_path):
     assert new.x[-1, 2] < -1e-3  # it sagged
     _close(new.x, ref.x)
     _close(new.theta, ref.theta)
+
+
+@pytest.mark.parametrize("per_edge", [True, False])
+def test_assemble_skip_fixed_equal_at_free_dofs(per_edge):
+    """assemble(skip_fixed=True) (edges and joints with every DOF held left out, joints whose three nodes are held
+    reduced to their two angles' entries) against skip_fixed=False on a belt state with stuck nodes, off the
+    frames' base state: gradient at the free DOFs and the banded Hessian over them equal to 1e-12 relative."""
+    sim = _belt_run(350)
+    rod = sim.rod
+    fixed = sim._constraints(0.01).fixed.copy()
+    # besides the belt's stuck nodes, a held block in the free span: nodes c..c+4 held, their edges' angles free
+    # but one, so that joints with both angles free and with one angle free take the angle-only path
+    c = rod.n_nodes // 2
+    assert not fixed[4 * c: 4 * c + 20].any()
+    for i in range(c, c + 5):
+        fixed[4 * i: 4 * i + 3] = True
+    fixed[4 * (c + 2) + 3] = True
+    pos, free, is_theta = K.free_pattern(fixed)
+    n, ne = rod.n_nodes, rod.n_edges
+    held = np.array([fixed[4 * i: 4 * i + 3].all() for i in range(n)])
+    angle_only = [i for i in range(1, ne)
+                  if held[i - 1: i + 2].all() and (pos[4 * i - 1] >= 0 or pos[4 * i + 3] >= 0)]
+    assert len(angle_only) >= 4 and not held.all()
+    rng = np.random.default_rng(5)
+    q = rod.q() + 1e-6 * rng.normal(size=rod.n_dofs)
+    q[3::4] += 0.05 * rng.normal(size=ne)  # twisting and bending moments at the angles well above roundoff
+    m = rod.material
+    # the belt rod's averaged bending form, or the per-edge form with the joints' rest curvatures on both edges
+    kre = np.column_stack([rod.kappa1_rest, rod.kappa2_rest] * 2) if per_edge else np.zeros((0, 4))
+    out = {}
+    for skip in (True, False):
+        w = [np.empty((n, 3)), np.empty(ne), np.empty((ne, 3)), np.empty((ne, 3)), np.empty((ne, 3)), np.empty(n),
+             np.empty(rod.n_dofs), np.empty((2 * K.BAND + 1, free.size)), np.empty(3), np.empty((ne, 3))]
+        K.evaluate(q, rod.d1, rod.tangent, rod.ref_twist, rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest,
+                   rod.twist_rest, kre, m.EA, m.EI, m.GJ, pos, np.empty(0, dtype=np.int64), np.zeros((0, 3)),
+                   np.zeros(0), 1.0, *w, True, skip)
+        assert np.abs(w[9]).max() > 0  # off the base state: the holonomy terms are present
+        out[skip] = (w[6][free], w[7])
+    # angles [N m] and positions [N] each on their own scale; the Hessian scaled by its diagonal, so that the
+    # angle-angle entries (GJ / l, 1e7 times smaller than EA / l) are checked to 1e-12 too
+    ga, gb = out[True][0], out[False][0]
+    for sel in (is_theta, ~is_theta):
+        np.testing.assert_allclose(ga[sel], gb[sel], rtol=0, atol=1e-12 * np.abs(gb[sel]).max())
+    d = np.sqrt(np.abs(out[False][1][K.BAND]))
+    assert d.min() > 0
+    scale = np.zeros_like(out[False][1])
+    for k in range(K.BAND + 1):
+        scale[K.BAND + k, : free.size - k] = d[: free.size - k] * d[k:]
+    ok = scale > 0
+    np.testing.assert_allclose(out[True][1][ok] / scale[ok], out[False][1][ok] / scale[ok], rtol=0, atol=1e-12)
+    # the angle-only joints' entries are a visible part of the result
+    th = [pos[4 * i + 3] for i in angle_only if pos[4 * i + 3] >= 0]
+    assert np.abs(gb[th]).max() > 1e-3 * np.abs(gb[is_theta]).max()
