@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """What sets the floor of MuJoCo's heel under refinement: one part of the belt scene at a time.
 
-    nice python tools/mujoco_heel_convergence.py [--parts rod,floor,belt] [--dl 10e-3,5e-3,2.5e-3,1.25e-3]
+    nice python tools/mujoco_heel_convergence.py [--parts rod,floor,belt,landing] [--dl 10e-3,5e-3,2.5e-3,1.25e-3]
                                                  [--belt-dl 10e-3,5e-3,2.5e-3] [--belt-duration 10]
                                                  [--out runs/mujoco-heel]
 
@@ -22,6 +22,10 @@ coilbench.mujoco.settings.derive_settings, unless a variant changes one of them)
   MuJoCo start pose's tip 3.3 mm above the belt at every dl instead of 3.2 + (0 .. dl) mm; the time step and
   contact time constant fixed; the belt geom's solref/solimp at MuJoCo's defaults; the contact time constant fixed
   at 12.9 ms or 30 ms instead of 2 timestep).
+- ``landing`` (the belt scene at eps = 0 as ``belt``, what its start-up sets): rho_1 averaged over T_MEAN (every
+  10 ms) for the DER (both belt.friction laws) and MuJoCo: at the generator's settings, with the contact time
+  constant held at 12.9 ms through the landing, with other belt friction coefficients, and started from the DER's
+  rod at T_FROM (coilbench.mujoco.heel.place_belt_rod); --landing-dl, --landing-variants.
 
 Observable: rho_1, the horizontal distance from the nozzle axis at which the suspended centreline, walked down from
 the nozzle, crosses z = L_gb (coilbench.compare.crossing_distance); rho_half and rho_2 at L_gb / 2 and 2 L_gb.
