@@ -342,6 +342,11 @@ def reasons(pair: dict, item: dict, recs: list[dict], pairs: list[dict] = ()) ->
         labs = {x["run"].metrics.get("pattern") for x in same if x["backend"] == r["backend"] and x["dl"] == r["dl"]}
         if len(labs) > 1 and ld != lo:
             why.append(f"{who} state seed-dependent at this dl ({', '.join(sorted(map(str, labs)))})")
+        other_dl = {x["dl"]: x["run"].metrics.get("pattern") for x in same if x["backend"] == r["backend"]
+                    and x["seed"] == r["seed"] and x["dl"] != r["dl"]}
+        if ld != lo and any(v != r["run"].metrics.get("pattern") for v in other_dl.values()):
+            why.append(f"{who} state resolution-dependent (seed {r['seed']}: " + ", ".join(
+                f"{v} at {1e3 * k:g} mm" for k, v in sorted(other_dl.items(), reverse=True)) + ")")
     name = item["name"]
     if ld == lo and name in GEOMETRY + ("contact_mean", "contact_distance"):
         for be, who in (("der", "DER"), (o["backend"], o["backend"])):
@@ -453,7 +458,7 @@ def state_map_png(recs: list[dict], path: Path) -> Path | None:
     axes[0][0].set_ylabel("H_bar = H / L_gb")
     handles = [Patch(facecolor=PATTERN_COLORS.get(p, PATTERN_COLORS["other"]), edgecolor="k", label=p)
                for p in sorted(present)]
-    axes[0][-1].legend(handles=handles, fontsize=7, loc="lower right")
+    axes[0][-1].legend(handles=handles, fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))  # off the points
     fig.suptitle(f"State past the start-up (trace after H_bar + {STARTUP_EXTRA:g} L_gb), v = {100 * MEANDER_V:g} "
                  f"cm/s, dl = {1e3 * MEANDER_DL:g} mm", fontsize=9)
     fig.tight_layout()
@@ -605,8 +610,12 @@ def report(out: Path) -> None:
     if missing:
         L.append(f"{len(missing)} of {len(_expected())} points have no finished run (not run yet, or failed: "
                  "see the runs table):\n")
-        L.append(markdown_table(["set", "point", "backend", "dl [mm]", "seed"],
-                                [[k[0], k[1], k[2], 1e3 * k[3], k[4]] for k in missing]))
+        avg = {(r["kind"], r["label"], r["dl"], r["seed"]) for r in recs
+               if r["status"] == "ok" and r["backend"] == "mujoco-averaged"}
+        L.append(markdown_table(["set", "point", "backend", "dl [mm]", "seed", "a run of the averaged contact"],
+                                [[k[0], k[1], k[2], 1e3 * k[3], k[4],
+                                  ("yes" if (k[0], k[1], k[3], k[4]) in avg else "no") if k[2] == "mujoco" else "-"]
+                                 for k in missing]))
     else:
         L.append("None: every point of the specs finished.\n")
     write_text(out, "\n".join(L) + "\n")
