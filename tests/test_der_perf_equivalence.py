@@ -301,3 +301,22 @@ def test_assemble_skip_fixed_equal_at_free_dofs(per_edge):
     # the angle-only joints' entries are a visible part of the result
     th = [pos[4 * i + 3] for i in angle_only if pos[4 * i + 3] >= 0]
     assert np.abs(gb[th]).max() > 1e-3 * np.abs(gb[is_theta]).max()
+
+
+def test_belt_predictor_history():
+    """The belt's extrapolated predictor q0 + h (2 u0 - u_prev): u_prev is the start velocity of the step just
+    taken, and none (plain predictor q0 + h u0) after a step that injected a node or dropped nodes."""
+    sim = _belt_run(0)
+    kept = reset = 0
+    for _ in range(200):
+        u0, n, dropped = sim.rod.qdot(), sim.rod.n_nodes, sim.n_dropped
+        ok, msg = sim.advance()
+        assert ok, msg
+        if sim.rod.n_nodes != n or sim.n_dropped != dropped:
+            assert sim.u_prev is None
+            reset += 1
+        else:
+            np.testing.assert_array_equal(sim.u_prev, u0)
+            np.testing.assert_array_equal(sim._predictor_velocity(sim.rod.qdot()), 2.0 * sim.rod.qdot() - u0)
+            kept += 1
+    assert kept > 100 and reset > 3

@@ -1425,11 +1425,12 @@ def belt_contacts(state, x, theta, v, d1, d2, tangent, ref_twist, l_rest, l_vor,
 
 
 @njit(cache=True)
-def belt_step(x, theta, v, omega, d1, d2, tangent, ref_twist, l_rest, l_vor, k1r, k2r, twr, kre, mass, node_mass,
-              EA, EI, GJ, twist, state, n_inj, inj_dz, belt_dx, belt_dy, r0, frozen_s, h, a, b, gravity, force_tol,
-              max_iter, max_corrections, belt_speed, lateral_speed, stick_speed):
+def belt_step(x, theta, v, omega, w_pred, d1, d2, tangent, ref_twist, l_rest, l_vor, k1r, k2r, twr, kre, mass,
+              node_mass, EA, EI, GJ, twist, state, n_inj, inj_dz, belt_dx, belt_dy, r0, frozen_s, h, a, b, gravity,
+              force_tol, max_iter, max_corrections, belt_speed, lateral_speed, stick_speed):
     """One implicit step of h [s] of the belt's rod (solvers.der.belt.BeltSimulation.advance, frictionless belt):
-    the constraints of :func:`belt_constraints` (with twist False every angle held), the predictor, the Newton
+    the constraints of :func:`belt_constraints` (with twist False every angle held), the predictor q0 + h w_pred
+    (w_pred (4 n_nodes - 1,) [m/s, rad/s], e.g. the start velocities, :func:`predictor`), the Newton
     solve r(q) = a M (q - q0) - b M u0 + grad E(q) - f_g = 0 (:func:`newton_solve`; a [1/s^2], b [1/s]: implicit
     Euler a = 1/h^2 + c/h, b = 1/h; f_g the nodes' weights, node_mass [kg] times gravity [m/s^2]) and, while
     free nodes end at or below r0 (:func:`new_contacts`), the step again from the start with them in state 1, up
@@ -1474,7 +1475,7 @@ def belt_step(x, theta, v, omega, d1, d2, tangent, ref_twist, l_rest, l_vor, k1r
                 if not fixed[4 * j + 3]:
                     value[4 * j + 3] = theta[j]
                     fixed[4 * j + 3] = True
-        q = predictor(q0, u0, h, fixed, value)
+        q = predictor(q0, w_pred, h, fixed, value)
         pos, free, is_theta = free_pattern(fixed)
         nf = free.size
         status, it, res = newton_solve(

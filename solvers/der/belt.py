@@ -53,7 +53,7 @@ _STATE_SCALARS = ("t", "steps", "n_inj", "deposited", "n_active_max", "n_dropped
                   "newton_iterations", "corrector_steps", "n_frozen_unstuck", "n_slips")
 # scalars a state saved before they existed lacks, with the value such a state stands for
 _STATE_DEFAULTS = {"n_slips": 0}
-_STATE_OTHER = ("rod", "state", "stuck_x", "trace", "belt_offset", "switches", "_rng")
+_STATE_OTHER = ("rod", "state", "stuck_x", "trace", "belt_offset", "switches", "_rng", "u_prev")
 _REBUILT = ("mat", "p", "lgb", "env", "settings", "_vib", "_step_const")
 _MATERIAL_FIELDS = ("radius", "density", "young", "poisson", "kappa_n")
 # parameters a continued run must share with the saved one (the rod and the injector geometry)
@@ -324,6 +324,9 @@ class BeltSimulation:
                                          p.belt_vibration_modes)
         self.n_slips = 0  # stuck nodes that slipped again (friction 'coulomb')
         self._step_const = None  # (parameters, settings, environment, arguments): the compiled step's constant arguments
+        # the velocities (n_dofs,) at the start of the previous step, None when the predictor has no such history
+        # (the first step, after a change of the node set or a step with cuts): see _predictor_velocity
+        self.u_prev: np.ndarray | None = None
 
     def belt_lateral(self, t: float) -> float:
         """Lateral (y) displacement of the belt surface at time t [s]: y_b(t) [m] (0 without belt_vibration)."""
@@ -412,16 +415,34 @@ class BeltSimulation:
         integrators, Kelvin-Voigt damping), by the general path (:func:`solvers.der.stepper.step`, with step
         cuts), which gives the same result as the compiled one where both apply."""
         self._maybe_switch_belt_speed()
-        if self._compiled_step and self._advance_compiled():
+        u0 = self.rod.qdot()
+        w = self._predictor_velocity(u0)
+        if self._compiled_step and self._advance_compiled(w):
+            self.u_prev = u0
             return self._finish_step()
-        return self._advance_general()
+        return self._advance_general(u0, w)
+
+    @property
+    def _plain_implicit_euler(self) -> bool:
+        """A frictionless implicit-Euler step without Kelvin-Voigt damping from a clamped nozzle."""
+        p, env = self.p, self.env
+        return (p.friction == "none" and not (p.quasi_static or p.planar) and p.nozzle == "clamped"
+                and env.integrator == "implicit-euler" and env.retardation_time == 0.0)
 
     @property
     def _compiled_step(self) -> bool:
         """Whether :func:`solvers.der._kernels.belt_step` takes this run's steps."""
-        p, env = self.p, self.env
-        return (p.friction == "none" and not (p.quasi_static or p.planar) and p.nozzle == "clamped"
-                and env.integrator == "implicit-euler" and env.retardation_time == 0.0)
+        return self._plain_implicit_euler
+
+    def _predictor_velocity(self, u0: np.ndarray) -> np.ndarray | None:
+        """The velocity w (n_dofs,) of the Newton predictor q0 + h w of a plain implicit-Euler step: extrapolated
+        from the start velocities u0 of this step and u_prev of the previous one, w = u0 + (u0 - u_prev), or u0
+        without that history; None for the other steps (their own predictor)."""
+        if not self._plain_implicit_euler:
+            return None
+        if self.u_prev is None or self.u_prev.shape != u0.shape:
+            return u0
+        return 2.0 * u0 - self.u_prev
 
     def _step_constants(self) -> tuple:
         """The arguments of :func:`solvers.der._kernels.belt_step` that only the parameters set (computed again
@@ -439,19 +460,20 @@ class BeltSimulation:
         self._step_const = (p, settings, env, args)
         return args
 
-    def _advance_compiled(self) -> bool:
-        """One step by :func:`solvers.der._kernels.belt_step`: True if it converged (the rod, node states and
-        counters then hold the step's end, the contact update included), else False with nothing changed."""
+    def _advance_compiled(self, w: np.ndarray) -> bool:
+        """One step by :func:`solvers.der._kernels.belt_step` from the predictor velocity w (n_dofs,): True if it
+        converged (the rod, node states and counters then hold the step's end, the contact update included), else
+        False with nothing changed."""
         p, rod = self.p, self.rod
         EA, EI, GJ, twist, n_inj, inj_dz, r0, frozen_s, dt, a, b, g, tol, max_iter, stick = self._step_constants()
         if self._vib[0].size:
             dy, lateral = self.belt_lateral(self.t + dt) - self.belt_lateral(self.t), self.belt_lateral_speed(self.t + dt)
         else:
             dy, lateral = 0.0, 0.0
-        out = K.belt_step(rod.x, rod.theta, rod.v, rod.omega, rod.d1, rod.d2, rod.tangent, rod.ref_twist, rod.l_rest,
-                          rod.l_vor, rod.kappa1_rest, rod.kappa2_rest, rod.twist_rest, rod.bending_rest(), rod.mass,
-                          rod.node_mass, EA, EI, GJ, twist, self.state, n_inj, inj_dz, p.belt_speed * dt, dy, r0,
-                          frozen_s, dt, a, b, g, tol, max_iter, _MAX_CORRECTIONS, p.belt_speed, lateral, stick)
+        out = K.belt_step(rod.x, rod.theta, rod.v, rod.omega, w, rod.d1, rod.d2, rod.tangent, rod.ref_twist,
+                          rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest, rod.twist_rest, rod.bending_rest(),
+                          rod.mass, rod.node_mass, EA, EI, GJ, twist, self.state, n_inj, inj_dz, p.belt_speed * dt, dy,
+                          r0, frozen_s, dt, a, b, g, tol, max_iter, _MAX_CORRECTIONS, p.belt_speed, lateral, stick)
         if out[0] != K.CONVERGED:
             return False
         self.newton_iterations += out[1]
@@ -462,24 +484,32 @@ class BeltSimulation:
         return True
 
     def _finish_step(self) -> tuple[bool, str]:
-        """After a converged step and its contact update: injection, deposition. Returns (True, "")."""
+        """After a converged step and its contact update: injection, deposition (either ends the predictor's
+        history, u_prev). Returns (True, "")."""
+        n, dropped = self.rod.n_nodes, self.n_dropped
         self._inject()
         self._drop_deposited()
+        if self.rod.n_nodes != n or self.n_dropped != dropped:
+            self.u_prev = None
         self.n_active_max = max(self.n_active_max, self.rod.n_nodes)
         return True, ""
 
-    def _advance_general(self) -> tuple[bool, str]:
-        """One step by :func:`solvers.der.stepper.step` (or the quasi-static step) per corrector attempt."""
+    def _advance_general(self, u0: np.ndarray, w: np.ndarray | None) -> tuple[bool, str]:
+        """One step by :func:`solvers.der.stepper.step` (or the quasi-static step) per corrector attempt, from
+        the start velocities u0 and the predictor velocity w (n_dofs,) of :meth:`_predictor_velocity`."""
         p, rod = self.p, self.rod
         dt = p.dt
         r0 = self.mat.radius
         # a step replaces the rod's arrays (it never writes into them), so references keep the start state
         saved = {k: getattr(rod, k) for k in ("x", "theta", "v", "omega", "d1", "d2", "tangent", "ref_twist")}
         loads = self._friction_loads() if p.friction == "coulomb" else None
+        cuts = False
         for attempt in range(_MAX_CORRECTIONS + 1):
             c = self._constraints(dt)
             rep = (_qs.belt_step(self, c) if (p.quasi_static or p.planar)
-                   else step(rod, dt, constraints=c, env=self.env, settings=self.settings, loads=loads))
+                   else step(rod, dt, constraints=c, env=self.env, settings=self.settings, loads=loads,
+                             predictor_velocity=w))
+            cuts = cuts or rep.cuts > 0
             self.newton_iterations += rep.iterations
             if rep.status != StepStatus.CONVERGED:
                 return False, rep.message
@@ -495,6 +525,7 @@ class BeltSimulation:
             return False, f"contact set still growing after {_MAX_CORRECTIONS} corrector steps"
         self.t += dt
         self.steps += 1
+        self.u_prev = None if cuts else u0
         self._update_contacts()
         return self._finish_step()
 
@@ -658,6 +689,7 @@ class BeltSimulation:
             if isinstance(v, np.ndarray):
                 out[f"{STATE_PREFIX}rod.{k}"] = v.copy()
         out[STATE_PREFIX + "node_state"] = self.state.copy()
+        out[STATE_PREFIX + "u_prev"] = np.zeros(0) if self.u_prev is None else self.u_prev.copy()
         out[STATE_PREFIX + "trace"] = self.trace_array().copy()
         keys = sorted(self.stuck_x)
         out[STATE_PREFIX + "stuck_x_nodes"] = np.array(keys, dtype=np.int64)
@@ -732,6 +764,8 @@ class BeltSimulation:
         for k, v in saved.items():
             setattr(rod, k, np.ascontiguousarray(v))
         sim.state = np.array(state[STATE_PREFIX + "node_state"], dtype=np.int8)
+        u_prev = np.array(state[STATE_PREFIX + "u_prev"], dtype=float) if STATE_PREFIX + "u_prev" in state else None
+        sim.u_prev = u_prev if u_prev is not None and u_prev.size else None  # a state saved without it: none
         sim.trace = [np.array(r, dtype=float) for r in np.asarray(state[STATE_PREFIX + "trace"]).reshape(-1, 2)]
         nodes = np.asarray(state[STATE_PREFIX + "stuck_x_nodes"])
         xs = np.asarray(state[STATE_PREFIX + "stuck_x"]).reshape(-1, 3)

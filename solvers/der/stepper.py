@@ -360,7 +360,7 @@ def integrator_history(rod: Rod) -> _History:
 
 
 def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, settings: NewtonSettings,
-         loads: Loads | None = None) -> StepReport:
+         loads: Loads | None = None, predictor_velocity: np.ndarray | None = None) -> StepReport:
     """Advance rod by dt [s] with env.integrator; the constrained DOFs reach constraints.value.
 
     'implicit-euler': M (q1 - q0 - h u0) / h^2 = f(q1), u1 = (q1 - q0) / h. 'implicit-midpoint': the same
@@ -376,6 +376,9 @@ def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, set
     On non-convergence the step is halved (constrained values interpolated linearly) up to
     settings.max_cuts times. On final failure the rod is left at the start of the step and a FAILED
     report is returned. StepReport.iterations counts Newton updates (linear solves).
+    Newton starts from the predictor q0 + h u0 on the free DOFs, or with implicit Euler from q0 + h w for
+    predictor_velocity w (n_dofs,) [m/s, rad/s] (e.g. extrapolated from the previous steps; cut sub-steps
+    start from q0 + h u0).
     """
     if not (np.isfinite(dt) and dt > 0):
         raise DERParameterError(f"dt: must be a finite number in (0, inf) [s], got {dt!r}")
@@ -385,6 +388,7 @@ def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, set
     c = env.damping
     tau = env.retardation_time
     midpoint = env.integrator == "implicit-midpoint"
+    extrapolate = predictor_velocity is not None and env.integrator == "implicit-euler"
     hist = integrator_history(rod) if env.integrator == "bdf2" else None
     prev = hist.find(rod, dt) if hist is not None else None
     if prev is not None and tau > 0 and prev[3] is None:
@@ -406,7 +410,8 @@ def step(rod: Rod, dt: float, *, constraints: Constraints, env: Environment, set
         if midpoint:
             tgt = np.where(fixed, 0.5 * (q0 + tgt), tgt)
         kv = kelvin_voigt_rest(rod, tau / hs) if tau > 0 else None
-        q = K.predictor(q0, u0, hs, fixed, tgt)
+        w = predictor_velocity if (extrapolate and h == dt) else u0
+        q = K.predictor(q0, w, hs, fixed, tgt)
         out = newton(rod, q, q0, u0, fixed, 1.0 / hs ** 2 + c / hs, 1.0 / hs, fext, settings, loads, 1.0, 1,
                      K.DYNAMIC_CHORD_RATIO, kv)
         if not (midpoint and out[0]):
