@@ -65,20 +65,24 @@ def _metric(row, *names):
     return None
 
 
-def _classified(row):
-    """The pattern of a run without a 'pattern' metric, from its trace.csv and the classifier (cached)."""
-    if "_pattern" in row:
-        return row["_pattern"]
-    label = None
+def _from_trace(row, key, compute):
+    """compute(trace, derived) of a run's trace.csv, cached in the row under key; None without a readable trace."""
+    if key in row:
+        return row[key]
+    res = None
     f = row.get("files", {}).get("trace")
     if f and Path(f).is_file() and row["derived"].get("Lgb_m"):
         try:
-            tr = np.loadtxt(f, delimiter=",", skiprows=1, ndmin=2)
-            label = trace_analysis(tr, row["derived"]["Lgb_m"])["pattern"]
-        except Exception:  # an unreadable trace leaves the run unclassified, never breaks a figure
-            label = None
-    row["_pattern"] = label
-    return label
+            res = compute(np.loadtxt(f, delimiter=",", skiprows=1, ndmin=2), row["derived"])
+        except Exception:  # an unreadable trace leaves the run without the value, never breaks a figure
+            res = None
+    row[key] = res
+    return res
+
+
+def _classified(row):
+    """The pattern of a run without a 'pattern' metric, from its trace.csv and the classifier (cached)."""
+    return _from_trace(row, "_pattern", lambda tr, d: trace_analysis(tr, d["Lgb_m"])["pattern"])
 
 
 def _num(row, *names):
@@ -362,16 +366,8 @@ def coil_turn_radii(trace_xy, lgb: float, skip_bar: float) -> list[float]:
 
 def _turn_radii(row):
     """coil_turn_radii of a run's trace.csv past H_bar + COIL_STARTUP_BAR (cached in the row); None without a trace."""
-    if "_turn_radii" in row:
-        return row["_turn_radii"]
-    res = None
-    f = row.get("files", {}).get("trace")
-    d = row["derived"]
-    if f and Path(f).is_file() and d.get("Lgb_m"):
-        tr = np.loadtxt(f, delimiter=",", skiprows=1, ndmin=2)
-        res = coil_turn_radii(tr, d["Lgb_m"], (d.get("H_bar") or 0.0) + COIL_STARTUP_BAR)
-    row["_turn_radii"] = res
-    return res
+    return _from_trace(row, "_turn_radii", lambda tr, d: coil_turn_radii(
+        tr, d["Lgb_m"], (d.get("H_bar") or 0.0) + COIL_STARTUP_BAR))
 
 
 def fig_coil_radius(rows, path) -> FigureResult:
