@@ -4,6 +4,7 @@ points and on a reduced scan of the meandering range.
     python tools/pattern_selection.py spec      # (re)write coilbench/sweeps/selection-*.toml
     nice -n 5 coilbench sweep coilbench/sweeps/selection-fig3b.toml --store runs/selection.sqlite --workers 2
     nice -n 5 coilbench sweep coilbench/sweeps/selection-scan.toml --store runs/selection-scan.sqlite --workers 1
+    nice -n 5 coilbench sweep coilbench/sweeps/selection-from-straight-scan.toml --store runs/selection-from-straight.sqlite --workers 1
     python tools/pattern_selection.py report [--store runs/selection.sqlite --store runs/selection-scan.sqlite]
         [--out runs/selection]
 
@@ -95,8 +96,21 @@ def _faster(k: float):
     return f
 
 
+def _from_straight(pt: dict) -> dict:
+    """The opposite start to from-coil: the belt at deploy.speed (eps 0, the rod laid straight) for START_LGB L_gb,
+    then vb."""
+    pt = _from_coil(pt)
+    pt["belt.speed"] = pt.get("deploy.speed", SCAN_V)
+    return pt
+
+
 START_OPTIONS = {"from-coil": _from_coil, "froude-x2": _faster(2.0), "alpha-2": {"belt.alpha": 2.0},
                  "alpha-10": {"belt.alpha": 10.0}}
+# selection-from-straight: the from-straight start on the meandering-range scan (no Fig. 3B file), seeds 0 and 1 at
+# every point before seed 2
+STRAIGHT_OPTIONS = {"from-straight": _from_straight}
+STRAIGHT_SCAN_EPS = (0.15, 0.25, 0.35, 0.05, 0.5)
+STRAIGHT_SEEDS = (0, 1, 2)
 START_SCAN_EPS = (0.15, 0.25, 0.35)
 START_SCAN_OPTIONS = ("from-coil", "froude-x2")  # alpha at the Fig. 3B points only
 # The nozzle campaign (sweeps selection-twist-fig3b, -probe): the rod free to spin in the nozzle (belt.nozzle =
@@ -126,10 +140,12 @@ SCAN_V = 0.02
 CAMPAIGNS = {"selection": ({**OPTIONS, **FIG3B_ONLY}, OPTIONS, SCAN_EPS),
              "selection-dyn": (DYN_OPTIONS, {k: DYN_OPTIONS[k] for k in DYN_SCAN_OPTIONS}, DYN_SCAN_EPS),
              "selection-start": (START_OPTIONS, {k: START_OPTIONS[k] for k in START_SCAN_OPTIONS}, START_SCAN_EPS),
-             "selection-twist": (TWIST_OPTIONS, {}, ())}
+             "selection-twist": (TWIST_OPTIONS, {}, ()),
+             "selection-from-straight": (STRAIGHT_OPTIONS, STRAIGHT_OPTIONS, STRAIGHT_SCAN_EPS)}
 # the runs each campaign's options are compared with: (campaign, option)
 CAMPAIGN_BASE = {"selection": ("selection", "baseline"), "selection-dyn": ("selection-dyn", "baseline-now"),
-                 "selection-start": ("selection-dyn", "baseline-now"), "selection-twist": ("selection", "baseline")}
+                 "selection-start": ("selection-dyn", "baseline-now"), "selection-twist": ("selection", "baseline"),
+                 "selection-from-straight": ("selection-dyn", "baseline-now")}
 
 
 def _point(values: dict) -> str:
@@ -162,11 +178,13 @@ def write_specs() -> list[Path]:
         # the first campaign's order (seed, eps, H_bar); the later ones run each point's seeds together
         order = ([(seed, eps, h) for seed in SCAN_SEEDS for eps in scan_eps for h in SCAN_H[::-1]] if camp == "selection"
                  else [(seed, eps, h) for eps in scan_eps for h in SCAN_H[::-1] for seed in SCAN_SEEDS])
+        if camp == "selection-from-straight":
+            order += [(seed, eps, h) for seed in STRAIGHT_SEEDS[len(SCAN_SEEDS):] for eps in scan_eps for h in SCAN_H[::-1]]
         for seed, eps, h in order:
             for name, opts in scan_opts.items():
                 pt = {"H_bar": h, "eps": eps, "run.seed": seed, "run.duration": _duration(h, SCAN_V)}
                 scan.append(f"# {name}\n" + _point(opts(pt) if callable(opts) else {**pt, **opts}) + "\n")
-        files = [(f"{camp}-fig3b.toml", fig)] + ([(f"{camp}-scan.toml", scan)] if scan_opts else [])
+        files = ([] if camp == "selection-from-straight" else [(f"{camp}-fig3b.toml", fig)]) + ([(f"{camp}-scan.toml", scan)] if scan_opts else [])
         probes = {"selection-dyn": (DYN_PROBE, DYN_OPTIONS), "selection-twist": (TWIST_PROBE, TWIST_OPTIONS)}
         if camp in probes:
             probe_list, probe_opts = probes[camp]
@@ -199,7 +217,9 @@ def option_of(params: dict, campaign: str = "selection") -> str:
     option key (OPTION_DEFAULTS) at its default."""
     for name, opts in CAMPAIGNS[campaign][0].items():
         if callable(opts):  # the start campaign's point transforms, told apart by their keys
-            if name == "from-coil" and params.get("belt.switch_time") is not None:
+            if name == "from-coil" and params.get("belt.switch_time") is not None and params.get("belt.speed") == 0.0:
+                return name
+            if name == "from-straight" and params.get("belt.switch_time") is not None and params.get("belt.speed", 0.0) > 0:
                 return name
             if name == "froude-x2" and params.get("belt.switch_time") is None and any(
                     math.isclose(params.get("deploy.speed", 0.0), 2 * v) for v in (SCAN_V, *(f[0] for f in FIG3B.values()))):
@@ -459,7 +479,8 @@ def main(argv=None):
     rp = sub.add_parser("report", help="tables and figures from the store")
     rp.add_argument("--store", action="append", help="result store (repeatable; default: runs/selection.sqlite, "
                     "runs/selection-scan.sqlite, runs/selection-dyn.sqlite, runs/selection-dyn-scan.sqlite, "
-                    "runs/selection-start.sqlite, runs/selection-twist.sqlite, runs/selection-twist-probe.sqlite)")
+                    "runs/selection-start.sqlite, runs/selection-twist.sqlite, runs/selection-twist-probe.sqlite, "
+                    "runs/selection-from-straight.sqlite)")
     rp.add_argument("--out", default=str(ROOT / "runs" / "selection"))
     a = ap.parse_args(argv)
     if a.cmd == "spec":
@@ -469,7 +490,8 @@ def main(argv=None):
         stores = a.store or [str(ROOT / "runs" / n) for n in ("selection.sqlite", "selection-scan.sqlite",
                                                               "selection-dyn.sqlite", "selection-dyn-scan.sqlite",
                                                               "selection-dyn-probe.sqlite", "selection-start.sqlite",
-                                                              "selection-twist.sqlite", "selection-twist-probe.sqlite")]
+                                                              "selection-twist.sqlite", "selection-twist-probe.sqlite",
+                                                              "selection-from-straight.sqlite")]
         report([Path(s) for s in stores if Path(s).exists()], Path(a.out))
 
 
