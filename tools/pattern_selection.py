@@ -173,8 +173,10 @@ def write_specs() -> list[Path]:
                 pt = {"deploy.speed": v, "belt.speed": vb, "run.duration": _duration(h_bar, v)}
                 fig.append(f"# {pid}, {name}\n" + _point(opts(pt) if callable(opts) else {**pt, **opts}) + "\n")
         scan = [head, "[sweep]\nname = \"%s-scan\"\nscene = \"belt-meander\"\nbackend = \"der\"\nmode = \"list\"\n"
-                "description = \"meandering range at H_bar 15 and 33, eps %g-%g, two seeds, each option\"\n\n"
-                "[set]\n\"deploy.speed\" = %r\n\"numerics.dl\" = 0.01\n\n" % (camp, min(scan_eps, default=0), max(scan_eps, default=0), SCAN_V)]
+                "description = \"meandering range at H_bar 15 and 33, eps %g-%g, %s seeds, each option\"\n\n"
+                "[set]\n\"deploy.speed\" = %r\n\"numerics.dl\" = 0.01\n\n"
+                % (camp, min(scan_eps, default=0), max(scan_eps, default=0),
+                   "three" if camp == "selection-from-straight" else "two", SCAN_V)]
         # the first campaign's order (seed, eps, H_bar); the later ones run each point's seeds together
         order = ([(seed, eps, h) for seed in SCAN_SEEDS for eps in scan_eps for h in SCAN_H[::-1]] if camp == "selection"
                  else [(seed, eps, h) for eps in scan_eps for h in SCAN_H[::-1] for seed in SCAN_SEEDS])
