@@ -67,6 +67,13 @@ def test_run_2T_equals_run_T_save_restore_run_T_bitwise(tmp_path):
     d.run(0.5)
     e.run(0.5)
     assert not np.array_equal(d.rod.x, e.rod.x)
+    # the predictor's history u_prev is part of the state: restored exactly, and without it Newton starts
+    # elsewhere, so the continuation is not bitwise equal
+    assert b.u_prev is not None and c.u_prev is not None
+    restored = BeltSimulation.from_state(MAT, p, state)
+    assert restored.u_prev.tobytes() == b.u_prev.tobytes()
+    restored.u_prev = None
+    assert restored.run(T).trace.tobytes() != ra.trace.tobytes()
 
 
 def test_the_state_covers_every_attribute_of_the_simulation():
