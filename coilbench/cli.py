@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import sys
 from pathlib import Path
@@ -166,6 +167,20 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # the reader went away (e.g. head): stop quietly, as other Unix tools do
         _silence_stdout()
         return 128 + 13  # the shell's status of a process ended by SIGPIPE
+    except KeyboardInterrupt:
+        print("coilbench: interrupted", file=sys.stderr)
+        return 128 + 2
+    except Exception as exc:  # a defect or an environment failure the checks did not foresee: one line, no traceback
+        if os.environ.get("COILBENCH_DEBUG"):
+            raise
+        where = ""
+        tb = exc.__traceback__
+        while tb is not None:
+            where = f" (at {Path(tb.tb_frame.f_code.co_filename).name}:{tb.tb_lineno})"
+            tb = tb.tb_next
+        print(f"coilbench: internal error: {type(exc).__name__}: {exc}{where}; set COILBENCH_DEBUG=1 for the "
+              f"traceback and report it", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

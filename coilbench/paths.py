@@ -33,7 +33,15 @@ def _nearest_existing(p: Path) -> Path:
 
 
 def _writable_dir(d: Path) -> bool:
-    return os.access(d, os.W_OK | os.X_OK)
+    """Whether an entry can really be created in the folder ``d``: a temporary folder is made and removed, so a
+    read-only mount, a pseudo-filesystem such as /proc, or permission bits that root ignores are all caught."""
+    if not os.access(d, os.W_OK | os.X_OK):
+        return False
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".coilbench-probe-", dir=d))
+    except OSError:
+        return False
+    return True
 
 
 def check_out_dir(path, option: str = "--out") -> Path:

@@ -316,3 +316,33 @@ def test_crosscheck_checks_its_output_folder_before_any_work(tmp_path, capsys):
     assert f"--out: must be a writable folder [path], got '{f}' (an existing file)" in err
     err = _err(["crosscheck", "belt-meander", "--backends", "der", "--out", str(f / "sub")], capsys)
     assert "is a file, not a folder" in err
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux /proc")
+@pytest.mark.parametrize("argv", [["run", "cantilever", "--backend", "der", "--out", "/proc/coilbench-out"],
+                                  ["run", "cantilever", "--backend", "der", "--record", "/proc/coilbench.rrd"]])
+def test_an_output_path_on_a_pseudo_filesystem_is_refused_before_any_work(argv, capsys):
+    """/proc passes the permission bits for root but refuses any new entry: the check creates and removes a
+    probe, so the refusal is the one-line error, not a traceback from the first write."""
+    err = _err(argv, capsys)
+    assert f"got '{argv[-1]}'" in err and "not writable" in err
+
+
+def test_an_unforeseen_failure_is_one_line_with_its_place(monkeypatch, capsys):
+    """A defect in a command is one line naming the exception and its file:line, exit code 1; with
+    COILBENCH_DEBUG set the traceback propagates for a report."""
+    import coilbench.cli as cli
+
+    def broken(args):
+        return {}["missing"]
+
+    monkeypatch.setattr(cli, "_cmd_scenes", broken)
+    monkeypatch.delenv("COILBENCH_DEBUG", raising=False)
+    assert main(["scenes"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith("coilbench: internal error: KeyError: 'missing' (at test_cli_edges.py:") and \
+        "COILBENCH_DEBUG=1" in err, err
+    monkeypatch.setenv("COILBENCH_DEBUG", "1")
+    with pytest.raises(KeyError):
+        main(["scenes"])
