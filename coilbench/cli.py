@@ -93,6 +93,10 @@ class _Parser(argparse.ArgumentParser):
         kw.setdefault("formatter_class", _HelpFormatter)
         super().__init__(*args, **kw)
 
+    def error(self, message):
+        """A malformed command line is one line too (exit code 2), pointing at the command's help."""
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
 
 def _backends_epilog() -> str:
     from .backends import BACKENDS

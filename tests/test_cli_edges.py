@@ -346,3 +346,12 @@ def test_an_unforeseen_failure_is_one_line_with_its_place(monkeypatch, capsys):
     monkeypatch.setenv("COILBENCH_DEBUG", "1")
     with pytest.raises(KeyError):
         main(["scenes"])
+
+
+@pytest.mark.parametrize("argv, text", [(["run"], "required: scene"), (["sweep", "x", "--workers", "abc"],
+                                        "invalid int value: 'abc'"), (["nosuch"], "invalid choice: 'nosuch'")])
+def test_a_malformed_command_line_is_one_line(argv, text, capsys):
+    with pytest.raises(SystemExit) as ex:
+        main(argv)
+    err = capsys.readouterr().err
+    assert ex.value.code == 2 and err.count("\n") == 1 and text in err and "--help)" in err, err
