@@ -202,12 +202,11 @@ def test_scene_keys_are_validated_before_any_work(tmp_path, capsys):
         assert not (out / "summary.json").exists()
     with pytest.raises(Exception, match=r"run.initial_state: only belt scenes can continue"):
         load_scene("cantilever", {"run.initial_state": st})
-    from coilbench.backends import mujoco4, mujoco_cable
+    from coilbench.backends import mujoco_cable
     sc = load_scene("belt-meander", {"belt.speed_after": 0.023, "belt.switch_time": 1.0})
-    for mod, name in ((mujoco4, "mujoco"), (mujoco_cable, "mujoco-cable")):
-        with pytest.raises(Exception, match=rf"belt.speed_after: only --backend der implements it; leave it unset "
-                                            rf"for --backend {name}"):
-            mod.run(sc, None)
+    with pytest.raises(Exception, match=r"belt.speed_after: only --backend der and mujoco implement the belt-speed "
+                                        r"history; leave it unset for --backend mujoco-cable"):
+        mujoco_cable.run(sc, None)
 
 
 @pytest.mark.slow

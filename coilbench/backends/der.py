@@ -206,8 +206,9 @@ def run_helix(scene, *, recorder=None, progress=None) -> RunResult:
 def belt_params(scene, t_start: float = 0.0):
     """BeltParams and RodMaterial from a belt scene (ConfigError for what the DER does not model).
     t_start [s]: the simulation clock at the start of this run (a continued run's saved time); the
-    scene's belt.switch_time is counted from it."""
+    scene's belt-speed history (belt.switch_time, belt.ramp_start) is counted from it."""
     from solvers.der.belt import BeltParams
+    from ..schema.core import belt_schedule
     p = scene.params
     if p["belt.friction"] == "coulomb" and p["belt.speed"] > p["deploy.speed"]:
         raise ConfigError(f"belt.speed: must be <= deploy.speed = {p['deploy.speed']:g} [m/s] for --backend der "
@@ -240,8 +241,7 @@ def belt_params(scene, t_start: float = 0.0):
                     quasi_static=bool(p["run.quasi_static"]),
                     quasi_static_inertia=float(p["run.quasi_static_inertia"]),
                     planar=bool(p["run.planar"]),
-                    belt_speed_after=p["belt.speed_after"],
-                    switch_time=None if p["belt.switch_time"] is None else t_start + p["belt.switch_time"],
+                    belt_schedule=belt_schedule(p, t_start),
                     friction=p["belt.friction"], mu=float(p["belt.mu"]), belt_vibration=float(p["belt.vibration"]),
                     belt_vibration_band=(float(lo), float(hi)), belt_vibration_modes=int(p["belt.vibration_modes"]),
                     retardation_time=float(p["rod.retardation_time"]), integrator=p["numerics.integrator"],
@@ -288,6 +288,7 @@ def _heel_twist_bar(series) -> float | None:
 def run_belt(scene, out_dir=None, *, recorder=None, progress=None) -> RunResult:
     from solvers.der.belt import BeltSimulation, BeltStatus
     from ..record import NullRecorder
+    from ..schema.core import schedule_metrics
     rec = recorder or NullRecorder()
     state = load_initial_state(scene)
     if state is None:
@@ -335,9 +336,10 @@ def run_belt(scene, out_dir=None, *, recorder=None, progress=None) -> RunResult:
     sw = [s for s in sim.switches if s[0] >= t_start - 0.5 * bp.dt]
     if sw:
         t_sw, vb0, vb1, n_sw, cx, cy = sw[-1]
+        n0 = n_start if state is not None else 0
         metrics.update(switch_time_s=t_sw, switch_belt_speed_before=vb0, switch_belt_speed_after=vb1,
-                       switch_trace_index=n_sw - (n_start if state is not None else 0),
-                       switch_contact_x_m=cx, switch_contact_y_m=cy)
+                       switch_trace_index=n_sw - n0, switch_contact_x_m=cx, switch_contact_y_m=cy,
+                       **schedule_metrics([s[0] for s in sw], [s[2] for s in sw], [s[3] - n0 for s in sw]))
     status = Status.OK if res.status is BeltStatus.OK else Status.DIVERGED
     series = dict(res.series)
     return RunResult(status=status, message=res.message, metrics=metrics, sim_time_s=res.t, steps=res.steps,

@@ -27,11 +27,14 @@ trace and the outputs: carried exactly at vb from where they were when they left
 With ``'keep'`` the model holds the whole rod for the whole run.
 
 Belt: the plane's ``surfacevel`` = (vb, 0, 0) with condim 6 and rolling/torsional friction mu * r0 (a
-lying rod is carried at vb, not rolled). The DER's 'frictionless sliding then sticking' model has no
+lying rod is carried at vb, not rolled). The belt-speed history (settings.belt_schedule): each step applies at the
+first step starting at t >= its time - dt/2 (as in the DER), sets ``surfacevel`` (also in every model rebuilt after
+it), and the belt's displacement X(t) (:meth:`BeltSim.belt_travel`, the integral of the applied vb; vb t without a
+history) carries the sink and the removed vertices and defines the belt frame. The DER's 'frictionless sliding then sticking' model has no
 MuJoCo equivalent; Coulomb friction with mu = belt.mu is used and reported.
 
 Contact point: the vertex nearest the nozzle (in arclength) that touches the belt (z < r0 + contact_tol).
-Trace: the vertices from the tip to the contact point, in the belt frame (x - vb t, y), in deposition
+Trace: the vertices from the tip to the contact point, in the belt frame (x - X(t), y), in deposition
 order (tip first). Every index this class returns or takes is global (0 = the tip of the whole rod).
 """
 from __future__ import annotations
@@ -98,6 +101,9 @@ class BeltSim:
     def _init(self) -> None:
         s, lay = self.settings, self.layout
         self.H, self.v, self.vb = s.height, s.feed_speed, s.belt_speed
+        self.schedule = list(s.belt_schedule)    # belt-speed steps not yet applied: (time [s], speed [m/s])
+        self.belt_offset = 0.0                   # [m] belt travel X(t) minus vb t (nonzero after a speed step)
+        self.switches: list[tuple[float, float, float, int]] = []  # (t, vb before, vb after, trace points before)
         self.dl = lay.dl
         self.r0 = s.radius
         self.release_height = self.H - 0.5 * self.dl
@@ -107,7 +113,7 @@ class BeltSim:
         self.keep_behind = int(math.ceil(s.keep_behind / self.dl - 1e-9))    # vertices kept behind the contact
         self.remove = s.deposited == "remove"
         self.i_low = lay.i_nozzle
-        # removed vertices: belt-frame (x - vb t, y) and z when they left, and their edges' twist angles
+        # removed vertices: belt-frame (x - X(t), y) and z when they left, and their edges' twist angles
         self.removed_xyz = np.zeros((0, 3))
         self.removed_twist = np.zeros(0)
         hi = self._window_top() if self.remove else self.n_total
@@ -183,18 +189,40 @@ class BeltSim:
             m.eq_data[eid, 0] = d.qpos[self.idx.twist_qadr[e]]           # hold the current angle
             m.eq_data[eid, 1:5] = 0.0
 
+    def belt_travel(self, t: float) -> float:
+        """The belt's displacement X(t) [m] since t = 0 (the integral of the applied belt speed, valid from the last
+        speed step on); x - X(t) is the belt frame."""
+        return self.vb * t + self.belt_offset
+
+    def _apply_schedule(self) -> None:
+        """Apply the belt-speed steps due at this step's start (t >= time - dt/2), in order: the belt travel
+        continues from where it is at the new speed, and the belt plane's surfacevel is set to it."""
+        d = self.d
+        while self.schedule and d.time + 0.5 * self.settings.timestep >= self.schedule[0][0]:
+            _, vb = self.schedule.pop(0)
+            travel = self.belt_travel(d.time)
+            self.switches.append((float(d.time), self.vb, vb, self.contact_index() + 1))
+            self.vb = vb
+            self.belt_offset = travel - vb * d.time
+            self._set_surface_velocity()
+
+    def _set_surface_velocity(self) -> None:
+        """The belt plane's surfacevel along x = the current belt speed (the model's own after a speed step)."""
+        import mujoco
+        self.m.geom_surfacevel[mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_GEOM, "belt"), 0] = self.vb
+
     def _drive_feeder_and_sink(self, t: float) -> None:
-        """The feeder at z = -v t, the sink (if any) at x = vb t, with their velocities."""
+        """The feeder at z = -v t, the sink (if any) at x = X(t) (:meth:`belt_travel`), with their velocities."""
         d = self.d
         d.qpos[self.feeder_q] = self.feeder_z(t)
         d.qvel[self.feeder_v] = -self.v
         if self.sink_q >= 0:
-            d.qpos[self.sink_q] = self.vb * t
+            d.qpos[self.sink_q] = self.belt_travel(t)
             d.qvel[self.sink_v] = self.vb
 
     def _drive_held(self, t: float) -> None:
         """Feeder and kinematically held vertices (above the equality window) follow z = z0 - v t; the sink
-        (a model behind removed rod) moves with the belt, x = vb t."""
+        (a model behind removed rod) moves with the belt, x = X(t)."""
         d, idx, lo = self.d, self.idx, self.lo
         self._drive_feeder_and_sink(t)
         a = self.i_low + len(self.hold_eq) - lo        # first kinematic vertex, local
@@ -233,12 +261,14 @@ class BeltSim:
             slip = st["v"][:cut, :2] - np.array([self.vb, 0.0])
             self.n_removed_slipping += int(np.sum(np.linalg.norm(slip, axis=1) >= SLIP_STUCK * self.v))
             xyz = x.copy()
-            xyz[:, 0] -= self.vb * old_d.time
+            xyz[:, 0] -= self.belt_travel(old_d.time)
             self.removed_xyz = np.vstack([self.removed_xyz, xyz])
             self.removed_twist = np.concatenate([self.removed_twist, st["th"][:cut]])
         twist_targets = np.array(old_m.eq_data[self.twist_eq, 0])
         t_now = old_d.time
         self._load_model(lo, hi, twist_targets)
+        if self.switches:
+            self._set_surface_velocity()
         m, d, idx = self.m, self.d, self.idx
         d.time = t_now
         m.opt.timestep = old_m.opt.timestep    # (the template's is rounded to 9 digits; the start-up sets it exactly)
@@ -285,7 +315,7 @@ class BeltSim:
             for k in range(SINK_VERTICES):
                 eid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"sink_{k}")
                 m.eq_data[eid, 0:3] = 0.0
-                m.eq_data[eid, 3:6] = st["x"][j + k] - [self.vb * d.time, 0.0, 0.0]
+                m.eq_data[eid, 3:6] = st["x"][j + k] - [self.belt_travel(d.time), 0.0, 0.0]
             eid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, "sink_twist")
             m.eq_data[eid, 0] = st["th"][j]
             m.eq_data[eid, 1:5] = 0.0
@@ -317,6 +347,7 @@ class BeltSim:
         :func:`coilbench.mujoco.settings.startup_substeps`): the start pose is not in bending equilibrium at
         the segment scale, and its relaxation is faster than the time step."""
         s, d = self.settings, self.d
+        self._apply_schedule()
         if self._needs_rebuild():
             self.rebuild()
             d = self.d
@@ -372,12 +403,12 @@ class BeltSim:
 
     # ------------------------------------------------------------------ readout
     def positions(self) -> np.ndarray:
-        """Positions (n_total, 3) [m] of the whole rod: removed vertices carried at vb, then the model's
-        vertices, then the part of the reservoir not yet in the model (on its prescribed path)."""
+        """Positions (n_total, 3) [m] of the whole rod: removed vertices carried by the belt (X(t)), then the
+        model's vertices, then the part of the reservoir not yet in the model (on its prescribed path)."""
         x = np.empty((self.n_total, 3))
         lo, n = self.lo, self.idx.n_nodes
         x[:lo] = self.removed_xyz
-        x[:lo, 0] += self.vb * self.d.time
+        x[:lo, 0] += self.belt_travel(self.d.time)
         x[lo: lo + n] = self.idx.positions(self.d)
         x[lo + n:] = 0.0
         x[lo + n:, 2] = self.z_top0[lo + n:] + self.feeder_z(self.d.time)
@@ -426,7 +457,7 @@ class BeltSim:
         if ic < 0:
             return np.zeros((0, 2))
         tr = x[: ic + 1, :2].copy()
-        tr[:, 0] -= self.vb * self.d.time
+        tr[:, 0] -= self.belt_travel(self.d.time)
         return tr
 
     def heel(self, x: np.ndarray | None = None) -> np.ndarray:

@@ -241,7 +241,8 @@ def belt_model_xml(s: MujocoSettings, layout: RodLayout | None = None, *, sink: 
     'sink_twist' on the first edge's twist, with the nozzle clamp's stiffness (a clamp moving with the belt)."""
     layout = layout or belt_layout(s)
     root, wb, belt, fric = _belt_template(s)
-    half = max(2.0, 1.5 * (s.belt_speed * s.duration + s.height))
+    vmax = max([s.belt_speed] + [v for _, v in s.belt_schedule])
+    half = max(2.0, 1.5 * (vmax * s.duration + s.height))
     belt.set("size", f"{_fmt(half)} {_fmt(half)} 0.01")
     wb.find("site[@name='nozzle']").set("pos", f"0 0 {_fmt(s.height)}")
     cam = wb.find("camera[@name='top']")

@@ -138,6 +138,10 @@ class BeltRun:
                               "MuJoCo equivalent)" if s.der_friction == "none" else f"coulomb mu={s.friction:g}",
             "trace_points": 0 if trace is None else len(trace),
         }
+        if getattr(sim, "switches", None):
+            from ..schema.core import schedule_metrics
+            sw = sim.switches
+            metrics.update(schedule_metrics([w[0] for w in sw], [w[2] for w in sw], [w[3] for w in sw]))
         return RunResult(status=self.status, message=self.message, metrics=metrics, sim_time_s=sim.t, steps=sim.steps,
                          positions=x, twist=sim.twist() if x is not None else None, trace=trace,
                          series=series, extra={"settings": s.describe(), "model_xml": sim.xml})

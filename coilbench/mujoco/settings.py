@@ -31,7 +31,9 @@ class MujocoSettings:
         t = 0 (``mujoco.perturbation``, else run.perturbation).
         physical_time [s]: the fastest physical time the step resolves (:func:`physical_time`).
     Belt scenes (0 for a cantilever)
-        height [m]: nozzle height H. feed_speed [m/s]: v. belt_speed [m/s]: vb. lgb [m]: L_gb.
+        height [m]: nozzle height H. feed_speed [m/s]: v. belt_speed [m/s]: vb at t = 0. lgb [m]: L_gb.
+        belt_schedule: the belt-speed history ((time [s], speed [m/s]), ...), :func:`coilbench.schema.core.belt_schedule`
+        (belt.speed_after at belt.switch_time, or belt.ramp_*); () = vb throughout.
         der_friction: belt.friction (the DER's contact model, reported beside MuJoCo's Coulomb friction).
         deposited: 'remove' (rod lying more than keep_behind [m] behind the contact point leaves the model) or
         'keep' (the model holds the whole rod); see :mod:`coilbench.mujoco.belt`.
@@ -67,6 +69,7 @@ class MujocoSettings:
     height: float = 0.0
     feed_speed: float = 0.0
     belt_speed: float = 0.0
+    belt_schedule: tuple = ()
     lgb: float = 0.0
     der_friction: str = ""
     deposited: str = "keep"
@@ -219,7 +222,9 @@ def derive_settings(scene) -> MujocoSettings:
     kind = {}
     if scene.kind == "belt":
         lgb = scene.derived()["Lgb_m"]
-        kind = dict(height=p["deploy.height"], feed_speed=p["deploy.speed"], belt_speed=p["belt.speed"], lgb=lgb,
+        from ..schema.core import belt_schedule
+        kind = dict(height=p["deploy.height"], feed_speed=p["deploy.speed"], belt_speed=p["belt.speed"],
+                    belt_schedule=belt_schedule(p), lgb=lgb,
                     der_friction=p["belt.friction"], deposited=p["mujoco.deposited"],
                     keep_behind=p["mujoco.keep_behind"] or p["belt.alpha"] * lgb)
     elif scene.kind == "cantilever":

@@ -3,6 +3,8 @@
 Rod defaults are the coiling study's first rod: r0 = 1.6 mm, rho = 1180 kg/m^3,
 E = 1.3 MPa, nu = 0.5, which gives L_gb = 3.30 cm.
 """
+import math
+
 from .base import P
 
 ROD = [
@@ -36,12 +38,28 @@ BELT = [
       "which is the behaviour SI S7 reports", lo=0.0, lo_open=True, hi=1.0),
     P("belt.alpha", 5.0, "-", "edges more than alpha*L_gb behind the contact point have their twist frozen and "
       "leave the solve", lo=0.5, hi=1e3),
-    P("belt.speed_after", None, "m/s", "belt scenes, DER: the belt speed after a step at belt.switch_time (e.g. "
-      "deploy.speed for a step of eps to 0, Fig. 4E); must be <= deploy.speed; unset = no step",
+    P("belt.speed_after", None, "m/s", "belt scenes, DER and --backend mujoco: the belt speed after a step at "
+      "belt.switch_time (e.g. deploy.speed for a step of eps to 0, Fig. 4E); must be <= deploy.speed; unset = no "
+      "step. A belt-speed history of one step (belt_schedule); not with belt.ramp_step",
       type=float, nullable=True, lo=0.0, hi=100.0),
-    P("belt.switch_time", None, "s", "belt scenes, DER: when the belt speed steps to belt.speed_after, counted "
-      "from the start of this run (also when it continues from run.initial_state); must be < run.duration; "
-      "give both keys or neither", type=float, nullable=True, lo=0.0, hi=1e5),
+    P("belt.switch_time", None, "s", "belt scenes, DER and --backend mujoco: when the belt speed steps to "
+      "belt.speed_after, counted from the start of this run (also when it continues from run.initial_state); must "
+      "be < run.duration; give both keys or neither", type=float, nullable=True, lo=0.0, hi=1e5),
+    P("belt.ramp_step", None, "m/s", "belt scenes, DER and --backend mujoco: a piecewise-constant ramp of the belt "
+      "speed (belt_schedule): the speed changes by belt.ramp_step (negative: down, raising eps) at belt.ramp_start "
+      "and then every belt.ramp_interval, until it reaches belt.ramp_end (the last step is cut to it), and stays "
+      "there; each step applies at the first time step starting at or after its time - dt/2, and the belt's "
+      "displacement is the integral of the applied speed. Nonzero; give belt.ramp_step, belt.ramp_interval and "
+      "belt.ramp_end together; not with belt.speed_after. unset = no ramp", type=float, nullable=True, lo=-100.0,
+      hi=100.0),
+    P("belt.ramp_interval", None, "s", "belt scenes, DER and --backend mujoco: time between two steps of "
+      "belt.ramp_step (the dwell at each speed)", type=float, nullable=True, lo=0.0, lo_open=True, hi=1e5),
+    P("belt.ramp_end", None, "m/s", "belt scenes, DER and --backend mujoco: the ramp's last belt speed; beyond "
+      "belt.speed in the direction of belt.ramp_step, <= deploy.speed", type=float, nullable=True, lo=0.0, hi=100.0),
+    P("belt.ramp_start", None, "s", "belt scenes, DER and --backend mujoco: time of the ramp's first step, counted "
+      "from the start of this run (also when it continues from run.initial_state); must be < run.duration; unset = "
+      "belt.ramp_interval (belt.speed held for one interval, like every later speed)", type=float, nullable=True,
+      lo=0.0, hi=1e5),
     P("belt.nozzle", "clamped", "-", "belt scenes, DER: the nozzle's twist condition: 'clamped' (the injector edges' "
       "material frame fixed, m1 along +x, as SI S7) or 'free' (the rod may spin about its axis in the nozzle, which "
       "holds no twist; a diagnostic of the heel twist, not the paper's condition)", choices=("clamped", "free")),
@@ -139,6 +157,7 @@ def cross_check(scene) -> None:
         if ts >= p["run.duration"]:
             raise ConfigError(f"belt.switch_time: must be < run.duration = {p['run.duration']:g} [s] (counted from "
                               f"the start of this run), got {ts!r}")
+    _check_ramp(p, after)
     if init is not None:
         f = Path(init)
         if f.suffix != ".npz" or not f.is_file():
@@ -146,13 +165,83 @@ def cross_check(scene) -> None:
                               f"got {init!r}" + ("" if f.is_file() else " (no such file)"))
 
 
+MAX_RAMP_STEPS = 10000  # steps of belt.ramp_step in one run
+
+
+def _check_ramp(p, after) -> None:
+    """belt.ramp_*: the three given together (belt.ramp_start only with them), not with belt.speed_after, a nonzero
+    step towards belt.ramp_end, the end <= deploy.speed (frictionless belt), the start inside the run."""
+    from .base import ConfigError
+    step, interval, end, start = (p.get(f"belt.ramp_{k}") for k in ("step", "interval", "end", "start"))
+    given = {k: v is not None for k, v in (("belt.ramp_step", step), ("belt.ramp_interval", interval),
+                                           ("belt.ramp_end", end))}
+    if not any(given.values()):
+        if start is not None:
+            raise ConfigError(f"belt.ramp_start: must be unset without belt.ramp_step (a ramp needs belt.ramp_step, "
+                              f"belt.ramp_interval and belt.ramp_end) [s], got {start!r}")
+        return
+    units = {"belt.ramp_step": "m/s", "belt.ramp_interval": "s", "belt.ramp_end": "m/s"}
+    for k, ok in given.items():
+        if not ok:
+            raise ConfigError(f"{k}: must be given with {', '.join(j for j in given if j != k)} (a belt-speed ramp "
+                              f"needs all three) [{units[k]}], got None")
+    if after is not None:
+        raise ConfigError(f"belt.ramp_step: must be unset with belt.speed_after (both set the belt-speed history; a "
+                          f"single step is belt.speed_after at belt.switch_time) [m/s], got {step!r}")
+    vb, v = p["belt.speed"], p["deploy.speed"]
+    if step == 0 or (end - vb) * step <= 0:
+        raise ConfigError(f"belt.ramp_step: must be nonzero and lead from belt.speed = {vb:g} to belt.ramp_end = "
+                          f"{end:g} (sign of belt.ramp_end - belt.speed) [m/s], got {step!r}")
+    if end > v and p["belt.friction"] == "none":
+        raise ConfigError(f"belt.ramp_end: must be <= deploy.speed = {v:g} [m/s] with belt.friction = 'none' (the "
+                          f"paper's stick model needs vb <= v), got {end!r}")
+    n = math.ceil(abs(end - vb) / abs(step) - 1e-9)
+    if n > MAX_RAMP_STEPS:
+        raise ConfigError(f"belt.ramp_step: must give at most {MAX_RAMP_STEPS} steps from belt.speed = {vb:g} to "
+                          f"belt.ramp_end = {end:g} [m/s], got {step!r} ({n} steps)")
+    first = interval if start is None else start
+    if first >= p["run.duration"]:
+        raise ConfigError(f"belt.ramp_start: must be < run.duration = {p['run.duration']:g} [s] (counted from the "
+                          f"start of this run; unset = belt.ramp_interval), got {first!r}")
+
+
+def belt_schedule(p, t_start: float = 0.0) -> tuple[tuple[float, float], ...]:
+    """The belt-speed history of a belt scene's parameters ``p`` (checked by :func:`cross_check`): ((time [s],
+    speed [m/s]), ...) in increasing time on the simulation clock, whose start of this run is ``t_start`` [s]; the
+    belt moves at belt.speed before the first time and at each pair's speed from its time on. belt.speed_after at
+    belt.switch_time is one pair; belt.ramp_* give one pair per step, the speeds belt.speed + k belt.ramp_step
+    (k = 1, 2, ...; rounded to 1e-12 m/s, the last one belt.ramp_end) at belt.ramp_start + (k - 1)
+    belt.ramp_interval. () without either."""
+    if p.get("belt.speed_after") is not None:
+        return ((t_start + p["belt.switch_time"], p["belt.speed_after"]),)
+    step = p.get("belt.ramp_step")
+    if step is None:
+        return ()
+    vb, end, interval = p["belt.speed"], p["belt.ramp_end"], p["belt.ramp_interval"]
+    start = interval if p.get("belt.ramp_start") is None else p["belt.ramp_start"]
+    n = math.ceil(abs(end - vb) / abs(step) - 1e-9)
+    return tuple((t_start + start + (k - 1) * interval, end if k == n else round(vb + k * step, 12))
+                 for k in range(1, n + 1))
+
+
+def schedule_metrics(times, speeds, trace_index) -> dict:
+    """A run's metrics of the belt-speed steps it applied (both backends): schedule_times_s [s] when each applied
+    (simulation clock), schedule_speeds_mps [m/s] the speed after it, schedule_trace_index [-] the number of points
+    of this run's trace.csv laid before it (so trace[schedule_trace_index[k]:] was laid after step k)."""
+    return {"schedule_times_s": [float(t) for t in times], "schedule_speeds_mps": [float(v) for v in speeds],
+            "schedule_trace_index": [int(n) for n in trace_index]}
+
+
 def refuse_der_only(scene, backend: str) -> None:
     """ConfigError if the scene uses a key only the DER belt implements (a backend that would ignore it)."""
     from .base import ConfigError
-    for k, unit in (("run.initial_state", "path"), ("belt.speed_after", "m/s")):
-        if scene.params.get(k) is not None:
-            raise ConfigError(f"{k}: only --backend der implements it; leave it unset for --backend {backend} "
-                              f"[{unit}], got {scene.params[k]!r}")
+    if scene.params.get("run.initial_state") is not None:
+        raise ConfigError(f"run.initial_state: only --backend der implements it; leave it unset for --backend "
+                          f"{backend} [path], got {scene.params['run.initial_state']!r}")
+    for k in ("belt.speed_after", "belt.ramp_step"):
+        if backend == "mujoco-cable" and scene.params.get(k) is not None:
+            raise ConfigError(f"{k}: only --backend der and mujoco implement the belt-speed history; leave it unset "
+                              f"for --backend {backend} [m/s], got {scene.params[k]!r}")
     for k in ("run.quasi_static", "run.planar"):
         if scene.params.get(k):
             raise ConfigError(f"{k}: only --backend der implements it; leave it false for --backend {backend} [-], "

@@ -130,9 +130,12 @@ class BeltParams:
     the time series; initial_shape 'arc' (vertical, then a quarter circle of radius initial_radius_lgb L_gb
     [-] tangent to the belt) or 'vertical'; nozzle_jitter [m]: each newly injected node is offset laterally
     (x and y) by nozzle_jitter times a seeded standard normal number, a persistent symmetry-breaking noise.
-    belt_speed_after [m/s] in [0, speed] and switch_time [s] (both or neither): a step of the belt speed
-    from belt_speed to belt_speed_after at the first step that starts at t >= switch_time - dt/2 (t is the
-    simulation's own clock, which continues across :meth:`BeltSimulation.from_state`).
+    belt_schedule: the belt-speed history, ((time [s], speed [m/s]), ...) with increasing times >= 0 and speeds in
+    [0, speed]: the belt moves at belt_speed, then at each pair's speed from the first step that starts at
+    t >= time - dt/2 (t is the simulation's own clock, which continues across :meth:`BeltSimulation.from_state`),
+    so the belt's displacement is the integral of the applied speed. belt_speed_after [m/s] and switch_time [s]
+    (both or neither, not with belt_schedule): one step, stored as belt_schedule = ((switch_time,
+    belt_speed_after),) (both then read None).
     friction 'none' (default: frictionless sliding, then sticking for good below stick_speed) or 'coulomb':
     a node sliding on the belt feels the Coulomb force of :func:`coulomb_belt_force` with
     coefficient mu [-] (>= 0) against its slip (an explicit load, from the start of each step); it sticks when
@@ -169,6 +172,7 @@ class BeltParams:
     nozzle_jitter: float = 0.0
     belt_speed_after: float | None = None
     switch_time: float | None = None
+    belt_schedule: tuple[tuple[float, float], ...] = ()
     # shortcuts (solvers/der/quasistatic.py): quasi-static steps (inertia dropped; quasi_static_inertia
     # [-] is the stated regularisation eta) and planar mode (y and angles held; eps = 0 and perturbation = 0 only)
     quasi_static: bool = False
@@ -205,6 +209,17 @@ class BeltParams:
         if self.belt_speed_after is not None:
             check_number("belt_speed_after", self.belt_speed_after, "m/s", lo=0.0, hi=self.speed)
             check_number("switch_time", self.switch_time, "s", lo=0.0)
+            if self.belt_schedule:
+                raise DERParameterError("belt_speed_after: must be None with belt_schedule (one belt-speed history) "
+                                        f"[m/s], got {self.belt_speed_after!r}")
+            object.__setattr__(self, "belt_schedule", ((self.switch_time, self.belt_speed_after),))
+            object.__setattr__(self, "belt_speed_after", None)
+            object.__setattr__(self, "switch_time", None)
+        sched = tuple((float(t), float(v)) for t, v in self.belt_schedule)
+        for k, (t, v) in enumerate(sched):
+            check_number(f"belt_schedule[{k}] time", t, "s", lo=sched[k - 1][0] if k else 0.0)
+            check_number(f"belt_schedule[{k}] speed", v, "m/s", lo=0.0, hi=self.speed)
+        object.__setattr__(self, "belt_schedule", sched)
         if self.friction not in ("none", "coulomb"):
             raise DERParameterError(f"friction: must be one of 'none', 'coulomb' [-], got {self.friction!r}")
         check_number("mu", self.mu, "-", lo=0.0)
@@ -667,16 +682,18 @@ class BeltSimulation:
         return self.p.belt_speed * self.t + self.belt_offset
 
     def _maybe_switch_belt_speed(self) -> None:
-        """Apply the belt-speed step of the parameters (belt_speed_after at switch_time) once it is due."""
-        p = self.p
-        if p.switch_time is None or self.t + 0.5 * p.dt < p.switch_time:
-            return
-        travel = self.belt_travel()
-        ic = self.contact_index()
-        cx, cy = (self.rod.x[ic, 0] - travel, self.rod.x[ic, 1]) if ic >= 0 else (math.nan, math.nan)
-        self.switches.append((self.t, p.belt_speed, p.belt_speed_after, len(self.trace), float(cx), float(cy)))
-        self.p = dataclasses.replace(p, belt_speed=p.belt_speed_after, belt_speed_after=None, switch_time=None)
-        self.belt_offset = travel - self.p.belt_speed * self.t
+        """Apply the steps of the belt-speed history (BeltParams.belt_schedule) that are due at this step's start
+        (t >= time - dt/2), in order: each is recorded in ``switches`` and leaves the schedule, and the belt travel
+        continues from where it is at the new speed."""
+        while self.p.belt_schedule and self.t + 0.5 * self.p.dt >= self.p.belt_schedule[0][0]:
+            p = self.p
+            travel = self.belt_travel()
+            ic = self.contact_index()
+            cx, cy = (self.rod.x[ic, 0] - travel, self.rod.x[ic, 1]) if ic >= 0 else (math.nan, math.nan)
+            vb = p.belt_schedule[0][1]
+            self.switches.append((self.t, p.belt_speed, vb, len(self.trace), float(cx), float(cy)))
+            self.p = dataclasses.replace(p, belt_speed=vb, belt_schedule=p.belt_schedule[1:])
+            self.belt_offset = travel - self.p.belt_speed * self.t
 
     def state_dict(self) -> dict[str, np.ndarray]:
         """The complete state (version STATE_VERSION) as arrays for ``np.savez``: every array of the rod
