@@ -781,9 +781,12 @@ FIGURES: dict[str, tuple[Callable, str]] = {
 }
 
 
-def draw(name: str, store_path, out: str | Path | None = None, *, sweep: str | None = None) -> FigureResult:
+def draw(name: str, store_path, out: str | Path | None = None, *, sweep: str | None = None,
+         branch: str | None = None, seed: int | None = None) -> FigureResult:
     """Draw figure ``name`` from the 'ok' runs of the store (optionally of one sweep) into the PNG ``out``
-    (default STORE-NAME.png beside the store), written atomically.
+    (default STORE-NAME.png beside the store), written atomically. branch: "up" or "down" keeps only the runs of
+    that branch of the store's hysteresis chains (e.g. "down", the belt-speed ramp from the straight state);
+    seed: only the runs with that run.seed.
 
     ConfigError, before drawing: an unknown figure or sweep, an unwritable ``out``, no 'ok' run in the selection.
     ConfigError after drawing, with nothing written (an existing PNG is kept): no run suits the figure."""
@@ -795,6 +798,10 @@ def draw(name: str, store_path, out: str | Path | None = None, *, sweep: str | N
         near = difflib.get_close_matches(name, list(FIGURES), n=1)
         hint = f"; did you mean '{near[0]}'?" if near else ""
         raise ConfigError(f"figure: unknown figure '{name}'{hint} (figures: {', '.join(FIGURES)})")
+    if branch not in (None, "up", "down"):
+        raise ConfigError(f"figure: branch must be 'up' or 'down' (a hysteresis branch), got {branch!r}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise ConfigError(f"figure: seed must be an integer >= 0 (run.seed), got {seed!r}")
     path = check_out_file(out if out else Path(store_path).with_name(f"{Path(store_path).stem}-{name}.png"),
                           "--out", suffix=".png")
     store = ResultStore(store_path, create=False)
@@ -804,11 +811,17 @@ def draw(name: str, store_path, out: str | Path | None = None, *, sweep: str | N
         rows = store.rows(sweep, status=("ok",))
     finally:
         store.close()
-    where = f"{store_path}" + (f", sweep '{sweep}'" if sweep else "")
+    if branch is not None:
+        rows = [r for r in rows if r.get("direction") == branch]
+    if seed is not None:
+        rows = [r for r in rows if (r["params"].get("run.seed") or 0) == seed]
+    where = (f"{store_path}" + (f", sweep '{sweep}'" if sweep else "") + (f", {branch} branch" if branch else "")
+             + (f", seed {seed}" if seed is not None else ""))
     if not rows:
         raise ConfigError(f"figure {name}: no finished ('ok') run in {where}: nothing to draw; {path} not written")
     backends = sorted({r["backend"] for r in rows})
     _SOURCE_NOTE["text"] = (f"{len(rows)} ok runs in {Path(store_path).name}" + (f" [{sweep}]" if sweep else "")
+                            + (f" ({branch} branch)" if branch else "") + (f" (seed {seed})" if seed is not None else "")
                             + (f", backend: {', '.join(backends)}" if backends else "")
                             + (" (SYNTHETIC, not physics)" if any(is_synthetic(b) for b in backends) else ""))
     try:

@@ -335,3 +335,23 @@ def test_phase_diagram_keeps_one_configuration():
     pts, notes = figures.phase_sweep_runs(rows + other)
     assert len(pts) == len(rows) and all(r["params"]["deploy.height"] == 0.5 for r in pts)
     assert notes == [f"left out {len(other)} runs of another configuration (sweeps: tall; deploy.height = 1.0 vs 0.5)"]
+
+
+def test_draw_selects_one_hysteresis_branch_or_one_seed(store, tmp_path):
+    # 3 chains of 41 runs: vb up from 0 to v (21 runs), then back down (20)
+    assert figures.draw("phase-v-vb", store, tmp_path / "d.png", sweep="hyst", branch="down").n_runs == 3 * 20
+    up = figures.draw("phase-v-vb", store, tmp_path / "u.png", sweep="hyst", branch="up")
+    assert up.n_runs == 3 * 21 and not any(k.startswith("down branch") for k in up.numbers)
+    # the toy runs are all seed 0: seed 0 draws the same figure, another seed has no run
+    full = figures.draw("curvature", store, tmp_path / "c.png", sweep="kappa")
+    assert figures.draw("curvature", store, tmp_path / "c0.png", sweep="kappa", seed=0).numbers == full.numbers
+    with pytest.raises(ConfigError, match=r"no finished \('ok'\) run in .*, seed 3: nothing to draw"):
+        figures.draw("curvature", store, tmp_path / "c3.png", sweep="kappa", seed=3)
+    # the grid sweeps have no hysteresis branch
+    with pytest.raises(ConfigError, match=r"no finished \('ok'\) run in .*, down branch: nothing to draw"):
+        figures.draw("curvature", store, tmp_path / "cd.png", sweep="kappa", branch="down")
+    for bad, msg in ((dict(branch="sideways"), "branch must be 'up' or 'down'"),
+                     (dict(seed=-1), "seed must be an integer >= 0")):
+        with pytest.raises(ConfigError, match=msg):
+            figures.draw("curvature", store, tmp_path / "x.png", **bad)
+    assert not (tmp_path / "x.png").exists() and not (tmp_path / "c3.png").exists()

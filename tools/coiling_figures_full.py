@@ -39,18 +39,29 @@ SPEC_DIR = ROOT / "runs" / "coiling-figures-full" / "specs"
 # one store per figure, so that each figure is drawn from its own sweeps only
 STORES = {"2C": ROOT / "runs" / "coiling-figures-full.sqlite", "5": ROOT / "runs" / "coiling-full-5-long.sqlite",
           "4F": ROOT / "runs" / "onset-h-wide.sqlite",     # the store docs/results/onset_h_wide_cont.toml names
-          "3A": ROOT / "runs" / "coiling-full-3a.sqlite"}
+          "3A": ROOT / "runs" / "coiling-full-3a.sqlite",
+          "5-seeds": ROOT / "runs" / "f6-fig5-seeds.sqlite", "5-ramp": ROOT / "runs" / "coiling-ramp-5.sqlite",
+          "4F-ramp": ROOT / "runs" / "coiling-ramp-4f.sqlite", "2C-ramp": ROOT / "runs" / "coiling-ramp-2c.sqlite"}
 CONT_SPEC = ROOT / "docs" / "results" / "onset_h_wide_cont.toml"
 FIG_DIR = ROOT / "docs" / "figures"
 DEFAULT_OUT = ROOT / "docs" / "results" / "coiling_figures_full.md"
 V3 = 0.02                  # m/s: Fig. 3A's third speed (the paper's points I, III and IV are at 2.0-2.3 cm/s)
+# the ramp's chains: one hysteresis spec per kappa_n_bar of curvature-onset (Fig. 5) and per H_bar of
+# onset-h-wide (Fig. 4F), derived from the packaged chains curvature-ramp and meander-ramp by write_specs
+RAMP_KAPPAS = tomllib.loads((SWEEPS / "curvature-onset.toml").read_text())["grid"]["kappa_n_bar"]
+RAMP_H_BARS = sorted({pt["H_bar"] for pt in tomllib.loads((SWEEPS / "onset-h-wide.toml").read_text())["points"]})
 # figure -> (the sweeps it needs, in running order: (spec path, store), the figure's name for coilbench figure)
 FIGS = {
     "2C": (["static-coil-h15"], "coil-radius"),
     "5": (["curvature-onset", "curvature-onset-mid"], "curvature"),
     "4F": (["onset-h-wide", str(CONT_SPEC)], "onset-lgb-h"),
     "3A": (["phase-v-vb-2cm", "phase-v-vb"], "phase-v-vb"),
+    "5-seeds": (["curvature-onset-seeds"], "curvature"),
+    "5-ramp": ([f"curvature-ramp-k{k:g}" for k in RAMP_KAPPAS], "curvature"),
+    "4F-ramp": ([f"meander-ramp-h{h:g}" for h in RAMP_H_BARS], "onset-lgb-h"),
+    "2C-ramp": (["coiling-full-ramp-2c"], "coil-radius"),
 }
+RAMP_FIGS = ("5-ramp", "4F-ramp", "2C-ramp")   # drawn from the down branch of their chains: the ramp from straight
 PAPER_FIG3B = [("I", 0.13, "meandering"), ("II", 0.33, "stretched coiling"), ("III", 0.50, "alternating loops"),
                ("IV", 0.70, "translated coiling")]
 
@@ -82,6 +93,15 @@ def write_specs() -> list[Path]:
     s["grid"]["H_bar"] = [15.0]
     out.append(write_text(SPEC_DIR / "static-coil-h15.toml", _dump(s, "Written by tools/coiling_figures_full.py spec "
                                                                       "from coilbench/sweeps/static-coil.toml: H_bar 15.")))
+    for template, key, values, tag in (("curvature-ramp", "kappa_n_bar", RAMP_KAPPAS, "k"),
+                                       ("meander-ramp", "H_bar", RAMP_H_BARS, "h")):
+        for v in values:
+            s = tomllib.loads((SWEEPS / f"{template}.toml").read_text())
+            name = f"{template}-{tag}{v:g}"
+            s["sweep"].update(name=name, description=s["sweep"]["description"] + f" ({key} {v:g})")
+            s["set"][key] = float(v)
+            out.append(write_text(SPEC_DIR / f"{name}.toml", _dump(s, "Written by tools/coiling_figures_full.py spec "
+                                                                  f"from coilbench/sweeps/{template}.toml: {key} {v:g}.")))
     return out
 
 
@@ -366,17 +386,18 @@ def protocol_cost(store: Path, pts: list[dict]) -> list[list]:
     return out
 
 
-def fig5_states(store: Path) -> tuple[list, list[str]]:
-    """The Fig. 5 runs per kappa_n_bar and eps: rows (kappa_n_bar, eps values, [cell per eps]), each cell the
-    state of each run there (seed > 0 tagged): 'meandering A, lambda' when the figure can use it (a regular
-    meander, coilbench.figures.meander_groups), else the label and why it is left out; and per eps the
-    kappa_n_bar values where the model lays a usable meander."""
+def fig5_states(rows: list[dict], axis: str = "kappa_n_bar") -> tuple[list, list[str]]:
+    """The Fig. 5 (or 4F) runs per kappa_n_bar (or ``axis`` = "H_bar") and eps: rows (axis value, eps values,
+    [cell per eps]), each cell the state of each run there (seed > 0 tagged): 'meandering A, lambda' when the
+    figure can use it (a regular meander, coilbench.figures.meander_groups), else the label and why it is left
+    out; and per eps the axis values where the model lays a usable meander."""
     from collections import defaultdict
     from coilbench.figures import _metric, _num, _regularity
-    rows = _ok_rows(store)
     cells, usable = defaultdict(list), defaultdict(list)
     for r in sorted(rows, key=lambda r: r["params"].get("run.seed") or 0):
-        k, e = round(r["derived"]["kappa_n_bar"] or 0.0, 3), round(r["derived"]["epsilon"], 4)
+        k, e = round(r["derived"][axis] or 0.0, 3), round(r["derived"]["epsilon"], 4)
+        if e <= 0:
+            continue
         seed = r["params"].get("run.seed") or 0
         pat = _metric(r, "pattern")
         tag = f" (seed {seed})" if seed else ""
@@ -393,8 +414,8 @@ def fig5_states(store: Path) -> tuple[list, list[str]]:
             cells[k, e].append(f"{pat}{loops}{tag}")
     eps = sorted({e for _, e in cells})
     out = [(k, eps, ["; ".join(cells.get((k, e), [])) for e in eps]) for k in sorted({k for k, _ in cells})]
-    ranges = [f"eps {e:g}: usable meanders at kappa_n_bar " + (", ".join(f"{k:g}" for k in sorted(set(usable[e])))
-                                                             or "none") for e in eps]
+    ranges = [f"eps {e:g}: usable meanders at {axis} " + (", ".join(f"{k:g}" for k in sorted(set(usable[e])))
+                                                         or "none") for e in eps]
     return out, ranges
 
 
@@ -412,14 +433,13 @@ FIG5_PROTOCOL = (
     "lambda_0 are therefore extrapolations from eps 0.05-0.125 to eps = 0, as the paper's are from its own range.\n")
 
 
-def fig5_checks(store: Path) -> list[str]:
+def fig5_checks(rows: list[dict]) -> list[str]:
     """Two checks of the Fig. 5 fit: B1, B2, kappa_c, lambda_0(0) refitted (coilbench.figures.onset_table,
     coilbench.fits) from the runs at the eps values where every kappa_n_bar of the store lays a regular meander
     (the fit does not come from the curvatures' different eps ranges); and how much lambda_0 and A0 fall from
     kappa_n_bar 0 to the largest, beside the paper's Eq. 7."""
     from coilbench import fits
     from coilbench.figures import meander_groups, onset_table
-    rows = _ok_rows(store)
     groups = meander_groups(rows)
     if not groups:
         return []
@@ -474,16 +494,314 @@ def fig5_beside(numbers: dict) -> list[list]:
     return out
 
 
+# ------------------------------------------------------------------------------------------------ seeds and ramp
+
+def _branch(rows: list[dict], direction: str) -> list[dict]:
+    """The runs of one branch of the hysteresis chains ('down': the belt-speed ramp from the straight state)."""
+    return [r for r in rows if r.get("direction") == direction]
+
+
+def _seed(rows: list[dict], seed: int) -> list[dict]:
+    return [r for r in rows if (r["params"].get("run.seed") or 0) == seed]
+
+
+def _eps_window(rows: list[dict], lo: float, hi: float) -> list[dict]:
+    return [r for r in rows if lo - 1e-9 <= r["derived"]["epsilon"] <= hi + 1e-9]
+
+
+def curvature_summary(rows: list[dict]) -> dict:
+    """B1, B2, kappa_c, lambda_0(0) (value, error) of Eqs. 7-8 through the lambda_0 of each kappa_n_bar
+    (coilbench.figures.onset_table, coilbench.fits.fit_curvature_threshold, as the curvature figure), the number of
+    kappa_n_bar values with a lambda_0, and lambda_0 at the smallest and largest of them; {} without a fit."""
+    from coilbench import fits
+    from coilbench.figures import onset_table
+    table = onset_table(rows)
+    ks = sorted(table)
+    if not ks:
+        return {}
+    out = {"n_kappa": len(ks), "lambda0_ends": (ks[0][2], table[ks[0]]["lambda"]["lambda0"],
+                                                ks[-1][2], table[ks[-1]]["lambda"]["lambda0"])}
+    fr = fits.fit_curvature_threshold([k[2] for k in ks], [table[k]["lambda"]["lambda0"] for k in ks])
+    if fr.status is fits.FitStatus.OK:
+        out.update({q: (fr[q], fr.stderr[q]) for q in ("B1", "B2", "kappa_c", "lambda0_0")}, rms=fr.rms)
+    else:
+        out["message"] = fr.message
+    return out
+
+
+def onset_summary(rows: list[dict]) -> dict:
+    """lambda_0 and A0 (value, error) per H_bar of the straight rods (onset_table) and D1, beta of Eq. 6 through
+    the H_bar > 8 ones (coilbench.fits.fit_onset_wavelength, as the onset-lgb-h figure)."""
+    from coilbench import fits
+    from coilbench.figures import onset_table
+    table = {k: v for k, v in onset_table(rows).items() if k[2] == 0.0}
+    out = {"lambda0": {k[1]: (v["lambda"]["lambda0"], v["lambda"].stderr["lambda0"]) for k, v in table.items()},
+           "A0": {k[1]: (v["A0"]["A0"], v["A0"].stderr["A0"]) for k, v in table.items()}}
+    hs = np.array(sorted(h for h in out["lambda0"] if h > 8))
+    fr = fits.fit_onset_wavelength(hs, [out["lambda0"][h][0] for h in hs]) if hs.size else None
+    if fr is not None and fr.status is fits.FitStatus.OK:
+        out.update(D1=(fr["D1"], fr.stderr["D1"]), beta=(fr["beta"], fr.stderr["beta"]), n_h=int(hs.size))
+    return out
+
+
+def _pm(v: tuple | None, digits: int = 3) -> str:
+    return "-" if v is None else f"{v[0]:.{digits}f} ± {v[1]:.{digits}f}"
+
+
+def _spread(vals: list[tuple]) -> str:
+    """Mean ± sample standard deviation of the values of several seeds."""
+    x = np.array([v[0] for v in vals if v is not None])
+    return "-" if x.size < 2 else f"{x.mean():.3f} ± {x.std(ddof=1):.3f} ({x.size} seeds)"
+
+
+def _drop(s: dict) -> str:
+    if "lambda0_ends" not in s:
+        return "-"
+    k0, l0, k1, l1 = s["lambda0_ends"]
+    return f"{100 * (l1 / l0 - 1):+.1f} % ({k0:g} to {k1:g})"
+
+
+CURV_QUANTITIES = (("B1", "B1@15"), ("B2", "B2@15"), ("kappa_c", "kappa_c@15"), ("lambda0_0", None))
+
+
+def _paper_curv(q: str, key: str | None) -> str:
+    from coilbench.fits import PAPER
+    if key is not None:
+        return f"{PAPER[key][0]:g} ± {PAPER[key][1]:g}"
+    l00 = PAPER["B2@15"][0] - PAPER["B1@15"][0] ** 2 * PAPER["kappa_c@15"][0]
+    return f"{l00:.2f} (Eq. 8)"
+
+
+def fig5_seeds_section(stores: dict, sfx: str) -> list[str]:
+    """Fig. 5 at seeds 0 (the Fig. 5 store), 1 and 2 (the seeds store): per seed B1, B2, kappa_c, lambda_0(0),
+    the seed spread, and one fit through all three seeds' runs (each run a point of the eps fits)."""
+    from coilbench.benchmarking import markdown_table
+    rows0, rows12 = _ok_rows(stores["5"]), _ok_rows(stores["5-seeds"])
+    if not rows12:
+        return [f"store {stores['5-seeds'].name} missing or empty: not run\n"]
+    per = {0: rows0, 1: _seed(rows12, 1), 2: _seed(rows12, 2)}
+    per = {s: r for s, r in per.items() if r}
+    summ = {s: curvature_summary(r) for s, r in per.items()}
+    pooled = curvature_summary([r for g in per.values() for r in g])
+    seeds = sorted(summ)
+    tab = []
+    for q, key in CURV_QUANTITIES:
+        tab.append([q, _paper_curv(q, key)] + [_pm(summ[s].get(q)) for s in seeds]
+                   + [_spread([summ[s].get(q) for s in seeds]), _pm(pooled.get(q))])
+    tab.append(["lambda_0 from the smallest to the largest kappa_n_bar", "-9.1 % (Eq. 7, 0 to 0.5)"]
+               + [_drop(summ[s]) for s in seeds] + ["-", _drop(pooled)])
+    tab.append(["kappa_n_bar values with a lambda_0 (runs used)", "-"]
+               + [f"{summ[s].get('n_kappa', 0)} ({len(per[s])} runs)" for s in seeds] + ["-", str(pooled.get("n_kappa", 0))])
+    L = ["Protocol: curvature-onset and curvature-onset-mid (the Fig. 5 section below: H_bar 15, v 2 cm/s, eps "
+         "0.05-0.125, kappa_n_bar 0-0.5, 540 s per run, the presets' start) with run.seed 1 and 2 "
+         "(coilbench/sweeps/curvature-onset-seeds.toml, store `" + str(stores["5-seeds"].relative_to(ROOT)) + "`); "
+         "seed 0 is the Fig. 5 section's store. Errors: 1 sigma of each hinge fit; seed spread: mean ± sample "
+         "standard deviation of the per-seed values; pooled: one fit through the three seeds' runs.\n",
+         markdown_table(["quantity", "paper (H_bar 15)"] + [f"seed {s}" for s in seeds]
+                        + ["seed spread", "pooled fit"], tab)]
+    for s in (1, 2):
+        if s in per:
+            res = _draw("5-seeds", stores["5-seeds"], f"{sfx}_seed{s}", seed=s)
+            for n in res["notes"]:
+                L.append(f"- seed {s}: {n}")
+            if res["png"]:
+                L.append(f"\n![5 seed {s}](../figures/{res['png'].name})\n")
+    rows, ranges = fig5_states(rows12)
+    if rows:
+        L.append("\nState of each run of seeds 1 and 2 (as in the Fig. 5 section's table):\n")
+        L.append(markdown_table(["kappa_n_bar"] + [f"eps {e:g}" for e in rows[0][1]], [[k] + v for k, _, v in rows]))
+        L += ["", *(f"- {t}" for t in ranges)]
+    return L
+
+
+RAMP_PROTOCOL_5 = (
+    "Protocol (coilbench/sweeps/curvature-ramp.toml, one chain per kappa_n_bar of curvature-onset, written by "
+    "`tools/coiling_figures_full.py spec`): the hysteresis protocol at H_bar 15, v = 2 cm/s, dl 10 mm, dt 10 ms, "
+    "seed 0, vb stepped by v/40 between 0.8 v and v, 100 L_gb (165 s) per run, each run continued from the previous "
+    "run's final state. The chain starts from the presets' start at eps 0.2, steps eps down to 0 (the rod lays "
+    "straight; the 'up' branch), then back up in steps of 0.025 (the 'down' branch: the slow ramp from the straight "
+    "state, half the rate of the ramp of docs/results/pattern_selection.md). The figure and the tables read the "
+    "down branch only; each run is measured over its own 100 L_gb (A, λ over the last 70 %).")
+RAMP_PROTOCOL_4F = (
+    "Protocol (coilbench/sweeps/meander-ramp.toml, one chain per H_bar of onset-h-wide): selection-ramp-h33's "
+    "protocol (v = 2 cm/s, vb stepped by v/20, 100 L_gb per run, each run continued from the last, dl 10 mm, dt "
+    "10 ms, seed 0) between vb = 0.5 v and v: from the presets' start at eps 0.5 down to eps 0 (straight), then the "
+    "down branch, the ramp from straight, eps 0.05-0.5 in steps of 0.05 (read here).")
+
+
+def fig5_ramp_section(stores: dict, sfx: str) -> list[str]:
+    from coilbench.benchmarking import markdown_table
+    rows = _ok_rows(stores["5-ramp"])
+    down = _branch(rows, "down")
+    if not down:
+        return [f"store {stores['5-ramp'].name} missing or without a down branch: not run\n"]
+    res = _draw("5-ramp", stores["5-ramp"], sfx, branch="down")
+    presets = {s: curvature_summary(r) for s, r in ((0, _ok_rows(stores["5"])),
+                                                    *((s, _seed(_ok_rows(stores["5-seeds"]), s)) for s in (1, 2)))}
+    presets = {s: v for s, v in presets.items() if v}
+    ramp, ramp_w = curvature_summary(down), curvature_summary(_eps_window(down, 0.05, 0.125))
+    tab = []
+    for q, key in CURV_QUANTITIES:
+        tab.append([q, _paper_curv(q, key), _pm(presets.get(0, {}).get(q)),
+                    _spread([v.get(q) for v in presets.values()]), _pm(ramp.get(q)), _pm(ramp_w.get(q))])
+    tab.append(["lambda_0 from kappa_n_bar 0 to 0.5", "-9.1 % (Eq. 7)", _drop(presets.get(0, {})), "-",
+                _drop(ramp), _drop(ramp_w)])
+    tab.append(["kappa_n_bar values with a lambda_0", "-", str(presets.get(0, {}).get("n_kappa", "-")), "-",
+                str(ramp.get("n_kappa", 0)), str(ramp_w.get("n_kappa", 0))])
+    L = [RAMP_PROTOCOL_5 + "\n",
+         "Beside the paper and the presets' start (errors: 1 sigma of the hinge fit; 'presets' start, seeds 0-2': "
+         "mean ± sample standard deviation over the seeds, the section above; 'ramp, eps 0.05-0.125': the ramp's "
+         "runs on the presets' start's eps window only):\n",
+         markdown_table(["quantity", "paper (H_bar 15)", "presets' start, seed 0", "presets' start, seeds 0-2",
+                         "ramp from straight (all eps)", "ramp, eps 0.05-0.125"], tab), ""]
+    if res["numbers"]:
+        L.append(markdown_table(["quantity (figure)", "ramp from straight"], [[k, v] for k, v in res["numbers"].items()]))
+    L += [f"- {n}" for n in res["notes"]]
+    L += ["", *(f"- {t}" for t in fig5_checks(down))]
+    st, ranges = fig5_states(down)
+    if st:
+        L.append("\nState of each run of the down branch (the ramp from straight; cells as in the Fig. 5 table):\n")
+        L.append(markdown_table(["kappa_n_bar"] + [f"eps {e:g}" for e in st[0][1]], [[k] + v for k, _, v in st]))
+        L += ["", *(f"- {t}" for t in ranges)]
+    up, _ = fig5_states(_branch(rows, "up"))
+    if up:
+        L.append("\nThe up branch for comparison (the presets' start at eps 0.2, then eps lowered by 0.025 per 100 "
+                 "L_gb; not used by the figure):\n")
+        L.append(markdown_table(["kappa_n_bar"] + [f"eps {e:g}" for e in up[0][1]], [[k] + v for k, _, v in up]))
+    if res["png"]:
+        L.append(f"\n![5 ramp](../figures/{res['png'].name})\n")
+    return L
+
+
+def fig4f_ramp_section(stores: dict, sfx: str) -> list[str]:
+    from coilbench.benchmarking import markdown_table
+    from coilbench.fits import PAPER
+    down = _branch(_ok_rows(stores["4F-ramp"]), "down")
+    if not down:
+        return [f"store {stores['4F-ramp'].name} missing or without a down branch: not run\n"]
+    res = _draw("4F-ramp", stores["4F-ramp"], sfx, branch="down")
+    pre = onset_summary(_ok_rows(stores["4F"]))
+    ramp, ramp_w = onset_summary(down), onset_summary(_eps_window(down, 0.05, 0.3))
+    tab = [[q, f"{PAPER[q][0]:g} ± {PAPER[q][1]:g}", _pm(pre.get(q)), _pm(ramp.get(q)), _pm(ramp_w.get(q))]
+           for q in ("D1", "beta")]
+    tab.append(["H_bar values in the fit (> 8)", "-", str(pre.get("n_h", "-")), str(ramp.get("n_h", "-")),
+                str(ramp_w.get("n_h", "-"))])
+    for h in sorted(set(pre["lambda0"]) | set(ramp["lambda0"])):
+        eq6 = PAPER["D1"][0] * math.log(h) + PAPER["beta"][0]
+        tab.append([f"lambda_0 at H_bar {h:g}", f"{eq6:.2f} (Eq. 6)", _pm(pre["lambda0"].get(h)),
+                    _pm(ramp["lambda0"].get(h)), _pm(ramp_w["lambda0"].get(h))])
+    for h in sorted(set(pre["A0"]) | set(ramp["A0"])):
+        tab.append([f"A0 at H_bar {h:g}", "-", _pm(pre["A0"].get(h)), _pm(ramp["A0"].get(h)),
+                    _pm(ramp_w["A0"].get(h))])
+    L = [RAMP_PROTOCOL_4F + "\n",
+         "Beside the paper and the presets' start (the Fig. 4F section above; its runs at eps 0.1-0.3); "
+         "'ramp, eps 0.05-0.3': the ramp's runs on that window only:\n",
+         markdown_table(["quantity", "paper", "presets' start", "ramp from straight (eps 0.05-0.5)",
+                         "ramp, eps 0.05-0.3"], tab), ""]
+    L += [f"- {n}" for n in res["notes"]]
+    st, ranges = fig5_states(down, axis="H_bar")
+    if st:
+        L.append("\nState of each run of the down branch (A, λ in L_gb; cells as in the Fig. 5 table):\n")
+        L.append(markdown_table(["H_bar"] + [f"eps {e:g}" for e in st[0][1]], [[k] + v for k, _, v in st]))
+        L += ["", *(f"- {t}" for t in ranges)]
+    if res["png"]:
+        L.append(f"\n![4F ramp](../figures/{res['png'].name})\n")
+    return L
+
+
+def _coil_row(r: dict, label: str) -> list:
+    from coilbench.compare import load_run
+    from coilbench.figures import COIL_STARTUP_BAR, coil_turn_radii
+    d = r["derived"]
+    radii = coil_turn_radii(load_run(r["backend"], Path(r["out_dir"])).trace, d["Lgb_m"], d["H_bar"] + COIL_STARTUP_BAR)
+    q = np.percentile(radii, [25, 50, 75]) if radii else (None, None, None)
+    return [label, r["metrics"].get("pattern"), len(radii), q[1], q[0], q[2], r["metrics"].get("coil_radius_bar")]
+
+
+def fig2c_ramp_section(stores: dict, sfx: str) -> list[str]:
+    """R_C (coilbench.figures.coil_turn_radii, as the Fig. 2C section) of the static coil at eps 1 reached by the
+    slow ramp from straight (the last run of a full hysteresis chain) beside the chain's first run (the presets'
+    start at eps 1, also 100 L_gb) and the Fig. 2C section's run: kappa_n_bar 0 from Fig. 3A's v = 2 cm/s chain,
+    0.69 from coiling-full-ramp-2c. Writes a PNG of the two coils' top views."""
+    from coilbench.benchmarking import markdown_table
+    from solvers import closed_forms
+    chains = [(0.0, [r for r in _ok_rows(stores["3A"]) if r["sweep"] == "phase-v-vb-2cm"], "phase-v-vb-2cm (Fig. 3A)"),
+              (0.69, _ok_rows(stores["2C-ramp"]), "coiling-full-ramp-2c")]
+    _, static = fig2c_table(stores["2C"])
+    tab, pairs = [], []
+    for k, rows, name in chains:
+        ends = [r for r in rows if r["derived"]["epsilon"] > 1 - 1e-9]
+        first = [r for r in ends if r["direction"] == "up"]
+        last = [r for r in ends if r["direction"] == "down"]
+        if not first or not last:
+            tab.append([f"{k:g}", name, "not run"] + ["-"] * 8)
+            continue
+        eq3 = float(closed_forms.coil_radius_eq3(k)[0])
+        pre = static.get(k, {}).get("R_C_turns")
+        for r, lab in ((first[0], "chain's first run: the presets' start"), (last[-1], "after the ramp from straight")):
+            row = _coil_row(r, lab)
+            tab.append([f"{k:g}", name] + row + [pre, eq3])
+        pairs.append((k, first[0], last[-1]))
+    L = ["The static coil (eps 1) that the slow ramp from straight reaches (the last run of a full hysteresis chain, "
+         "eps raised by 0.05 every 100 L_gb from the straight state) beside the same chain's first run (the presets' "
+         "start at eps 1, 100 L_gb) and the Fig. 2C section's presets'-start run (120 s); R_C as there (median of "
+         "the turns' circles past H_bar + 20 L_gb, quartiles):\n",
+         markdown_table(["kappa_n_bar", "chain", "run", "pattern", "turns", "R_C (median of turns)", "q25", "q75",
+                         "coil_radius_bar", "Fig. 2C section: R_C", "Eq. 3"], tab)]
+    if pairs:
+        png = FIG_DIR / f"coiling_full_2c_ramp{sfx}.png"
+        _plot_coils(pairs, png)
+        L.append(f"\n![2C ramp](../figures/{png.name})\n")
+    return L
+
+
+def _plot_coils(pairs, png: Path) -> None:
+    """Top views (belt frame, L_gb, about the trace's mean) of the steady part of each pair's two coils, with a
+    circle of the median turn radius."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from coilbench.compare import load_run
+    from coilbench.figures import COIL_STARTUP_BAR, coil_turn_radii
+    from coilbench.paths import save_figure
+    from coilbench.patterns.metrics import prepare_trace
+    fig, axes = plt.subplots(len(pairs), 2, figsize=(8, 3.6 * len(pairs)), squeeze=False)
+    for i, (k, a, b) in enumerate(pairs):
+        for j, (r, lab) in enumerate(((a, "presets' start"), (b, "after the ramp from straight"))):
+            d, ax = r["derived"], axes[i, j]
+            skip = d["H_bar"] + COIL_STARTUP_BAR
+            tr = load_run(r["backend"], Path(r["out_dir"])).trace
+            pts, ds = prepare_trace(tr, d["Lgb_m"])[:2]
+            pts = pts[np.arange(len(pts)) * ds >= skip]
+            radii = coil_turn_radii(tr, d["Lgb_m"], skip)
+            pts = pts - pts.mean(axis=0)
+            ax.plot(pts[:, 0], pts[:, 1], lw=0.6, color="k")
+            if radii:
+                t = np.linspace(0, 2 * np.pi, 200)
+                rc = float(np.median(radii))
+                ax.plot(rc * np.cos(t), rc * np.sin(t), "--", color="C3", lw=1,
+                        label=f"R̄C = {rc:.2f} ({len(radii)} turns)")
+                ax.legend(fontsize=7, loc="upper right")
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_title(f"κ̄n = {k:g}, ε = 1, {lab}: {r['metrics'].get('pattern')}", fontsize=8)
+            ax.set_xlabel("x / L_gb (belt frame, about the trace's mean)")
+            ax.set_ylabel("y / L_gb")
+    fig.tight_layout()
+    save_figure(fig, png, dpi=110)
+    plt.close(fig)
+
+
 # ------------------------------------------------------------------------------------------------ report
 
-def _draw(fig: str, store: Path, sfx: str) -> dict:
+def _draw(fig: str, store: Path, sfx: str, **select) -> dict:
+    """coilbench.figures.draw of figure ``fig`` from ``store`` into docs/figures; select: draw's branch / seed."""
     from coilbench.figures import draw
     from coilbench.schema import ConfigError
-    png = FIG_DIR / f"coiling_full_{fig.lower()}{sfx}.png"
+    png = FIG_DIR / f"coiling_full_{fig.lower().replace('-', '_')}{sfx}.png"
     if not store.exists():
         return {"png": None, "numbers": {}, "notes": [f"store {store.name} missing: not run"], "n": 0}
     try:
-        res = draw(FIGS[fig][1], store, png)
+        res = draw(FIGS[fig][1], store, png, **select)
     except ConfigError as exc:
         return {"png": None, "numbers": {}, "notes": [str(exc)], "n": 0}
     return {"png": png, "numbers": res.numbers, "notes": res.notes, "n": res.n_runs}
@@ -556,6 +874,17 @@ def _old_sections(out: Path) -> dict[str, str]:
     return secs
 
 
+SECTIONS = (("3A", "Fig. 3A: (v, vb) phase diagram, both branches, three speeds"),
+            ("2C", "Fig. 2C: static coil radius against R_n (H_bar 15)"),
+            ("4F", "Fig. 4F: lambda_0 against H_bar (L_gb 3.3 cm): D1, beta"),
+            ("5", "Fig. 5: lambda_0 against kappa_n_bar (H_bar 15): B1, B2, kappa_c"),
+            ("5-seeds", "Fig. 5 at seeds 0, 1 and 2 (the presets' start)"),
+            ("5-ramp", "Fig. 5 from the slow belt-speed ramp from straight"),
+            ("4F-ramp", "Fig. 4F from the slow belt-speed ramp from straight"),
+            ("2C-ramp", "Fig. 2C: the static coil after the slow ramp from straight"))
+SECTION_WRITERS = {"5-seeds": fig5_seeds_section, "5-ramp": fig5_ramp_section, "4F-ramp": fig4f_ramp_section,
+                   "2C-ramp": fig2c_ramp_section}
+
 def report(out: Path, extra: dict, figs: list[str] | None = None) -> None:
     """Write the report; with ``figs``, only those figures' sections are redrawn and the others are kept as the
     existing report has them (each section names the commit it was written at)."""
@@ -576,13 +905,13 @@ def report(out: Path, extra: dict, figs: list[str] | None = None) -> None:
          "supported than the defaults (implicit Euler, no material damping, frictionless rigid belt, the presets' "
          "start, alpha 5), so the figures use them; `--extra` redraws them with an option.\n",
          "Store contents: " + " | ".join(_counts(p) for p in stores.values()) + "\n"]
-    for fig, title in (("3A", "Fig. 3A: (v, vb) phase diagram, both branches, three speeds"),
-                       ("2C", "Fig. 2C: static coil radius against R_n (H_bar 15)"),
-                       ("4F", "Fig. 4F: lambda_0 against H_bar (L_gb 3.3 cm): D1, beta"),
-                       ("5", "Fig. 5: lambda_0 against kappa_n_bar (H_bar 15): B1, B2, kappa_c")):
+    for fig, title in SECTIONS:
         store = stores[fig]
         if figs is not None and fig not in figs and f"## {title}" in old:
             L.append(old[f"## {title}"].rstrip("\n") + "\n")
+            continue
+        if fig in SECTION_WRITERS:
+            L += [f"## {title}\n", f"Written at repository {head}.\n", *SECTION_WRITERS[fig](stores, sfx), ""]
             continue
         res = _draw(fig, store, sfx)
         L.append(f"## {title}\n")
@@ -601,8 +930,8 @@ def report(out: Path, extra: dict, figs: list[str] | None = None) -> None:
                          "difference: over both errors combined; points: the kappa_n_bar values with a lambda_0):\n")
                 L.append(markdown_table(["quantity", "paper (H_bar 15)", "this run", "difference [sigma]", "points"],
                                         beside))
-                L += ["", *(f"- {t}" for t in fig5_checks(store))]
-            rows, ranges = fig5_states(store)
+                L += ["", *(f"- {t}" for t in fig5_checks(_ok_rows(store)))]
+            rows, ranges = fig5_states(_ok_rows(store))
             if rows:
                 L.append("\nState of each run (A, λ in L_gb over the analysed window, the last 70 % of the trace). The "
                          "figure uses a run if it is a regular meander (coilbench.figures.meander_groups: each half of "
@@ -653,7 +982,8 @@ def main(argv=None) -> int:
         p = sub.add_parser(name)
         p.add_argument("--extra", action="append", metavar="KEY=VALUE", help="a scene key of a model option")
         if name == "run":
-            p.add_argument("--figures", default="2C,5,4F,3A", help="comma-separated: 2C, 5, 4F, 3A (running order)")
+            p.add_argument("--figures", default="2C,5,4F,3A", help="comma-separated, in running order: "
+                           + ", ".join(FIGS))
         else:
             p.add_argument("--out", default=str(DEFAULT_OUT))
             p.add_argument("--figures", help="comma-separated: redraw only these sections (the others are kept "
@@ -664,14 +994,19 @@ def main(argv=None) -> int:
             print(p)
         return 0
     extra = _extra(a.extra)
+    chosen = [f.strip() for f in (a.figures or "").split(",") if f.strip()]
+    bad = [f for f in chosen if f not in FIGS]
+    if bad:
+        print(f"--figures: unknown figure {', '.join(bad)} (figures: {', '.join(FIGS)})", file=sys.stderr)
+        return 2
     if a.cmd == "run":
         write_specs()
-        run([f.strip() for f in a.figures.split(",") if f.strip()], extra)
+        run(chosen, extra)
     else:
         out = Path(a.out)
         if extra and a.out == str(DEFAULT_OUT):
             out = out.with_name(out.stem + _suffix(extra) + ".md")
-        report(out, extra, None if not a.figures else [f.strip() for f in a.figures.split(",") if f.strip()])
+        report(out, extra, chosen or None)
     return 0
 
 

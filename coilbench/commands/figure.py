@@ -24,6 +24,7 @@ SWEEP_FIGURES = {
     "curvature-onset": ["curvature"],
     "curvature-onset-reduced": ["curvature"],    # eps 0.1-0.3 (eps = 0.05 does not meander within 90 s)
     "curvature-onset-mid": ["curvature"],        # eps 0.0625 and 0.0875, drawn with curvature-onset's runs
+    "curvature-onset-seeds": ["curvature"],      # curvature-onset's grid at seeds 1 and 2
     "selection-ramp-h33": ["phase-v-vb"],        # the slow vb ramps both ways at H_bar 33
 }
 # the paper's values, printed beside the fitted ones
