@@ -7,6 +7,17 @@ points and on a reduced scan of the meandering range.
     nice -n 5 coilbench sweep coilbench/sweeps/selection-from-straight-scan.toml --store runs/selection-from-straight.sqlite --workers 1
     python tools/pattern_selection.py report [--store runs/selection.sqlite --store runs/selection-scan.sqlite]
         [--out runs/selection]
+    nice -n 5 coilbench sweep coilbench/sweeps/selection-ramp-der.toml --store runs/selection-ramp-der.sqlite --workers 0
+    nice -n 5 coilbench sweep coilbench/sweeps/selection-ramp-mujoco.toml --store runs/selection-ramp-mujoco.sqlite --workers 0
+    python tools/pattern_selection.py ramp-report [--store runs/selection-ramp-der.sqlite
+        --store runs/selection-ramp-mujoco.sqlite] [--out runs/selection-ramp]
+
+The ramp campaign (sweeps selection-ramp-der, -mujoco; RAMP_* below): the slow belt-speed ramp from the straight
+state in one run per point, with the scene's belt-speed history (belt.ramp_*): the belt at deploy.speed (eps 0) for
+START_LGB L_gb, then eps raised by RAMP_EPS_STEP every RAMP_LGB L_gb of injected rod up to the point's eps, in the
+DER and in MuJoCo 4 (dl 10 mm both). The report splits each run's trace at the steps (metric schedule_trace_index)
+and reads each speed's window as a run of its own: the state after SKIP L_gb of the window (trace_state), the
+runner's label, A and lambda over the window's last 70 % (coilbench.analysis.trace_analysis).
 
 Options (scene keys of the DER belt driver, solvers/der/belt.py; OPTIONS below): the baseline (today's
 model: frictionless sliding, sticking for good below belt.stick_speed, a rigid belt); ``coulomb``
@@ -146,6 +157,227 @@ CAMPAIGNS = {"selection": ({**OPTIONS, **FIG3B_ONLY}, OPTIONS, SCAN_EPS),
 CAMPAIGN_BASE = {"selection": ("selection", "baseline"), "selection-dyn": ("selection-dyn", "baseline-now"),
                  "selection-start": ("selection-dyn", "baseline-now"), "selection-twist": ("selection", "baseline"),
                  "selection-from-straight": ("selection-dyn", "baseline-now")}
+
+
+# The ramp campaign: (name, H [m] or H_bar, v [m/s], eps of the last speed); the scan at H_bar 15 and 33 to eps 0.5,
+# and the Fig. 3B points at H = 50 cm: I (eps 0.13) and II (eps 0.33) each a ramp to its eps, III (eps 0.50) and
+# IV (eps 0.70) one ramp to 0.70, read at both (its windows to eps 0.50 are the H_bar 15 ramp's at H 0.50 m)
+RAMP_EPS_STEP = 0.05
+RAMP_LGB = 100.0
+RAMP_SCAN = [("H_bar 15", 15.0, SCAN_V, 0.5), ("H_bar 33", 33.0, SCAN_V, 0.5)]
+RAMP_FIG3B = [("I", 0.5, 0.023, 1 - 0.020 / 0.023), ("II", 0.5, 0.045, 1 - 0.030 / 0.045),
+              ("III-IV", 0.5, 0.020, 1 - 0.006 / 0.020)]
+RAMP_BACKENDS = {"der": (0, 1, 2), "mujoco": (0,)}  # seeds of the scan (the Fig. 3B ramps: seed 0)
+
+
+def ramp_point(h: float, v: float, eps_end: float, seed: int, *, h_bar: bool) -> dict:
+    """The scene keys of one ramp run: belt at v for START_LGB L_gb, then vb lowered by RAMP_EPS_STEP v every RAMP_LGB
+    L_gb (interval RAMP_LGB L_gb / v) down to (1 - eps_end) v (the last step cut to it); run.duration ends one
+    interval after the last step. h: H_bar (h_bar) or H [m]."""
+    start, interval = round(START_LGB * LGB / v, 1), round(RAMP_LGB * LGB / v, 1)
+    step, end = round(RAMP_EPS_STEP * v, 9), round((1 - eps_end) * v, 6)
+    n = math.ceil((v - end) / step - 1e-9)
+    return {("H_bar" if h_bar else "deploy.height"): h, "deploy.speed": v, "belt.speed": v, "belt.ramp_step": -step,
+            "belt.ramp_interval": interval, "belt.ramp_start": start, "belt.ramp_end": end, "run.seed": seed,
+            "run.duration": round(start + n * interval, 1)}
+
+
+def write_ramp_specs() -> list[Path]:
+    out = []
+    for backend, seeds in RAMP_BACKENDS.items():
+        text = ["# Written by tools/pattern_selection.py spec: the slow belt-speed ramp from the straight state in one\n"
+                "# run per point (belt.ramp_*; tools/pattern_selection.py's docstring, 'The ramp campaign'). Resumable:\n"
+                f"# coilbench sweep SPEC --workers 0 --store runs/selection-ramp-{backend}.sqlite. Append new points at\n"
+                "# the end only (the store keys points by index).\n",
+                f'[sweep]\nname = "selection-ramp-{backend}"\nscene = "belt-meander"\nbackend = "{backend}"\n'
+                'mode = "list"\ndescription = "slow ramp from the straight state (eps +%g every %g L_gb after %g L_gb at '
+                'eps 0), H_bar 15 and 33 and the Fig. 3B points, %s"\n\n' % (RAMP_EPS_STEP, RAMP_LGB, START_LGB, backend),
+                '[set]\n"numerics.dl" = 0.01\n"numerics.dt" = 0.01\n' + ('"mujoco.dl" = 0.0\n' if backend == "mujoco" else "")
+                + "\n"]
+        order = ([(name, h, v, e, 0, True) for name, h, v, e in RAMP_SCAN]
+                 + [(name, h, v, e, 0, False) for name, h, v, e in RAMP_FIG3B]
+                 + [(name, h, v, e, seed, True) for seed in seeds[1:] for name, h, v, e in RAMP_SCAN])
+        for name, h, v, e, seed, hb in order:
+            text.append(f"# {name}, ramp to eps {e:.2f}, seed {seed}\n" + _point(ramp_point(h, v, e, seed, h_bar=hb)) + "\n")
+        path = SWEEPS / f"selection-ramp-{backend}.toml"
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text("".join(text).rstrip() + "\n")
+        os.replace(tmp, path)
+        out.append(path)
+    return out
+
+
+def ramp_windows(trace: np.ndarray, params: dict, metrics: dict, lgb: float) -> list[dict]:
+    """One record per belt speed of a ramp run: its eps, the trace laid at that speed (from the step's
+    schedule_trace_index to the next), its state after SKIP L_gb (trace_state), and the runner's label, A and
+    lambda over its last 70 % (coilbench.analysis.trace_analysis)."""
+    from coilbench.analysis import trace_analysis
+    v = params["deploy.speed"]
+    idx = [0] + list(metrics.get("schedule_trace_index") or []) + [len(trace)]
+    speeds = [params["belt.speed"]] + list(metrics.get("schedule_speeds_mps") or [])
+    out = []
+    for k, vb in enumerate(speeds):
+        seg = trace[idx[k]: idx[k + 1]]
+        an = trace_analysis(seg, lgb)
+        rec = {"eps": 1.0 - vb / v, "vb": vb, "window": k, "points": len(seg), "pattern": an["pattern"],
+               "A": an["amplitude_bar"], "lambda": an["wavelength_bar"], "R_loop": an["loop_radius_bar"]}
+        rec.update(trace_state(seg, lgb) if len(seg) >= 2 else {"state": "too short", "loops": None, "straight": None})
+        out.append(rec)
+    return out
+
+
+def ramp_collect(stores: list[Path]) -> list[dict]:
+    """Per ramp run (sweeps selection-ramp-der / -mujoco) and belt speed: the window records of ramp_windows with the
+    run's backend, point name (RAMP_SCAN, RAMP_FIG3B), seed, H_bar and Eqs. 4 and 6 at the window's eps."""
+    from coilbench.sweep.store import ResultStore
+    from solvers.closed_forms import amplitude_eq4, wavelength_eq6
+    rows = []
+    for path in stores:
+        with ResultStore(path, create=False) as st:
+            rows += [r for r in st.rows(status=["ok"]) if r["sweep"] in ("selection-ramp-der", "selection-ramp-mujoco")]
+    out = []
+    for r in rows:
+        p, d, m = r["params"], r["derived"], r["metrics"]
+        h, v, lgb = d["H_bar"], p["deploy.speed"], d["Lgb_m"]
+        name = next((nm for nm, hh, vv, _ in RAMP_SCAN if math.isclose(h, hh, rel_tol=1e-3) and vv == v),
+                    next((nm for nm, hh, vv, _ in RAMP_FIG3B if math.isclose(p["deploy.height"], hh) and vv == v), "other"))
+        for w in ramp_windows(read_trace(r["out_dir"]), p, m, lgb):
+            w.update({"backend": r["sweep"].rsplit("-", 1)[1], "run": name, "seed": p["run.seed"], "H_bar": h,
+                      "A_eq4": float(amplitude_eq4(w["eps"], h)) if w["eps"] > 0 else None,
+                      "lambda_eq6": float(wavelength_eq6(w["eps"], h)) if w["eps"] > 0 else None,
+                      "cpu_s": r.get("wall_time_s"), "out_dir": r["out_dir"]})
+            out.append(w)
+    return out
+
+
+def _ramp_cell(w: dict | None) -> str:
+    if w is None:
+        return "not run"
+    al = (f"; A {_f(w['A'])}{_err(w['A'], w['A_eq4'])}, lambda {_f(w['lambda'])}{_err(w['lambda'], w['lambda_eq6'])}"
+          if w["pattern"] == "meandering" and w["A"] is not None and w["lambda"] is not None and w["A_eq4"] else "")
+    return f"{w['pattern']} / {w['state']} ({w['loops']}, {_f(w['straight'])}){al}"
+
+
+def _agree(a: dict | None, b: dict | None) -> str:
+    """DER against MuJoCo at one window: the same label and state, and where both meander, A and lambda apart."""
+    if a is None or b is None:
+        return "–"
+    same = a["pattern"] == b["pattern"] and a["state"] == b["state"]
+    txt = "yes" if same else "no"
+    if a["pattern"] == b["pattern"] == "meandering" and None not in (a["A"], b["A"], a["lambda"], b["lambda"]):
+        txt += f" (A {100 * (b['A'] / a['A'] - 1):+.0f} %, lambda {100 * (b['lambda'] / a['lambda'] - 1):+.0f} %)"
+    return txt
+
+
+def ramp_tables(ws: list[dict]) -> str:
+    lines = ["# Campaign selection-ramp (one ramp run per point; a window = the trace laid at one belt speed)\n",
+             "Per window: label / state (loops, straight fraction) / A, lambda [L_gb] where labelled meandering, with the "
+             "error against Eqs. 4 and 6; 'agree': MuJoCo's label and state are the DER's (where both meander, MuJoCo's A "
+             "and lambda relative to the DER's).\n"]
+    runs = list(dict.fromkeys((w["run"], w["seed"]) for w in ws))
+    runs.sort(key=lambda k: ([n for n, *_ in RAMP_SCAN + RAMP_FIG3B].index(k[0]) if k[0] != "other" else 99, k[1]))
+    for run, seed in runs:
+        sub = [w for w in ws if (w["run"], w["seed"]) == (run, seed)]
+        h = sub[0]["H_bar"]
+        lines += [f"## {run} (H_bar {h:.1f}, v = {100 * sub[0]['vb'] / (1 - sub[0]['eps']):.1f} cm/s), seed {seed}\n",
+                  "| eps | Eq. 4 A, Eq. 6 lambda | DER | MuJoCo 4 | agree |", "|---|---|---|---|---|"]
+        for e in sorted({round(w["eps"], 4) for w in sub}):
+            cell = {w["backend"]: w for w in sub if round(w["eps"], 4) == e}
+            any_w = next(iter(cell.values()))
+            eq = f"{any_w['A_eq4']:.2f}, {any_w['lambda_eq6']:.2f}" if any_w["A_eq4"] else "–"
+            lines.append(f"| {e:.3g} | {eq} | {_ramp_cell(cell.get('der'))} | {_ramp_cell(cell.get('mujoco'))} | "
+                         f"{_agree(cell.get('der'), cell.get('mujoco'))} |")
+        cpu = {w["backend"]: w["cpu_s"] for w in sub}
+        lines.append("\nwall time per run [s]: " + ", ".join(f"{b} {_f(c, '{:.0f}')}" for b, c in cpu.items()) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+def ramp_figure(ws: list[dict], path: Path) -> Path:
+    """A and lambda against eps per ramp run (seed 0), DER and MuJoCo, Eqs. 4 and 6; filled = labelled meandering;
+    and the traces of each run, split at the steps."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from solvers.closed_forms import amplitude_eq4, wavelength_eq6
+    names = [n for n, *_ in RAMP_SCAN + RAMP_FIG3B]
+    runs = [n for n in names if any(w["run"] == n and w["seed"] == 0 for w in ws)]
+    fig, axes = plt.subplots(2, len(runs), figsize=(4.2 * len(runs), 6.5), squeeze=False)
+    mark = {"der": ("o", "C0"), "mujoco": ("s", "C3")}
+    for j, run in enumerate(runs):
+        sub = [w for w in ws if w["run"] == run and w["seed"] == 0 and w["eps"] > 0]
+        h = sub[0]["H_bar"]
+        e = np.linspace(0.02, max(w["eps"] for w in sub) + 0.02, 100)
+        axes[0, j].plot(e, amplitude_eq4(e, h), "k-", lw=1, label="Eq. 4")
+        axes[1, j].plot(e, wavelength_eq6(e, h), "k-", lw=1, label="Eq. 6")
+        for b, (mk, c) in mark.items():
+            for w in (w for w in sub if w["backend"] == b and w["A"] is not None):
+                filled = w["pattern"] == "meandering"
+                kw = dict(marker=mk, color=c, ls="none", mfc=c if filled else "none", ms=6)
+                axes[0, j].plot(w["eps"], w["A"], **kw)
+                if w["lambda"] is not None:
+                    axes[1, j].plot(w["eps"], w["lambda"], **kw)
+            axes[0, j].plot([], [], marker=mk, color=c, ls="none", label="DER" if b == "der" else "MuJoCo 4")
+        axes[0, j].set_title(f"{run} (H_bar {h:.1f})", fontsize=9)
+        axes[0, j].set_ylabel("A / L_gb")
+        axes[1, j].set_ylabel("lambda / L_gb")
+        axes[1, j].set_xlabel("eps (window)")
+        axes[1, j].set_ylim(0, 16)
+        axes[0, j].legend(fontsize=7)
+    fig.suptitle("Slow ramp from the straight state (eps +0.05 every 100 L_gb), one run per panel, seed 0: sinusoid "
+                 "fit per window; filled = labelled meandering, open = other labels", fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def ramp_trace_figure(ws: list[dict], path: Path) -> Path:
+    """Each seed-0 ramp run's trace, one strip per window (DER and MuJoCo one above the other), coloured by state."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    names = [n for n, *_ in RAMP_SCAN + RAMP_FIG3B]
+    keys = [(n, b) for n in names for b in ("der", "mujoco") if any(w["run"] == n and w["backend"] == b
+                                                                    and w["seed"] == 0 for w in ws)]
+    n_win = max((sum(1 for w in ws if (w["run"], w["backend"], w["seed"]) == (n, b, 0)) for n, b in keys), default=1)
+    fig, axes = plt.subplots(n_win, len(keys), figsize=(3.0 * len(keys), 0.75 * n_win + 0.8), squeeze=False)
+    for j, (n, b) in enumerate(keys):
+        sub = sorted((w for w in ws if (w["run"], w["backend"], w["seed"]) == (n, b, 0)), key=lambda w: w["window"])
+        lgb = LGB  # (every ramp run has the presets' rod)
+        tr = read_trace(sub[0]["out_dir"])
+        for i in range(n_win):
+            ax = axes[i, j]
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if i >= len(sub):
+                ax.axis("off")
+                continue
+            w = sub[i]
+            lo = sum(x["points"] for x in sub[:i])
+            seg = tr[lo: lo + w["points"]] / lgb
+            colour = "C3" if w["state"] == "straight + loops" else "C0" if w["state"] == "wiggle" else "C2"
+            if len(seg):
+                ax.plot(seg[:, 0] - seg[0, 0], seg[:, 1], lw=0.5, color=colour)
+            ax.set_ylim(-4, 4)
+            ax.text(0.01, 0.97, f"eps {w['eps']:.2f} {w['pattern']}", transform=ax.transAxes, fontsize=5.5, va="top")
+            if i == 0:
+                ax.set_title(f"{n} {'DER' if b == 'der' else 'MuJoCo 4'}", fontsize=7)
+    fig.suptitle("Ramp windows (seed 0): x_belt from the window's start, y in -4..4 L_gb; red straight + loops, blue "
+                 "wiggle, green mixed", fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def ramp_report(stores: list[Path], out: Path) -> None:
+    ws = ramp_collect(stores)
+    out.mkdir(parents=True, exist_ok=True)
+    text = ramp_tables(ws)
+    for name, data in (("report.md", text), ("report.json", json.dumps(ws, indent=1, default=float))):
+        tmp = out / (name + ".tmp")
+        tmp.write_text(data)
+        os.replace(tmp, out / name)
+    print(text)
+    if ws:
+        print(ramp_figure(ws, ROOT / "docs" / "figures" / "selection_ramp_A_lambda.png"))
+        print(ramp_trace_figure(ws, ROOT / "docs" / "figures" / "selection_ramp_traces.png"))
 
 
 def _point(values: dict) -> str:
@@ -478,6 +710,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("spec", help="write coilbench/sweeps/selection-*.toml")
+    rr = sub.add_parser("ramp-report", help="the ramp campaign's tables and figures")
+    rr.add_argument("--store", action="append", help="result store (repeatable; default: runs/selection-ramp-der.sqlite, "
+                    "runs/selection-ramp-mujoco.sqlite)")
+    rr.add_argument("--out", default=str(ROOT / "runs" / "selection-ramp"))
     rp = sub.add_parser("report", help="tables and figures from the store")
     rp.add_argument("--store", action="append", help="result store (repeatable; default: runs/selection.sqlite, "
                     "runs/selection-scan.sqlite, runs/selection-dyn.sqlite, runs/selection-dyn-scan.sqlite, "
@@ -486,8 +722,11 @@ def main(argv=None):
     rp.add_argument("--out", default=str(ROOT / "runs" / "selection"))
     a = ap.parse_args(argv)
     if a.cmd == "spec":
-        for p in write_specs():
+        for p in write_specs() + write_ramp_specs():
             print(p)
+    elif a.cmd == "ramp-report":
+        stores = a.store or [str(ROOT / "runs" / f"selection-ramp-{b}.sqlite") for b in RAMP_BACKENDS]
+        ramp_report([Path(s) for s in stores if Path(s).exists()], Path(a.out))
     else:
         stores = a.store or [str(ROOT / "runs" / n) for n in ("selection.sqlite", "selection-scan.sqlite",
                                                               "selection-dyn.sqlite", "selection-dyn-scan.sqlite",
