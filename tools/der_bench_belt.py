@@ -10,7 +10,7 @@ the fairer measure of the code's own cost.
 
     # before vs after on the default preset to 40 L_gb, and the twice-resolution run (dl/2, dt/2)
     git worktree add /tmp/der_old HEAD       # the committed version (does not touch the main checkout)
-    nice -n 10 python tools/der_bench_belt.py compare --old /tmp/der_old --lgb 40 [--twice] [--twice-old]
+    nice -n 10 python tools/der_bench_belt.py compare --old /tmp/der_old --lgb 40 [--rounds 5] [--twice] [--twice-old]
     git worktree remove /tmp/der_old
     # time per step against deposited length (also relative to a fixed reference workload timed beside
     # it, which takes the machine's varying speed out), and resident memory, in one long run
@@ -22,7 +22,9 @@ the fairer measure of the code's own cost.
     # numba compile time a fresh clone pays on its first DER run (empty cache), this checkout [and another]
     nice -n 10 python tools/der_bench_belt.py compile [--old /tmp/der_old]
 
-compare also analyses both deposited traces with this checkout's coilbench.analysis.trace_analysis and prints A
+compare --rounds N runs each version N times in one serving worker per version, alternating which goes first, and
+prints each round's CPU speed-up, their median and the ratio of the fastest runs (on a loaded machine the median
+of interleaved rounds is steadier than one pair). compare also analyses both deposited traces with this checkout's coilbench.analysis.trace_analysis and prints A
 and lambda (amplitude_bar, wavelength_bar) before and after. "Newton it/step" counts what each version's
 StepReport.iterations counts (residual evaluations up to 78d8c92, Newton updates after).
 
@@ -137,19 +139,59 @@ def _worker(root, preset, lgb_dep, overrides, record_every_lgb, trace_out=None, 
             "warmup_wall_s": warm_wall, "warmup_cpu_s": warm_cpu, "rows": rows}
 
 
-def run_worker(root, preset, lgb, overrides, every=1.0, trace_out=None, probe_steps=0, numba_cache=None):
-    """Run one measurement in a subprocess with the code of checkout root; returns its result dict. numba_cache:
-    the worker's NUMBA_CACHE_DIR (default: the usual one)."""
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", json.dumps(
-        {"root": str(root), "preset": preset, "lgb": lgb, "overrides": overrides, "every": every,
-         "trace_out": None if trace_out is None else str(trace_out), "probe_steps": probe_steps})]
+def _worker_env(root, numba_cache=None):
+    """The environment of a worker with the code of checkout root: one thread, root first on the import path."""
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
            "NUMBA_NUM_THREADS": "1",  # one core, as the issue's targets say
            "PYTHONPATH": os.pathsep.join(filter(None, [str(root), os.environ.get("PYTHONPATH")]))}  # root's code
     if numba_cache is not None:
         env["NUMBA_CACHE_DIR"] = str(numba_cache)
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=str(root), env=env)
+    return env
+
+
+def _job(root, preset, lgb, overrides, every=1.0, trace_out=None, probe_steps=0):
+    return {"root": str(root), "preset": preset, "lgb": lgb, "overrides": overrides, "every": every,
+            "trace_out": None if trace_out is None else str(trace_out), "probe_steps": probe_steps}
+
+
+def _run_job(a):
+    return _worker(a["root"], a["preset"], a["lgb"], a["overrides"], a["every"], a.get("trace_out"),
+                   a.get("probe_steps", 0))
+
+
+def run_worker(root, preset, lgb, overrides, every=1.0, trace_out=None, probe_steps=0, numba_cache=None):
+    """Run one measurement in a subprocess with the code of checkout root; returns its result dict. numba_cache:
+    the worker's NUMBA_CACHE_DIR (default: the usual one)."""
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker",
+           json.dumps(_job(root, preset, lgb, overrides, every, trace_out, probe_steps))]
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=str(root),
+                         env=_worker_env(root, numba_cache))
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+_RESULT = "RESULT "  # prefix of a serving worker's result lines
+
+
+class ServingWorker:
+    """A worker subprocess with the code of checkout root that runs one measurement per request and stays alive
+    between requests, so that the runs of two versions can alternate (compare --rounds) without a start-up each."""
+
+    def __init__(self, root):
+        self.root = Path(root).resolve()
+        self.proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--serve"], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, text=True, cwd=str(self.root), env=_worker_env(self.root))
+
+    def run(self, preset, lgb, overrides, every=1.0, trace_out=None):
+        self.proc.stdin.write(json.dumps(_job(self.root, preset, lgb, overrides, every, trace_out)) + "\n")
+        self.proc.stdin.flush()
+        for line in self.proc.stdout:
+            if line.startswith(_RESULT):
+                return json.loads(line[len(_RESULT):])
+        raise RuntimeError(f"worker for {self.root} ended without a result (exit code {self.proc.wait()})")
+
+    def close(self):
+        self.proc.stdin.close()
+        self.proc.wait()
 
 
 def _line(r, label):
@@ -175,9 +217,11 @@ def _parse_sets(sets):
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "--worker":
-        a = json.loads(argv[1])
-        print(json.dumps(_worker(a["root"], a["preset"], a["lgb"], a["overrides"], a["every"], a.get("trace_out"),
-                                 a.get("probe_steps", 0))))
+        print(json.dumps(_run_job(json.loads(argv[1]))))
+        return
+    if argv and argv[0] == "--serve":  # ServingWorker: one job per line on stdin, one result line each
+        for line in sys.stdin:
+            print(_RESULT + json.dumps(_run_job(json.loads(line))), flush=True)
         return
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("mode", choices=["compare", "long", "run", "resolution", "compile"])
@@ -186,6 +230,8 @@ def main(argv=None):
     ap.add_argument("--preset", default="belt-meander")
     ap.add_argument("--lgb", type=float, default=40.0, help="deposited length to reach [L_gb]")
     ap.add_argument("--old", help="checkout of the 'before' version (compare), e.g. a git worktree of HEAD")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="compare: runs of each version, alternating which goes first (1: after, then before)")
     ap.add_argument("--twice", action="store_true", help="compare: also this checkout at dl/2, dt/2")
     ap.add_argument("--twice-old", action="store_true", help="compare: also the old checkout at dl/2, dt/2")
     ap.add_argument("--set", action="append", help="scene override KEY=VALUE (repeatable)")
@@ -216,16 +262,36 @@ def main(argv=None):
             ap.error("compare needs --old CHECKOUT (e.g. git worktree add /tmp/der_old HEAD)")
         out_path.parent.mkdir(parents=True, exist_ok=True)
         traces = {k: out_path.with_name(f"{out_path.stem}_{k}_trace.npy").resolve() for k in ("after", "before")}
-        new = run_worker(HERE, a.preset, a.lgb, ov, trace_out=traces["after"])
-        print(_line(new, "after"), flush=True)
-        old = run_worker(Path(a.old).resolve(), a.preset, a.lgb, ov, trace_out=traces["before"])
-        print(_line(old, "before"), flush=True)
+        # one serving worker per version; the rounds alternate which version runs first (after, before; then
+        # before, after; ...), so that a load that changes during a round does not favour one side
+        workers = {"after": ServingWorker(HERE), "before": ServingWorker(a.old)}
+        runs = {"after": [], "before": []}
+        ratios = []
+        try:
+            for r in range(a.rounds):
+                for k in (("after", "before") if r % 2 == 0 else ("before", "after")):
+                    runs[k].append(workers[k].run(a.preset, a.lgb, ov, trace_out=traces[k] if r == 0 else None))
+                    print(_line(runs[k][-1], k), flush=True)
+                ratios.append(runs["before"][-1]["cpu_s"] / runs["after"][-1]["cpu_s"])
+                if a.rounds > 1:
+                    print(f"round {r + 1}: CPU speed-up {ratios[-1]:.3f}x", flush=True)
+        finally:
+            for w in workers.values():
+                w.close()
+        new, old = runs["after"][0], runs["before"][0]
         same = (old["steps"] == new["steps"] and old["newton_iterations"] == new["newton_iterations"]
                 and old["trace_points"] == new["trace_points"])
         print(f"speed-up before/after: wall {old['wall_s'] / new['wall_s']:.2f}x, CPU {old['cpu_s'] / new['cpu_s']:.2f}x;"
               f" same steps, Newton iterations and trace length: {same}")
         result.update(after=new, before=old, speedup_wall=old["wall_s"] / new["wall_s"],
                       speedup_cpu=old["cpu_s"] / new["cpu_s"], same_counts=same)
+        if a.rounds > 1:
+            best = {k: min(x["cpu_s"] for x in v) for k, v in runs.items()}
+            print(f"over {a.rounds} rounds: CPU speed-up median {np.median(ratios):.3f}x (min {min(ratios):.3f}x, max "
+                  f"{max(ratios):.3f}x); fastest before / fastest after {best['before'] / best['after']:.3f}x "
+                  f"({1e3 * best['before'] / old['steps']:.3f} / {1e3 * best['after'] / new['steps']:.3f} ms CPU/step)")
+            result.update(rounds=runs, round_speedups_cpu=ratios, speedup_cpu_median=float(np.median(ratios)),
+                          speedup_cpu_fastest=best["before"] / best["after"])
         # both traces analysed by this checkout's one trace analysis (the run's own metrics)
         from coilbench.analysis import trace_analysis
         metrics = {k: trace_analysis(np.load(v), new["lgb_m"]) for k, v in traces.items()}
