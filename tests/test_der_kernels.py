@@ -255,3 +255,13 @@ def test_end_moment_kernel_matches_reference():
             gp = R.end_moment(Rod.split(q0 + dq)[0], j, a, v)[0]
             gm = R.end_moment(Rod.split(q0 - dq)[0], j, a, v)[0]
             np.testing.assert_allclose((gp - gm) / 2e-7, Hj[:, i], atol=1e-6 * np.abs(Hj).max())
+
+
+def test_extrapolated_velocity_matches_numpy():
+    """_kernels.extrapolated_velocity (the belt's predictor velocity) against NumPy's 2 u0 - u_prev, bit for bit;
+    without a history of the same size (an empty or a shorter u_prev) it is u0."""
+    rng = np.random.default_rng(11)
+    u0, u_prev = rng.normal(size=27), rng.normal(size=27)
+    np.testing.assert_array_equal(K.extrapolated_velocity(u0, u_prev), 2.0 * u0 - u_prev)
+    for other in (np.zeros(0), u_prev[:23]):
+        np.testing.assert_array_equal(K.extrapolated_velocity(u0, other), u0)

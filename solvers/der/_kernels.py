@@ -1269,6 +1269,19 @@ def split_state(q, q0, h):
 
 
 @njit(cache=True)
+def extrapolated_velocity(u0, u_prev):
+    """The belt's Newton predictor velocity (n_dofs,) [m/s, rad/s]: u0 + (u0 - u_prev) = 2 u0 - u_prev, u0 the
+    start velocities of this step and u_prev those of the previous one; u0 itself when u_prev has another size
+    (no history: an empty array)."""
+    if u_prev.size != u0.size:
+        return u0
+    w = np.empty(u0.size)
+    for i in range(u0.size):
+        w[i] = 2.0 * u0[i] - u_prev[i]
+    return w
+
+
+@njit(cache=True)
 def pack_state(x, theta, v, omega):
     """(q, u) (4 n - 1,) of positions x, velocities v (n, 3) and angles theta, rates omega (n - 1,)."""
     n = x.shape[0]
@@ -1425,12 +1438,13 @@ def belt_contacts(state, x, theta, v, d1, d2, tangent, ref_twist, l_rest, l_vor,
 
 
 @njit(cache=True)
-def belt_step(x, theta, v, omega, w_pred, d1, d2, tangent, ref_twist, l_rest, l_vor, k1r, k2r, twr, kre, mass,
+def belt_step(x, theta, v, omega, u_prev, d1, d2, tangent, ref_twist, l_rest, l_vor, k1r, k2r, twr, kre, mass,
               node_mass, EA, EI, GJ, twist, state, n_inj, inj_dz, belt_dx, belt_dy, r0, frozen_s, h, a, b, gravity,
               force_tol, max_iter, max_corrections, belt_speed, lateral_speed, stick_speed):
     """One implicit step of h [s] of the belt's rod (solvers.der.belt.BeltSimulation.advance, frictionless belt):
-    the constraints of :func:`belt_constraints` (with twist False every angle held), the predictor q0 + h w_pred
-    (w_pred (4 n_nodes - 1,) [m/s, rad/s], e.g. the start velocities, :func:`predictor`), the Newton
+    the constraints of :func:`belt_constraints` (with twist False every angle held), the predictor q0 + h w
+    (:func:`predictor`; w = :func:`extrapolated_velocity` of the start velocities u0 and u_prev (4 n_nodes - 1,)
+    [m/s, rad/s], those at the start of the previous step, or an empty array for none), the Newton
     solve r(q) = a M (q - q0) - b M u0 + grad E(q) - f_g = 0 (:func:`newton_solve`; a [1/s^2], b [1/s]: implicit
     Euler a = 1/h^2 + c/h, b = 1/h; f_g the nodes' weights, node_mass [kg] times gravity [m/s^2]) and, while
     free nodes end at or below r0 (:func:`new_contacts`), the step again from the start with them in state 1, up
@@ -1438,15 +1452,16 @@ def belt_step(x, theta, v, omega, w_pred, d1, d2, tangent, ref_twist, l_rest, l_
     of :func:`belt_contacts` (belt_speed, lateral_speed [m/s] at the end of the step, stick_speed [m/s]).
     The rod's state (x .. ref_twist) and the node states are read only; the rest shape and masses as in
     :func:`newton_solve`; GJ [N m^2] of the twist energy (0 with twist off).
-    Returns (status, updates, corrections, state, x, theta, v, omega, d1, d2, tangent, ref_twist): status
+    Returns (status, updates, corrections, u0, state, x, theta, v, omega, d1, d2, tangent, ref_twist): status
     CONVERGED, a newton_solve status of the attempt that failed, or BELT_CONTACTS_GROWING; updates the Newton
-    updates over all attempts; corrections the corrector attempts; then the new node states and rod state (new
-    arrays; on failure the start state's arrays)."""
+    updates over all attempts; corrections the corrector attempts; u0 (4 n_nodes - 1,) the start velocities; then
+    the new node states and rod state (new arrays; on failure the start state's arrays)."""
     n = x.shape[0]
     ne = n - 1
     nd = 4 * n - 1
     st = state.copy()
     q0, u0 = pack_state(x, theta, v, omega)
+    w_pred = extrapolated_velocity(u0, u_prev)
     fext = np.zeros(nd)
     for i in range(n):
         fext[4 * i + 2] -= node_mass[i] * gravity
@@ -1485,7 +1500,7 @@ def belt_step(x, theta, v, omega, w_pred, d1, d2, tangent, ref_twist, l_rest, l_
             np.empty(nf), qt, np.zeros((nf, BAND + 1)), np.empty(nf), np.empty(nf), np.empty(nf))
         updates += it
         if status != CONVERGED:
-            return status, updates, corrections, state, x, theta, v, omega, d1, d2, tangent, ref_twist
+            return status, updates, corrections, u0, state, x, theta, v, omega, d1, d2, tangent, ref_twist
         count = 0
         for i in range(n - n_inj):
             if st[i] == 0 and q[4 * i + 2] <= r0:
@@ -1496,8 +1511,8 @@ def belt_step(x, theta, v, omega, w_pred, d1, d2, tangent, ref_twist, l_rest, l_
         corrections += 1
         status = BELT_CONTACTS_GROWING
     if status != CONVERGED:
-        return status, updates, corrections, state, x, theta, v, omega, d1, d2, tangent, ref_twist
+        return status, updates, corrections, u0, state, x, theta, v, omega, d1, d2, tangent, ref_twist
     x1, th1, v1, om1 = split_state(q, q0, h)
     belt_contacts(st, x1, th1, v1, d1w, d2w, tw, rtw, l_rest, l_vor, k1r, k2r, twr, kre, node_mass, EA, EI, GJ,
                   belt_speed, lateral_speed, stick_speed, r0, gravity)
-    return CONVERGED, updates, corrections, st, x1, th1, v1, om1, d1w, d2w, tw, rtw
+    return CONVERGED, updates, corrections, u0, st, x1, th1, v1, om1, d1w, d2w, tw, rtw

@@ -42,6 +42,7 @@ from .stepper import Constraints, Loads, StepStatus, elastic_gradient, step
 from . import quasistatic as _qs
 
 _MAX_CORRECTIONS = 4
+_NO_HISTORY = np.zeros(0)  # u_prev of a step without the predictor's history (solvers.der._kernels.extrapolated_velocity)
 
 # Saved state of a BeltSimulation (state_dict / from_state): every array is stored under STATE_PREFIX, the
 # scalars, material, parameters and RNG state as one JSON string under STATE_PREFIX + "meta".
@@ -430,12 +431,13 @@ class BeltSimulation:
         integrators, Kelvin-Voigt damping), by the general path (:func:`solvers.der.stepper.step`, with step
         cuts), which gives the same result as the compiled one where both apply."""
         self._maybe_switch_belt_speed()
+        if self._compiled_step:
+            u0 = self._advance_compiled()
+            if u0 is not None:
+                self.u_prev = u0
+                return self._finish_step()
         u0 = self.rod.qdot()
-        w = self._predictor_velocity(u0)
-        if self._compiled_step and self._advance_compiled(w):
-            self.u_prev = u0
-            return self._finish_step()
-        return self._advance_general(u0, w)
+        return self._advance_general(u0, self._predictor_velocity(u0))
 
     @property
     def _plain_implicit_euler(self) -> bool:
@@ -452,12 +454,11 @@ class BeltSimulation:
     def _predictor_velocity(self, u0: np.ndarray) -> np.ndarray | None:
         """The velocity w (n_dofs,) of the Newton predictor q0 + h w of a plain implicit-Euler step: extrapolated
         from the start velocities u0 of this step and u_prev of the previous one, w = u0 + (u0 - u_prev), or u0
-        without that history; None for the other steps (their own predictor)."""
+        without that history (:func:`solvers.der._kernels.extrapolated_velocity`, which the compiled step calls
+        itself); None for the other steps (their own predictor)."""
         if not self._plain_implicit_euler:
             return None
-        if self.u_prev is None or self.u_prev.shape != u0.shape:
-            return u0
-        return 2.0 * u0 - self.u_prev
+        return K.extrapolated_velocity(u0, _NO_HISTORY if self.u_prev is None else self.u_prev)
 
     def _step_constants(self) -> tuple:
         """The arguments of :func:`solvers.der._kernels.belt_step` that only the parameters set (computed again
@@ -475,28 +476,29 @@ class BeltSimulation:
         self._step_const = (p, settings, env, args)
         return args
 
-    def _advance_compiled(self, w: np.ndarray) -> bool:
-        """One step by :func:`solvers.der._kernels.belt_step` from the predictor velocity w (n_dofs,): True if it
-        converged (the rod, node states and counters then hold the step's end, the contact update included), else
-        False with nothing changed."""
+    def _advance_compiled(self) -> np.ndarray | None:
+        """One step by :func:`solvers.der._kernels.belt_step`, from the predictor of :meth:`_predictor_velocity`
+        (computed in the kernel): the start velocities u0 (n_dofs,) if it converged (the rod, node states and
+        counters then hold the step's end, the contact update included), else None with nothing changed."""
         p, rod = self.p, self.rod
         EA, EI, GJ, twist, n_inj, inj_dz, r0, frozen_s, dt, a, b, g, tol, max_iter, stick = self._step_constants()
         if self._vib[0].size:
             dy, lateral = self.belt_lateral(self.t + dt) - self.belt_lateral(self.t), self.belt_lateral_speed(self.t + dt)
         else:
             dy, lateral = 0.0, 0.0
-        out = K.belt_step(rod.x, rod.theta, rod.v, rod.omega, w, rod.d1, rod.d2, rod.tangent, rod.ref_twist,
+        u_prev = _NO_HISTORY if self.u_prev is None else self.u_prev
+        out = K.belt_step(rod.x, rod.theta, rod.v, rod.omega, u_prev, rod.d1, rod.d2, rod.tangent, rod.ref_twist,
                           rod.l_rest, rod.l_vor, rod.kappa1_rest, rod.kappa2_rest, rod.twist_rest, rod.bending_rest(),
                           rod.mass, rod.node_mass, EA, EI, GJ, twist, self.state, n_inj, inj_dz, p.belt_speed * dt, dy,
                           r0, frozen_s, dt, a, b, g, tol, max_iter, _MAX_CORRECTIONS, p.belt_speed, lateral, stick)
         if out[0] != K.CONVERGED:
-            return False
+            return None
         self.newton_iterations += out[1]
         self.corrector_steps += out[2]
-        (self.state, rod.x, rod.theta, rod.v, rod.omega, rod.d1, rod.d2, rod.tangent, rod.ref_twist) = out[3:]
+        (self.state, rod.x, rod.theta, rod.v, rod.omega, rod.d1, rod.d2, rod.tangent, rod.ref_twist) = out[4:]
         self.t += dt
         self.steps += 1
-        return True
+        return out[3]
 
     def _finish_step(self) -> tuple[bool, str]:
         """After a converged step and its contact update: injection, deposition (either ends the predictor's
