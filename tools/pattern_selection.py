@@ -317,12 +317,7 @@ def ramp_figure(ws: list[dict], path: Path) -> Path:
                 if w["lambda"] is not None:
                     axes[1, j].plot(w["eps"], w["lambda"], **kw)
             axes[0, j].plot([], [], marker=mk, color=c, ls="none", label="DER" if b == "der" else "MuJoCo 4")
-        axes[0, j].set_title(f"{run} (H_bar {h:.1f})", fontsize=9)
-        axes[0, j].set_ylabel("A / L_gb")
-        axes[1, j].set_ylabel("lambda / L_gb")
-        axes[1, j].set_xlabel("eps (window)")
-        axes[1, j].set_ylim(0, 16)
-        axes[0, j].legend(fontsize=7)
+        _a_lambda_axes(axes[:, j], f"{run} (H_bar {h:.1f})", "eps (window)", 16)
     fig.suptitle("Slow ramp from the straight state (eps +0.05 every 100 L_gb), one run per panel, seed 0: sinusoid "
                  "fit per window; filled = labelled meandering, open = other labels", fontsize=9)
     fig.tight_layout()
@@ -669,18 +664,23 @@ def figures(recs: list[dict], fig_dir: Path, camp: str = "selection") -> list[Pa
                     axes[0, j].plot(x, r["A"], **kw)
                     if r["lambda"] is not None:
                         axes[1, j].plot(x, r["lambda"], **kw)
-            axes[0, j].set_title(f"H_bar {h:g}", fontsize=9)
-            axes[0, j].set_ylabel("A / L_gb")
-            axes[1, j].set_ylabel("lambda / L_gb")
-            axes[1, j].set_xlabel("eps")
-            axes[1, j].set_ylim(0, 25)
-            axes[0, j].legend(fontsize=7)
+            _a_lambda_axes(axes[:, j], f"H_bar {h:g}", "eps", 25)
         fig.suptitle("Sinusoid fit (last 70 % of the trace): filled = labelled meandering, open = other labels",
                      fontsize=9)
         fig.tight_layout()
         out.append(_save(fig, fig_dir / f"{stem}_scan_A_lambda.png"))
         plt.close(fig)
     return out
+
+
+def _a_lambda_axes(pair, title: str, xlabel: str, lambda_max: float) -> None:
+    """Titles, labels and legend of an (A, lambda) column of axes against eps."""
+    pair[0].set_title(title, fontsize=9)
+    pair[0].set_ylabel("A / L_gb")
+    pair[1].set_ylabel("lambda / L_gb")
+    pair[1].set_xlabel(xlabel)
+    pair[1].set_ylim(0, lambda_max)
+    pair[0].legend(fontsize=7)
 
 
 def _save(fig, path: Path) -> Path:
