@@ -16,6 +16,21 @@ diameter 2 L_gb): the radius of each turn of the laid coil, by coilbench.figures
 the first H_bar + 20 L_gb, split where the coiling direction reverses, cut into turns of 2 pi of heading, a
 least-squares circle per turn); R_C is the median over the turns, with the quartiles. The report tabulates it
 beside ``coil_radius_bar`` (one circle through the whole steady part of the trace).
+
+Seeds and the belt-speed ramp (figures 5-seeds, 5-ramp, 4F-ramp, 2C-ramp; one DER process, about 40 core-minutes):
+
+    python tools/coiling_figures_full.py run --figures 5-seeds        # curvature-onset's grid at seeds 1, 2 (108 runs)
+    python tools/coiling_figures_full.py run --figures 5-ramp,4F-ramp,2C-ramp   # 9 x 17 + 5 x 21 + 41 runs
+    python tools/coiling_figures_full.py report --figures 5-seeds,5-ramp,4F-ramp,2C-ramp
+
+5-seeds is coilbench/sweeps/curvature-onset-seeds.toml. The ramp figures are hysteresis chains (each run continued
+from the previous run's final state) whose down branch is the slow ramp from the straight state: 5-ramp, one
+chain per kappa_n_bar of curvature-onset from coilbench/sweeps/curvature-ramp.toml (eps 0-0.2 in steps of 0.025,
+100 L_gb each, H_bar 15); 4F-ramp, one per H_bar of onset-h-wide from coilbench/sweeps/meander-ramp.toml (eps
+0-0.5 in steps of 0.05, 100 L_gb each); ``spec`` writes these chains into SPEC_DIR. 2C-ramp is
+coilbench/sweeps/coiling-full-ramp-2c.toml (kappa_n_bar 0.69 over the whole range, whose last run is the static
+coil after the ramp; the straight rod's is Fig. 3A's v = 2 cm/s chain). The report reads their down branches only
+(coilbench.figures.draw(..., branch="down")).
 """
 from __future__ import annotations
 
@@ -554,6 +569,15 @@ def _spread(vals: list[tuple]) -> str:
     return "-" if x.size < 2 else f"{x.mean():.3f} ± {x.std(ddof=1):.3f} ({x.size} seeds)"
 
 
+def _closer(paper: float, presets: tuple | None, ramp: tuple | None) -> str:
+    """Which protocol's value is nearer the paper's, and by how much each misses it."""
+    if presets is None or ramp is None:
+        return "-"
+    dp, dr = presets[0] - paper, ramp[0] - paper
+    who = "ramp" if abs(dr) < abs(dp) else "presets' start" if abs(dp) < abs(dr) else "equal"
+    return f"{who} (off by {dp:+.3f} / {dr:+.3f})"
+
+
 def _drop(s: dict) -> str:
     if "lambda0_ends" not in s:
         return "-"
@@ -640,20 +664,23 @@ def fig5_ramp_section(stores: dict, sfx: str) -> list[str]:
                                                     *((s, _seed(_ok_rows(stores["5-seeds"]), s)) for s in (1, 2)))}
     presets = {s: v for s, v in presets.items() if v}
     ramp, ramp_w = curvature_summary(down), curvature_summary(_eps_window(down, 0.05, 0.125))
+    from coilbench.fits import PAPER
+    l00 = PAPER["B2@15"][0] - PAPER["B1@15"][0] ** 2 * PAPER["kappa_c@15"][0]
     tab = []
     for q, key in CURV_QUANTITIES:
         tab.append([q, _paper_curv(q, key), _pm(presets.get(0, {}).get(q)),
-                    _spread([v.get(q) for v in presets.values()]), _pm(ramp.get(q)), _pm(ramp_w.get(q))])
+                    _spread([v.get(q) for v in presets.values()]), _pm(ramp.get(q)), _pm(ramp_w.get(q)),
+                    _closer(PAPER[key][0] if key else l00, presets.get(0, {}).get(q), ramp.get(q))])
     tab.append(["lambda_0 from kappa_n_bar 0 to 0.5", "-9.1 % (Eq. 7)", _drop(presets.get(0, {})), "-",
-                _drop(ramp), _drop(ramp_w)])
+                _drop(ramp), _drop(ramp_w), "-"])
     tab.append(["kappa_n_bar values with a lambda_0", "-", str(presets.get(0, {}).get("n_kappa", "-")), "-",
-                str(ramp.get("n_kappa", 0)), str(ramp_w.get("n_kappa", 0))])
+                str(ramp.get("n_kappa", 0)), str(ramp_w.get("n_kappa", 0)), "-"])
     L = [RAMP_PROTOCOL_5 + "\n",
          "Beside the paper and the presets' start (errors: 1 sigma of the hinge fit; 'presets' start, seeds 0-2': "
          "mean ± sample standard deviation over the seeds, the section above; 'ramp, eps 0.05-0.125': the ramp's "
          "runs on the presets' start's eps window only):\n",
          markdown_table(["quantity", "paper (H_bar 15)", "presets' start, seed 0", "presets' start, seeds 0-2",
-                         "ramp from straight (all eps)", "ramp, eps 0.05-0.125"], tab), ""]
+                         "ramp from straight (all eps)", "ramp, eps 0.05-0.125", "closer to the paper"], tab), ""]
     if res["numbers"]:
         L.append(markdown_table(["quantity (figure)", "ramp from straight"], [[k, v] for k, v in res["numbers"].items()]))
     L += [f"- {n}" for n in res["notes"]]
@@ -662,7 +689,7 @@ def fig5_ramp_section(stores: dict, sfx: str) -> list[str]:
     if st:
         L.append("\nState of each run of the down branch (the ramp from straight; cells as in the Fig. 5 table):\n")
         L.append(markdown_table(["kappa_n_bar"] + [f"eps {e:g}" for e in st[0][1]], [[k] + v for k, _, v in st]))
-        L += ["", *(f"- {t}" for t in ranges)]
+        L += ["", *(f"- {t}" for t in ranges), "", _onsets(st, "kappa_n_bar")]
     up, _ = fig5_states(_branch(rows, "up"))
     if up:
         L.append("\nThe up branch for comparison (the presets' start at eps 0.2, then eps lowered by 0.025 per 100 "
@@ -671,6 +698,22 @@ def fig5_ramp_section(stores: dict, sfx: str) -> list[str]:
     if res["png"]:
         L.append(f"\n![5 ramp](../figures/{res['png'].name})\n")
     return L
+
+
+def _onsets(states: list, axis: str) -> str:
+    """Onset along the ramp: per axis value, the smallest eps whose run is a usable meander (fig5_states' cells),
+    and whether every larger eps of the branch is one too."""
+    parts = []
+    for k, eps, cells in states:
+        use = [c.startswith("meandering, A") for c in cells]
+        if not any(use):
+            parts.append(f"{k:g}: none")
+            continue
+        i = use.index(True)
+        parts.append(f"{k:g}: eps {eps[i]:g}" + ("" if all(use[i:]) else " (not every larger eps)"))
+    return (f"Onset along the ramp (the smallest eps with a usable meander), per {axis}: " + "; ".join(parts)
+            + ". The runs are 100 L_gb each, so an onset is the eps at which the meander has grown within the "
+            "ramp's dwell, an upper bound of the bifurcation's.")
 
 
 def fig4f_ramp_section(stores: dict, sfx: str) -> list[str]:
@@ -682,28 +725,31 @@ def fig4f_ramp_section(stores: dict, sfx: str) -> list[str]:
     res = _draw("4F-ramp", stores["4F-ramp"], sfx, branch="down")
     pre = onset_summary(_ok_rows(stores["4F"]))
     ramp, ramp_w = onset_summary(down), onset_summary(_eps_window(down, 0.05, 0.3))
-    tab = [[q, f"{PAPER[q][0]:g} ± {PAPER[q][1]:g}", _pm(pre.get(q)), _pm(ramp.get(q)), _pm(ramp_w.get(q))]
-           for q in ("D1", "beta")]
+    tab = [[q, f"{PAPER[q][0]:g} ± {PAPER[q][1]:g}", _pm(pre.get(q)), _pm(ramp.get(q)), _pm(ramp_w.get(q)),
+            _closer(PAPER[q][0], pre.get(q), ramp.get(q))] for q in ("D1", "beta")]
     tab.append(["H_bar values in the fit (> 8)", "-", str(pre.get("n_h", "-")), str(ramp.get("n_h", "-")),
-                str(ramp_w.get("n_h", "-"))])
+                str(ramp_w.get("n_h", "-")), "-"])
     for h in sorted(set(pre["lambda0"]) | set(ramp["lambda0"])):
         eq6 = PAPER["D1"][0] * math.log(h) + PAPER["beta"][0]
         tab.append([f"lambda_0 at H_bar {h:g}", f"{eq6:.2f} (Eq. 6)", _pm(pre["lambda0"].get(h)),
-                    _pm(ramp["lambda0"].get(h)), _pm(ramp_w["lambda0"].get(h))])
+                    _pm(ramp["lambda0"].get(h)), _pm(ramp_w["lambda0"].get(h)),
+                    _closer(eq6, pre["lambda0"].get(h), ramp["lambda0"].get(h))])
     for h in sorted(set(pre["A0"]) | set(ramp["A0"])):
-        tab.append([f"A0 at H_bar {h:g}", "-", _pm(pre["A0"].get(h)), _pm(ramp["A0"].get(h)),
-                    _pm(ramp_w["A0"].get(h))])
+        eq4 = (PAPER["D1"][0] * math.log(h) + PAPER["beta"][0]) / PAPER["C2"][0]
+        tab.append([f"A0 at H_bar {h:g}", f"{eq4:.2f} (Eq. 6 over C2)", _pm(pre["A0"].get(h)),
+                    _pm(ramp["A0"].get(h)), _pm(ramp_w["A0"].get(h)),
+                    _closer(eq4, pre["A0"].get(h), ramp["A0"].get(h))])
     L = [RAMP_PROTOCOL_4F + "\n",
          "Beside the paper and the presets' start (the Fig. 4F section above; its runs at eps 0.1-0.3); "
          "'ramp, eps 0.05-0.3': the ramp's runs on that window only:\n",
          markdown_table(["quantity", "paper", "presets' start", "ramp from straight (eps 0.05-0.5)",
-                         "ramp, eps 0.05-0.3"], tab), ""]
+                         "ramp, eps 0.05-0.3", "closer to the paper"], tab), ""]
     L += [f"- {n}" for n in res["notes"]]
     st, ranges = fig5_states(down, axis="H_bar")
     if st:
         L.append("\nState of each run of the down branch (A, λ in L_gb; cells as in the Fig. 5 table):\n")
         L.append(markdown_table(["H_bar"] + [f"eps {e:g}" for e in st[0][1]], [[k] + v for k, _, v in st]))
-        L += ["", *(f"- {t}" for t in ranges)]
+        L += ["", *(f"- {t}" for t in ranges), "", _onsets(st, "H_bar")]
     if res["png"]:
         L.append(f"\n![4F ramp](../figures/{res['png'].name})\n")
     return L
