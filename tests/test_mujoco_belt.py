@@ -259,7 +259,7 @@ def test_derived_settings_follow_the_physics():
 
 @pytest.mark.parametrize("key,value,match", [
     ("mujoco.timestep", -1e-3, r"mujoco\.timestep: must be a finite number in \[0, 1\] \[s\], got -0\.001"),
-    ("mujoco.solver", "PGS", r"mujoco\.solver: must be one of 'Newton', 'CG' \[-\], got 'PGS'"),
+    ("mujoco.solver", "PGS", r"mujoco\.solver: must be one of 'auto', 'Newton', 'CG' \[-\], got 'PGS'"),
     ("mujoco.held_constrained", 1, r"mujoco\.held_constrained: must be an integer in \[2, 1000\] \[-\], got 1"),
     ("mujoco.timestep", 0.5, r"mujoco\.timestep: must be <= numerics\.dl / deploy\.speed = 0\.1087 \[s\]"),
     ("mujoco.keep_behind", 0.02, r"mujoco\.keep_behind: must be 0 \(derive\) or >= L_gb = 0\.033 \[m\], got 0\.02"),

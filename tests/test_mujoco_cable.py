@@ -208,8 +208,11 @@ def test_clamped_curved_cable_in_zero_gravity_stays_at_rest():
 
 def test_a_cable_rebuild_that_removes_nothing_continues_the_run():
     """Rebuilt on the same window (state copied: joint rotations, velocities, warm start, clamp weld), the run
-    continues as the unrebuilt twin within 1e-9 m after 200 more steps."""
-    a, b = _sim(**{"mujoco.deposited": "remove"}), _sim(**{"mujoco.deposited": "remove"})
+    continues as the unrebuilt twin within 1e-9 m after 200 more steps. With the Newton solver, whose quadratic
+    convergence leaves round-off at round-off (with CG, the cable's default, the twins part by round-off at the
+    first step, 2e-17 m, which its linear convergence to the tolerance grows to 1.4e-6 m in 200 steps, measured)."""
+    over = {"mujoco.deposited": "remove", "mujoco.solver": "Newton"}
+    a, b = _sim(**over), _sim(**over)
     for _ in range(600):
         a.step()
         b.step()
@@ -224,8 +227,8 @@ def test_cable_removal_of_the_deposited_rod_keeps_the_heel():
     """belt-meander's rod at H = 6 cm, dl = 5 mm, 6 s, keep_behind ~ L_gb: with the deposited rod removed (the
     model a window of keep_behind behind the contact point, the sink welded to the belt) the heel and the contact
     point follow the run that keeps the whole rod: the suspended rod within 0.05 L_gb RMS at the end (measured
-    1.8e-3 L_gb), the mean contact distance within 2 % (measured 0.08 %); the model holds fewer vertices than the
-    whole rod; its edges stay dl long and the trace keeps its removed part."""
+    2.9e-3 L_gb with CG, 1.8e-3 with Newton), the mean contact distance within 2 % (measured 0.1 %, 0.08 %); the
+    model holds fewer vertices than the whole rod; its edges stay dl long and the trace keeps its removed part."""
     from coilbench.mujoco.cable import CableBeltSim, cable_settings
     from coilbench.mujoco.run import BeltRun
     res = {}
@@ -249,8 +252,9 @@ def test_cable_removal_of_the_deposited_rod_keeps_the_heel():
     le = np.linalg.norm(np.diff(rr.positions, axis=0), axis=1)
     # the model's rod: rigid edges, up to the composite's rounding of its vertex list (measured 2e-6)
     assert np.max(np.abs(le[sr.lo:] / sr.dl - 1.0)) < 1e-5
-    # the removed rod keeps its shape within 1 % (measured 0.34 %: removed at different rebuilds, 13 of its 16
-    # vertices still slipping over the belt when they left, and carried at vb from then on)
+    # the removed rod keeps its shape within 1 % (measured 0.29 % with CG, 0.34 % with Newton: removed at
+    # different rebuilds, 11 (13) of its 16 vertices still slipping over the belt when they left, and carried at vb
+    # from then on)
     assert np.max(np.abs(le[: sr.lo] / sr.dl - 1.0)) < 1e-2
     assert len(rr.trace) > sr.n_removed
 
@@ -276,3 +280,27 @@ def test_belt_contact_runs_at_the_rods_solref_and_solimp():
     sink = s.radius - float(np.mean(rod.positions_top_first(d)[:, 2]))
     scale = s.gravity * tc ** 2 * (1.0 - imp[0]) / imp[0]
     assert 0.2 < sink / scale < 0.3, (sink, scale)
+
+
+def test_a_set_contact_time_constant_is_the_cable_contacts():
+    """mujoco.contact_timeconst set by the user is the solref time constant of every belt contact of a lying cable
+    (rod and belt geom alike); left at 0 it is 2 * the cable's step; below 2 * the cable's step it is refused
+    before any work, naming the parameter."""
+    from coilbench.backends import mujoco_cable
+    from coilbench.mujoco.cable import cable_lying_xml, cable_settings
+    for tc in (0.0, 0.012):
+        s = derive_settings(load_scene("belt-meander", {"numerics.dl": 0.01, "mujoco.dl": 0.01, "belt.speed": 0.0,
+                                                        "mujoco.contact_timeconst": tc}))
+        xml, _ = cable_lying_xml(s, direction="x", length=0.06)
+        m = mujoco.MjModel.from_xml_string(xml)
+        d = mujoco.MjData(m)
+        mujoco.mj_step(m, d, 50)
+        want = tc or 2.0 * m.opt.timestep
+        assert d.ncon > 0
+        assert np.allclose(d.contact.solref[: d.ncon], [want, 1.0], rtol=1e-6), (tc, d.contact.solref[: d.ncon])
+        assert cable_settings(s).contact_timeconst == pytest.approx(want, rel=1e-6)
+    dt = cable_settings(derive_settings(load_scene("belt-meander", SMALL_BELT))).timestep
+    with pytest.raises(ConfigError, match=r"mujoco\.contact_timeconst: must be 0 .* \[s\] for --backend "
+                                          r"mujoco-cable .*got 0\.0001"):
+        mujoco_cable.check(load_scene("belt-meander", {**SMALL_BELT, "mujoco.contact_timeconst": 1e-4}))
+    assert 2.0 * dt > 1e-4

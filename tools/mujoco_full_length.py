@@ -49,8 +49,21 @@ BACKENDS = ("der", "mujoco", "mujoco-cable")
 NOTES_MARK = "<!-- notes: kept by tools/mujoco_full_length.py report -->"
 
 
-def run_dir(point: str, dl: float, backend: str) -> Path:
-    return RUNS / f"{point}-dl{dl * 1e3:.3g}mm" / backend
+def run_dir(point: str, dl: float, backend: str, variant: str = "") -> Path:
+    """The folder of one row: ``POINT-dlDLmm[-VARIANT]/BACKEND`` (a variant: a row run with other settings)."""
+    return RUNS / (f"{point}-dl{dl * 1e3:.3g}mm" + (f"-{variant}" if variant else "")) / backend
+
+
+def _sets(pairs) -> dict:
+    """--set KEY=VALUE pairs as scene overrides (VALUE read as JSON when it parses, else as text)."""
+    out = {}
+    for kv in pairs or []:
+        k, _, v = kv.partition("=")
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out
 
 
 def _python(backend: str) -> Path:
@@ -67,8 +80,9 @@ def cmd_run(a) -> int:
     py = _python(a.backend)
     if not py.exists():
         raise ConfigError(f"--backend {a.backend}: its Python {py} does not exist (tools/quickstart.py test makes it)")
-    out = run_dir(a.point, a.dl, a.backend)
+    out = run_dir(a.point, a.dl, a.backend, a.variant)
     sets = [f"numerics.dl={a.dl!r}", f"mujoco.dl={a.dl!r}"] + ([f"run.duration={a.duration!r}"] if a.duration else [])
+    sets += list(a.set or [])
     cmd = [str(py), "-m", "coilbench", "run", POINTS[a.point], "--backend", a.backend, "--out", str(out), "-q"]
     for s in sets:
         cmd += ["--set", s]
@@ -88,42 +102,165 @@ def cmd_run(a) -> int:
 
 
 def cmd_cost(a) -> int:
-    """The cable's row of belt-meander at dl and its cost: one run to the last --marks time through the runner
-    (outputs and analysis as ``coilbench run``, into :func:`run_dir` ('meander', dl, 'mujoco-cable'), with its
-    ``cost.json``), recording at each mark this process's CPU and wall time so far, per simulated second. A 40 s
+    """The cable's belt rows of --point at dl and their cost, from one run to the last --marks time: at each mark
+    the run so far is a row (outputs and analysis as ``coilbench run`` of that duration, into :func:`run_dir`
+    (point, dl, 'mujoco-cable', VARIANT-T<mark>s), with its ``cost.json``: this process's CPU and wall time so far);
+    the dynamics does not depend on run.duration (the cable's model holds no reservoir), so each is the run of that
+    duration. Every --every simulated seconds it records what the step's cost follows: the CPU per simulated second
+    of the interval, the model's vertices (and how many lie on the belt), contacts (d.ncon), constraint rows
+    (d.nefc) and solver iterations per step, rebuilds and removed vertices still slipping over the belt. A 40 s
     run's cost per simulated second is CPU(40 s) / 40 s, a 120 s run's CPU(120 s) / 120 s: their ratio is the
-    removal's target (within 1.25x). Runs in the cable environment's Python."""
+    removal's target (within 1.25x). --set: scene overrides; --steps: the joint damping CABLE_DAMPING_STEPS;
+    --snapshot T: the model and state at the first interval at or after T, pickled for stepping a frozen copy
+    (solver options). Writes ``runs/mujoco_full_length/cost-POINT-dlDLmm[-VARIANT].json``. Runs in the cable
+    environment's Python."""
     import mujoco
+    import coilbench.mujoco.cable as cable
+    from coilbench.analysis import analyse
+    from coilbench.backends import mujoco_cable
+    from coilbench.mujoco.belt import CONTACT_TOL
+    from coilbench.mujoco.build import keep_run_model
+    from coilbench.mujoco.settings import derive_settings
     from coilbench.paths import write_json
-    from coilbench.runner import run_scene
+    from coilbench.result import write_outputs
     from coilbench.scene import load_scene
+    if a.steps is not None:
+        cable.CABLE_DAMPING_STEPS = float(a.steps)
     marks = sorted(a.marks)
-    sc = load_scene(POINTS["meander"], {"numerics.dl": a.dl, "mujoco.dl": a.dl, "run.duration": marks[-1]})
-    out = run_dir("meander", a.dl, "mujoco-cable")
-    rows = []
-    c0, t0 = time.process_time(), time.perf_counter()
-
-    def progress(fraction: float, text: str = "") -> None:
-        t = fraction * marks[-1]                      # (the runner's step count over the run's)
-        while len(rows) < len(marks) and t >= marks[len(rows)] - 1e-9:
-            cpu, wall = time.process_time() - c0, time.perf_counter() - t0
-            rows.append({"t_s": marks[len(rows)], "cpu_s": cpu, "cpu_per_sim_s": cpu / marks[len(rows)],
-                         "wall_s": wall, "wall_per_sim_s": wall / marks[len(rows)]})
-            print(json.dumps(rows[-1]), flush=True)
-
+    sc = load_scene(POINTS[a.point], {"numerics.dl": a.dl, "mujoco.dl": a.dl, "run.duration": marks[-1],
+                                      **_sets(a.set)})
+    mujoco_cable.check(sc)
     commit = git_head()
-    run = run_scene(sc, "mujoco-cable", out, quiet=True, progress=progress)
-    cpu, wall = time.process_time() - c0, time.perf_counter() - t0
-    write_json(out / "cost.json", {"cpu_s": cpu, "wall_s": wall, "commit": commit,
-                                   "command": ["tools/mujoco_full_length.py", "cost", "--dl", repr(a.dl), "--marks",
-                                               *map(repr, marks)]})
-    m = run.result.metrics
-    write_json(RUNS / f"cost-dl{a.dl * 1e3:.3g}mm.json", {
+    cmd = ["tools/mujoco_full_length.py", "cost", "--point", a.point, "--dl", repr(a.dl), "--marks", *map(repr, marks)]
+    cmd += [f"--set={kv}" for kv in a.set or []] + ([f"--steps={a.steps!r}"] if a.steps is not None else [])
+    c0, t0 = time.process_time(), time.perf_counter()
+    run = cable.cable_belt_run(derive_settings(sc))
+    sim = run.sim
+    rows, ivals = [], []
+    acc = {"ncon": 0, "nefc": 0, "niter": 0, "nodes": 0, "n": 0}
+    last = {"cpu": time.process_time(), "t": 0.0, "rebuilds": 0, "slip": 0, "next": a.every}
+    def write_row(T: float, cpu: float, c0: float) -> float:
+        """The run so far as the row of duration T; returns c0 moved by the time writing it took."""
+        wall = time.perf_counter() - t0
+        rows.append({"t_s": T, "cpu_s": cpu - c0, "cpu_per_sim_s": (cpu - c0) / T, "wall_s": wall,
+                     "wall_per_sim_s": wall / T})
+        print(json.dumps(rows[-1]), flush=True)
+        res = cable.cable_belt_result(run)
+        if res.status.value == "ok":
+            res.message = f"ran {T:g} s of simulated time"
+        sc_t = sc.with_overrides({"run.duration": T})
+        res.metrics.update(analyse(sc_t, res))
+        out = run_dir(a.point, a.dl, "mujoco-cable", "-".join(filter(None, [a.variant, f"T{T:g}s"])))
+        keep_run_model(res, out)
+        write_outputs(out, scene=sc_t, backend="mujoco-cable", result=res, wall_time_s=wall)
+        write_json(out / "cost.json", {"cpu_s": cpu - c0, "wall_s": wall, "commit": commit, "command": cmd,
+                                       "steps": cable.CABLE_DAMPING_STEPS, "from": f"the run to {marks[-1]:g} s"})
+        return c0 + time.process_time() - cpu         # (writing a row is not the run's cost)
+
+    while not run.done:
+        run.advance(1)
+        d = sim.d
+        acc["ncon"] += d.ncon
+        acc["nefc"] += d.nefc
+        acc["niter"] += int(np.sum(d.solver_niter[: max(d.nisland, 1)]))
+        acc["nodes"] += sim.idx.n_nodes
+        acc["n"] += 1
+        cpu = time.process_time()
+        if d.time >= last["next"] - 1e-9 or run.done:
+            n = acc["n"]
+            ic = sim.contact_index()
+            z = sim.idx.positions(d)[:, 2]
+            ivals.append({"t_s": round(d.time, 6), "cpu_per_sim_s": (cpu - last["cpu"]) / (d.time - last["t"]),
+                          "model_nodes": acc["nodes"] / n,
+                          "lying": int(np.sum(z < sim.settings.radius * (1.0 + CONTACT_TOL))),
+                          "suspended": int(sim.i_low - ic) if ic >= 0 else None,
+                          "ncon": acc["ncon"] / n, "nefc": acc["nefc"] / n, "solver_iter": acc["niter"] / n,
+                          "rebuilds": sim.rebuilds - last["rebuilds"], "removed": sim.lo,
+                          "removed_slipping": sim.n_removed_slipping - last["slip"]})
+            print(json.dumps(ivals[-1]), flush=True)
+            if a.snapshot is not None and d.time >= a.snapshot:
+                _save_snapshot(sim, RUNS / f"snapshot-{a.point}-dl{a.dl * 1e3:.3g}mm-t{a.snapshot:g}.pkl")
+                a.snapshot = None
+            last.update(cpu=cpu, t=d.time, rebuilds=sim.rebuilds, slip=sim.n_removed_slipping,
+                        next=last["next"] + a.every)
+            acc.update(ncon=0, nefc=0, niter=0, nodes=0, n=0)
+        while len(rows) < len(marks) and d.time >= marks[len(rows)] - 1e-9:
+            c0 = write_row(marks[len(rows)], cpu, c0)
+            last["cpu"] = time.process_time()
+    if len(rows) < len(marks):                      # stopped early: the run so far is the last mark's row
+        c0 = write_row(marks[-1], time.process_time(), c0)
+    m = run.result().metrics
+    name = f"cost-{a.point}-dl{a.dl * 1e3:.3g}mm" + (f"-{a.variant}" if a.variant else "")
+    write_json(RUNS / f"{name}.json", {
+        "point": a.point, "variant": a.variant, "sets": _sets(a.set), "damping_steps": cable.CABLE_DAMPING_STEPS,
         "dl_m": a.dl, "timestep_s": m.get("timestep_s"), "mujoco_version": mujoco.__version__, "commit": commit,
-        "status": run.result.status.value, "message": run.result.message, "sim_time_s": run.result.sim_time_s,
+        "status": run.status.value, "message": run.message, "sim_time_s": sim.t,
         "model_nodes_max": m.get("model_nodes_max"), "n_nodes": m.get("n_nodes"),
-        "rebuilds": m.get("rebuilds"), "rebuild_cost_s": m.get("rebuild_cost_s"), "marks": rows})
-    print(f"{run.result.status.value}: {run.result.message} (CPU {cpu:.0f} s, wall {wall:.0f} s)", flush=True)
+        "rebuilds": m.get("rebuilds"), "rebuild_cost_s": m.get("rebuild_cost_s"), "marks": rows, "intervals": ivals})
+    print(f"{run.status.value}: {run.message} (CPU {time.process_time() - c0:.0f} s)", flush=True)
+    return 0
+
+
+def _save_snapshot(sim, path: Path) -> None:
+    """The cable model's MJCF and state (qpos, qvel, warm start, equality data, time, drive addresses) as a pickle,
+    for stepping a frozen copy of the running model with other solver options."""
+    import pickle
+    d, m = sim.d, sim.m
+    path.write_bytes(pickle.dumps({
+        "xml": sim.xml, "qpos": d.qpos.copy(), "qvel": d.qvel.copy(), "ws": d.qacc_warmstart.copy(),
+        "eq_data": m.eq_data.copy(), "time": d.time, "timestep": m.opt.timestep, "feeder_q": sim.feeder_q,
+        "feeder_v": sim.feeder_v, "sink_q": sim.sink_q, "sink_v": sim.sink_v, "v": sim.v, "vb": sim.vb}))
+
+
+def coiling_twist(t, x, y, twist, *, window: float = 4.0, t_min: float = 10.0) -> dict:
+    """The coiling sense and the heel twist of a static-belt run, from its series: the contact point's angle
+    phi(t) about its mean position after t_min [s] (unwrapped), the coiling rate dphi/dt and the twist rate
+    d(twist)/dt as least-squares slopes over windows of ``window`` [s] from t_min on, the times where the
+    coiling rate changes sign (coiling inversions), and the twist per coiled angle d(twist)/d(phi) (median over
+    the windows; a clamped nozzle injects -1 rad of twist per rad coiled when the rod's link is conserved).
+    ``twist``: the heel's total twist [rad], or any quantity of the same sign (the DER series' twist rate times
+    L_gb)."""
+    t, x, y, tw = (np.asarray(v, dtype=float) for v in (t, x, y, twist))
+    late = t >= t_min
+    phi = np.unwrap(np.arctan2(y - np.mean(y[late]), x - np.mean(x[late])))
+    edges = np.arange(t_min, t[-1] - 0.5 * window + 1e-9, window)
+    rows = []
+    for a in edges:
+        m = (t >= a) & (t < a + window)
+        if m.sum() < 3:
+            continue
+        rows.append((a + 0.5 * window, np.polyfit(t[m], phi[m], 1)[0], np.polyfit(t[m], tw[m], 1)[0]))
+    tc, w, dtw = (np.array(v) for v in zip(*rows))
+    flips = [float(0.5 * (tc[i] + tc[i + 1])) for i in range(len(w) - 1) if w[i] * w[i + 1] < 0]
+    return {"coiling_rate_rad_s": w.tolist(), "twist_rate": dtw.tolist(), "window_t_s": tc.tolist(),
+            "inversions_s": flips, "first_sense": "ccw" if w[0] > 0 else "cw",
+            "twist_per_coil_angle": float(np.median(dtw / w)),
+            "same_sign_fraction": float(np.mean(np.sign(dtw) == -np.sign(w)))}
+
+
+def cmd_twist(a) -> int:
+    """The heel twist of every belt-static-curved row against its coiling: :func:`coiling_twist` of its series
+    (MuJoCo rows: the heel's total twist; the DER's: its twist rate times L_gb, of the same sign), printed and
+    written to ``runs/mujoco_full_length/twist.json`` for the report."""
+    from coilbench.paths import write_json
+    out = []
+    for d in sorted(RUNS.glob("static-curved-dl*mm*")):
+        for b in BACKENDS:
+            f = d / b / "series.npz"
+            if not f.exists():
+                continue
+            z = np.load(f)
+            tw = z["heel_twist_bar"] if b == "der" else z["heel_twist"]
+            r = coiling_twist(z["t"], z["contact_x"], z["contact_y"], tw)
+            summ = json.loads((d / b / "summary.json").read_text())
+            r.update(row=d.name, backend=b, twist_unit="twist rate x L_gb [-]" if b == "der" else "rad",
+                     heel_twist_final=summ["metrics"].get("heel_twist_final_rad"),
+                     twist_extreme=float(tw[np.argmax(np.abs(tw))]), t_extreme_s=float(z["t"][np.argmax(np.abs(tw))]))
+            out.append(r)
+            print(json.dumps({k: r[k] for k in ("row", "backend", "first_sense", "inversions_s",
+                                                "twist_per_coil_angle", "same_sign_fraction", "twist_extreme",
+                                                "t_extreme_s", "heel_twist_final")}), flush=True)
+    write_json(RUNS / "twist.json", {"rows": out, "commit": git_head()})
     return 0
 
 
@@ -243,32 +380,45 @@ def cmd_decay(a) -> int:
 
 
 def _rows():
+    """Every row folder's table row (its variant, solver and cable joint damping N with it) and its scene and run,
+    keyed (point, dl, backend, variant)."""
+    import re
     from coilbench.compare import load_run
     from coilbench.scene import load_scene
     from coilbench.studies.crosscheck_table import _row
     rows, runs = [], {}
     for point, preset in POINTS.items():
-        for d in sorted(RUNS.glob(f"{point}-dl*mm")):
+        base = load_scene(preset, {}).params
+        for d in sorted(RUNS.glob(f"{point}-dl*mm*")):
+            variant = re.fullmatch(rf"{point}-dl[0-9.]+mm(?:-(.+))?", d.name).group(1) or ""
             for b in BACKENDS:
                 f = d / b / "summary.json"
                 if not f.exists():
                     continue
                 summ = json.loads(f.read_text())
                 p = summ["params"]
-                sc = load_scene(preset, {k: p[k] for k in ("numerics.dl", "mujoco.dl", "run.duration")})
+                sc = load_scene(preset, {k: v for k, v in p.items() if k in base and base[k] != v})
                 run = load_run(b, d / b, summ)
                 row = _row(point, sc, p["mujoco.dl"] if b != "der" else p["numerics.dl"], run)
                 cost = json.loads((d / b / "cost.json").read_text()) if (d / b / "cost.json").exists() else {}
+                m = summ["metrics"]
+                n_damp = None
+                if b == "mujoco-cable" and m.get("heel_damping_ratio") and m.get("timestep_s"):
+                    # heel_damping_ratio = N dt sqrt(g / L_gb) / 2
+                    n_damp = 2.0 * m["heel_damping_ratio"] / (m["timestep_s"] * math.sqrt(
+                        p["run.gravity"] / sc.derived()["Lgb_m"]))
                 row.update(cpu_s=cost.get("cpu_s"), commit=cost.get("commit"), message=summ.get("message"),
-                           sim_s=summ.get("sim_time_s"),
+                           sim_s=summ.get("sim_time_s"), variant=variant or "-",
+                           solver=p.get("mujoco.solver") if b != "der" else "-", damping_n=n_damp,
                            version=("DER (coilbench " + summ["versions"].get("coilbench", "?") + ")") if b == "der"
                            else "MuJoCo " + summ["versions"].get("mujoco", "?"))
                 rows.append(row)
-                runs[(point, row["dl_m"], b)] = (sc, run)
+                runs[(point, row["dl_m"], b, variant)] = (sc, run)
     return rows, runs
 
 
-COLUMNS = (("point", "point"), ("backend", "backend"), ("version", "version"), ("dl [mm]", None),
+COLUMNS = (("point", "point"), ("variant", "variant"), ("backend", "backend"), ("version", "version"),
+           ("solver", "solver"), ("N", "damping_n"), ("dl [mm]", None),
            ("T [s]", "duration_s"), ("reached [s]", "sim_s"), ("status", "status"), ("pattern", "pattern"),
            ("A", "amplitude_bar"), ("lambda", "wavelength_bar"), ("R_C", "coil_radius_bar"), ("R_loop", "loop_radius_bar"),
            ("contact", "contact_bar"), ("heel twist [rad]", "heel_twist_rad"), ("wall [s]", "wall_s"),
@@ -290,18 +440,18 @@ def cmd_report(a) -> int:
     text.append(markdown_table([h for h, _ in COLUMNS],
                                [[r["dl_m"] * 1e3 if k is None else r.get(k) for _, k in COLUMNS] for r in rows]))
     comp_rows = []
-    for (point, dl, b), (sc, run) in sorted(runs.items()):
-        ref = runs.get((point, dl, "der"))
+    for (point, dl, b, variant), (sc, run) in sorted(runs.items()):
+        ref = runs.get((point, dl, "der", ""))
         if b == "der" or ref is None:
             continue
         comps, _ = compare(sc, [ref[1], run])
         for c in comps:
             result = "info" if c.passed is None else ("PASS" if c.passed else "FAIL")
-            comp_rows.append([point, dl * 1e3, b, c.name, "; ".join(f"{k}: {fmt(v)}" for k, v in c.values.items()),
+            comp_rows.append([point, dl * 1e3, b, variant or "-", c.name, "; ".join(f"{k}: {fmt(v)}" for k, v in c.values.items()),
                               c.rel_diff, result])
     if comp_rows:
         text += ["", "## Each MuJoCo row against the DER at the same dl (coilbench.compare)", "",
-                 markdown_table(["point", "dl [mm]", "backend", "quantity", "values", "rel. diff", "result"],
+                 markdown_table(["point", "dl [mm]", "backend", "variant", "quantity", "values", "rel. diff", "result"],
                                 comp_rows)]
     drows = []
     for f in sorted((RUNS / "damping").glob("*/mujoco-cable/summary.json")):
@@ -325,14 +475,16 @@ def cmd_report(a) -> int:
                  markdown_table(["model", "dt [s]", "omega [rad/s]", "zeta measured", "zeta model", "model"],
                                 [[r["model"], r["dt_s"], r.get("omega_rad_s"), r["zeta"], r["zeta_model"],
                                   r["model_rule"]] for r in c["rows"]])]
-    for f in sorted(RUNS.glob("cost-dl*mm.json")):
+    for f in sorted(RUNS.glob("cost-*.json")):
         c = json.loads(f.read_text())
         mk = c["marks"]
         # the removal's target compares a 40 s run with a longer one: the 40 s mark when there is one
         ref = next((m for m in mk if m["t_s"] == 40.0), mk[0])
-        text += ["", f"## Cable cost per simulated second, belt-meander, dl {c['dl_m'] * 1e3:g} mm, deposited rod "
-                 f"removed (MuJoCo {c['mujoco_version']}, commit {c['commit']}; one run, CPU and wall time so far at "
-                 "each mark)", "",
+        sets = ", ".join(f"{k}={v}" for k, v in (c.get("sets") or {}).items()) or "preset defaults"
+        text += ["", f"## Cable cost per simulated second, {POINTS[c.get('point', 'meander')]}, dl "
+                 f"{c['dl_m'] * 1e3:g} mm, {sets}, N = {c.get('damping_steps', 10.0):g}, deposited rod removed "
+                 f"(MuJoCo {c['mujoco_version']}, commit {c['commit']}; one run, CPU and wall time so far at each "
+                 "mark)", "",
                  f"Run: {c['status']}, {c['message']}; model at most {c['model_nodes_max']} of {c['n_nodes']} "
                  f"vertices, {c['rebuilds']} rebuilds ({fmt(c['rebuild_cost_s'])} s wall). "
                  + (f"CPU per simulated second at {mk[-1]['t_s']:g} s over at {ref['t_s']:g} s: "
@@ -343,6 +495,15 @@ def cmd_report(a) -> int:
                                   (m["cpu_s"] - p["cpu_s"]) / (m["t_s"] - p["t_s"]) if p else None,
                                   m["wall_s"], m["wall_per_sim_s"]]
                                  for p, m in zip([None] + mk[:-1], mk)])]
+        if c.get("intervals"):
+            text += ["", "Per interval of simulated time (means over its steps; lying, suspended: at its end; "
+                     "removed: vertices out of the model so far, slipping: those of the interval still sliding over "
+                     "the belt when removed):", "",
+                     markdown_table(["t [s]", "CPU / sim s", "model vertices", "lying", "suspended", "contacts",
+                                     "constraint rows", "solver iterations", "rebuilds", "removed", "slipping"],
+                                    [[r["t_s"], r["cpu_per_sim_s"], r["model_nodes"], r["lying"], r["suspended"],
+                                      r["ncon"], r["nefc"], r["solver_iter"], r["rebuilds"], r["removed"],
+                                      r["removed_slipping"]] for r in c["intervals"]])]
     out = Path(a.out)
     notes = out.read_text().split(NOTES_MARK, 1)[1] if out.exists() and NOTES_MARK in out.read_text() else "\n"
     write_text(out, "\n".join(text) + "\n\n" + NOTES_MARK + notes)
@@ -358,9 +519,17 @@ def main(argv=None) -> int:
     r.add_argument("--backend", required=True)
     r.add_argument("--dl", type=float, required=True)
     r.add_argument("--duration", type=float, default=None)
+    r.add_argument("--set", action="append", help="KEY=VALUE scene override (a variant row: with --variant)")
+    r.add_argument("--variant", default="", help="the row's folder suffix, for a row run with --set")
     c = sub.add_parser("cost")
+    c.add_argument("--point", default="meander")
     c.add_argument("--dl", type=float, default=0.01)
     c.add_argument("--marks", type=float, nargs="+", default=[40.0, 60.0, 120.0])
+    c.add_argument("--every", type=float, default=5.0)
+    c.add_argument("--set", action="append")
+    c.add_argument("--steps", type=float, default=None)
+    c.add_argument("--variant", default="")
+    c.add_argument("--snapshot", type=float, default=None)
     g = sub.add_parser("damping")
     g.add_argument("--point", default="meander")
     g.add_argument("--dl", type=float, default=0.01)
@@ -370,13 +539,14 @@ def main(argv=None) -> int:
     e.add_argument("--dl", type=float, default=0.01)
     e.add_argument("--periods", type=float, default=8.0)
     e.add_argument("--steps", type=float, nargs="+", default=[10.0, 3.0, 1.0, 0.5])
+    sub.add_parser("twist")
     p = sub.add_parser("report")
     p.add_argument("--out", default=str(DEFAULT_OUT))
     a = ap.parse_args(argv)
     from coilbench.schema import ConfigError
     try:
         return {"run": cmd_run, "cost": cmd_cost, "damping": cmd_damping, "decay": cmd_decay,
-                "report": cmd_report}[a.cmd](a)
+                "twist": cmd_twist, "report": cmd_report}[a.cmd](a)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

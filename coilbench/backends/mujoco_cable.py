@@ -21,7 +21,14 @@ def available() -> str | None:
                                  ".venv-cable (mujoco==3.17.0)")
 
 
-check, settings = edge("mujoco-cable")
+_check, settings = edge("mujoco-cable")
+
+
+def check(scene) -> None:
+    """Refusals of backend 'mujoco-cable' before any work: the MuJoCo backends' (:func:`edge`) and the cable's own
+    settings (:func:`coilbench.mujoco.cable.cable_settings`)."""
+    from ..mujoco.cable import cable_settings
+    cable_settings(settings(scene))
 
 
 def model_xml(scene) -> str:

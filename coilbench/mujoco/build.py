@@ -195,7 +195,7 @@ def _option(root: ET.Element, s: MujocoSettings) -> None:
     opt = root.find("option")
     opt.set("timestep", _fmt(s.timestep))
     opt.set("integrator", "discrete")
-    opt.set("solver", s.solver)
+    opt.set("solver", "Newton" if s.solver == "auto" else s.solver)
     opt.set("cone", s.cone)
     opt.set("impratio", _fmt(s.impratio))
     opt.set("gravity", f"0 0 {_fmt(-s.gravity)}")

@@ -21,8 +21,8 @@ Derived settings beyond :mod:`coilbench.mujoco.settings` (all documented, none t
   ``heel_damping_ratio``: at dl 5 mm it equals the DER's implicit-Euler dissipation at its belt step (0.087 vs
   0.086), at 10 mm it is 3.5x that (docs/results/mujoco_full_length.md). The cantilever instead uses critical
   damping of its first mode, 2 k_b / omega_1, to reach statics fast.
-- belt contact: solref (2 dt, 1) and :data:`CABLE_CONTACT_SOLIMP` on the rod and on the belt geom, so that MuJoCo's
-  mixing of the two keeps them.
+- belt contact: solref (mujoco.contact_timeconst, 1), derived 2 dt on the cable's step (:func:`cable_settings`),
+  and :data:`CABLE_CONTACT_SOLIMP` on the rod and on the belt geom, so that MuJoCo's mixing of the two keeps them.
 
 Belt scenes run on :class:`CableBeltSim`, the 4.x flexcomp's :class:`coilbench.mujoco.belt.BeltSim` with the
 cable's model and state: the same injector bookkeeping, deposited-rod removal (a window of the rod in the model,
@@ -55,8 +55,20 @@ CABLE_CONTACT_SOLIMP = "0.9 0.95 0.001"
 
 #: MuJoCo integrator of the cable models (joint damping implicit; the plugin's moments explicit either way)
 CABLE_INTEGRATOR = "implicitfast"
+#: The cable's constraint solver when mujoco.solver is 'auto'. The chain's mass matrix and contact Jacobians are
+#: dense (every body lies below all those above it), so Newton's Hessian costs nv^2 nefc per iteration: on
+#: belt-meander at dl 10 mm (73 bodies, nv 215, 34 contacts, 210 rows) a step took 33 ms CPU with Newton
+#: (6.5 iterations) and 11 ms with CG (68), and CG's state 0.87 s later was as near a Newton run at tolerance
+#: 1e-12 as Newton's at the default tolerance (0.06 against 0.19 mm); a 60 s run cost 3.0x less
+#: (docs/results/mujoco_full_length.md).
+CABLE_SOLVER = "CG"
 #: The cable's step as a fraction of one segment's bending time (:func:`cable_timestep`).
 CABLE_STEP_FRACTION = 1.0
+
+
+def cable_solver(s: MujocoSettings) -> str:
+    """The cable's constraint solver: s.solver, or for 'auto' :data:`CABLE_SOLVER`."""
+    return CABLE_SOLVER if s.solver == "auto" else s.solver
 
 
 def cable_timestep(s: MujocoSettings) -> float:
@@ -73,13 +85,25 @@ def cable_damping(s: MujocoSettings, steps: float | None = None) -> float:
 
 
 def cable_settings(s: MujocoSettings) -> MujocoSettings:
-    """``s`` on the cable's time step (:func:`cable_timestep`), the record stride re-derived for it when it was
-    derived (about 0.05 s), and no start-up substeps (they resolve the 4.x edges' stretch; cable edges are rigid)."""
+    """``s`` on the cable's time step (:func:`cable_timestep`), the record stride and the belt contact's time
+    constant re-derived for it when they were derived (about 0.05 s; 2 dt), and no start-up substeps (they resolve
+    the 4.x edges' stretch; cable edges are rigid). A derived value is recognised by being the derivation's for
+    the 4.x step. A set contact time constant is kept; below 2 dt (which MuJoCo would silently raise to 2 dt) it
+    is refused with a ConfigError."""
+    from ..schema import ConfigError
     dt = cable_timestep(s)
     stride = s.record_stride
     if stride == max(1, int(round(0.05 / s.timestep))):
         stride = max(1, int(round(0.05 / dt)))
-    return replace(s, timestep=dt, record_stride=stride, startup_substeps=1, startup_time=0.0)
+    tc = s.contact_timeconst
+    if tc == 2.0 * s.timestep:
+        tc = 2.0 * dt
+    elif s.kind == "belt" and tc < 2.0 * dt * (1.0 - 1e-9):
+        raise ConfigError(f"mujoco.contact_timeconst: must be 0 (derive: 2 * timestep) or >= 2 * the cable's time "
+                          f"step = {2.0 * dt:.4g} [s] for --backend mujoco-cable (MuJoCo raises a shorter one to "
+                          f"2 * timestep), got {tc!r}")
+    return replace(s, timestep=dt, record_stride=stride, startup_substeps=1, startup_time=0.0,
+                   contact_timeconst=tc)
 
 
 def _load(name: str) -> ET.Element:
@@ -92,7 +116,7 @@ def _cable_common(root: ET.Element, comp: ET.Element, s: MujocoSettings, dt: flo
     opt = root.find("option")
     opt.set("timestep", _fmt(dt))
     opt.set("integrator", CABLE_INTEGRATOR)
-    opt.set("solver", s.solver)
+    opt.set("solver", cable_solver(s))
     # dense constraint Jacobians: the chain's mass matrix is dense (every body is below all the ones above it),
     # and at 67 bodies (belt-meander, dl 10 mm) a step took 2.5 ms CPU dense against 4.2 ms sparse
     opt.set("jacobian", "dense")
@@ -224,19 +248,32 @@ def _quat_to_mat(q: np.ndarray) -> np.ndarray:
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
+def cable_belt_run(s: MujocoSettings, *, recorder=None, progress=None):
+    """A belt scene's :class:`coilbench.mujoco.run.BeltRun` on the cable (:class:`CableBeltSim`, the cable's
+    settings :func:`cable_settings`), not yet advanced."""
+    from .run import BeltRun
+    return BeltRun(cable_settings(s), recorder=recorder, progress=progress, sim_class=CableBeltSim)
+
+
+def cable_belt_result(run) -> RunResult:
+    """The RunResult of a cable belt run (so far): BeltRun's, with the joint damping [N m s / rad], the heel
+    pendulum mode's damping ratio and the MuJoCo version."""
+    import mujoco
+    sc = run.s
+    res = run.result()
+    res.metrics.update({"joint_damping_Nms": cable_damping(sc),
+                        "heel_damping_ratio": 0.5 * CABLE_DAMPING_STEPS * sc.timestep * math.sqrt(sc.gravity / sc.lgb),
+                        "solver": cable_solver(sc), "mujoco_version": mujoco.__version__})
+    return res
+
+
 def run_cable(s: MujocoSettings, *, recorder=None, progress=None) -> RunResult:
     """Run a resolved belt or cantilever scene. extra["model_xml"] holds the (last) model's MJCF text."""
     import mujoco
     if s.kind == "belt":
-        from .run import BeltRun
-        sc = cable_settings(s)
-        run = BeltRun(sc, recorder=recorder, progress=progress, sim_class=CableBeltSim)
+        run = cable_belt_run(s, recorder=recorder, progress=progress)
         run.advance()
-        res = run.result()
-        res.metrics.update({"joint_damping_Nms": cable_damping(sc),
-                            "heel_damping_ratio": 0.5 * CABLE_DAMPING_STEPS * sc.timestep * math.sqrt(sc.gravity / sc.lgb),
-                            "mujoco_version": mujoco.__version__})
-        return res
+        return cable_belt_result(run)
     xml, info = cable_model_xml(s)
     m = mujoco.MjModel.from_xml_string(xml)
     d = mujoco.MjData(m)
@@ -339,7 +376,7 @@ def cable_belt_xml(s: MujocoSettings, rest_top_first: np.ndarray, *, sink: bool)
     g = comp.find("geom")
     g.set("condim", "6")
     g.set("friction", fric)
-    g.set("solref", f"{_fmt(2.0 * dt)} 1")
+    g.set("solref", f"{_fmt(s.contact_timeconst)} {_fmt(s.contact_dampratio)}")
     g.set("solimp", CABLE_CONTACT_SOLIMP)
     # the belt carries the rod's solref and solimp too: MuJoCo averages the two geoms' (solmix 1 each), and the
     # belt's MuJoCo default solref (0.02 1) would soften the contact to tc = (2 dt + 0.02) / 2

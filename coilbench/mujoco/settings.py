@@ -45,7 +45,8 @@ class MujocoSettings:
         edge_damping [1/s]: 2 sqrt(k) (critical damping of the constraint's reference dynamics).
         contact_timeconst [s], contact_dampratio [-]: belt-contact solref.
         friction [-], rolling_friction [m], torsional_friction [m]: belt-contact friction (condim 6).
-        solver: 'Newton' or 'CG'. cone, impratio: friction cone and impedance ratio (creep of static friction).
+        solver: 'auto' (each backend's own: Newton for 4.x, CG for the cable), 'Newton' or 'CG'.
+        cone, impratio: friction cone and impedance ratio (creep of static friction).
         held_constrained: held vertices tied to the feeder by equalities.
         record_stride: steps between recorded frames.
         startup_substeps, startup_time [s]: belt scenes take each step of the first startup_time as

@@ -43,7 +43,8 @@ SECTIONS = {"mujoco": [
       lo=0.0, hi=1.0),
     P("mujoco.torsional_friction", 0.0, "m", "torsional friction (condim 6); 0 = derive: friction * rod.radius",
       lo=0.0, hi=1.0),
-    P("mujoco.solver", "Newton", "-", "MuJoCo constraint solver", choices=("Newton", "CG")),
+    P("mujoco.solver", "auto", "-", "MuJoCo constraint solver; auto = Newton for --backend mujoco, CG for "
+      "mujoco-cable (its chain's dense Hessian makes Newton 3x dearer there)", choices=("auto", "Newton", "CG")),
     P("mujoco.cone", "elliptic", "-", "friction cone; elliptic with impratio > 1 limits the creep of soft "
       "static friction", choices=("elliptic", "pyramidal")),
     P("mujoco.impratio", 10.0, "-", "frictional-to-normal constraint impedance ratio: larger = less creep of a "
