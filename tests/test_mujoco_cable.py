@@ -304,3 +304,12 @@ def test_a_set_contact_time_constant_is_the_cable_contacts():
                                           r"mujoco-cable .*got 0\.0001"):
         mujoco_cable.check(load_scene("belt-meander", {**SMALL_BELT, "mujoco.contact_timeconst": 1e-4}))
     assert 2.0 * dt > 1e-4
+
+
+def test_the_cable_runs_cg_unless_told_otherwise():
+    """mujoco.solver 'auto' (the default) gives the cable MuJoCo's CG solver (CABLE_SOLVER); a named solver is
+    the model's."""
+    from coilbench.backends import mujoco_cable
+    for over, want in (({}, "CG"), ({"mujoco.solver": "Newton"}, "Newton"), ({"mujoco.solver": "CG"}, "CG")):
+        m = mujoco.MjModel.from_xml_string(mujoco_cable.model_xml(load_scene("belt-meander", {**SMALL_BELT, **over})))
+        assert m.opt.solver == getattr(mujoco.mjtSolver, f"mjSOL_{want.upper()}"), over
