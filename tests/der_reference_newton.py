@@ -42,7 +42,7 @@ def newton(rod, q, q0, u0, fixed, a, b, fext, settings, loads=None, scale=1.0, m
     matrix = None
     free = w.free
     GJ = rod.material.GJ if settings.twist else 0.0
-    tol = max(settings.force_tol, S.roundoff_force_floor(rod))
+    tol = max(settings.force_tol, S.roundoff_force_floor(rod, a))
     M = rod.mass[free]
     sf = w.scale_free(rod)
     cap_x = 0.5 * float(np.min(rod.l_rest))

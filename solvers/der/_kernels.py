@@ -1104,7 +1104,8 @@ def newton_solve(q, q0, u0, d1_old, t_old, rt_old, l_rest, l_vor, k1r, k2r, twr,
     """Newton for r(q) = 0 (module docstring) from q (n_dofs,), modified in place, constrained DOFs already at
     their targets. free (n_free,) the free DOFs, pos (n_dofs,) their compressed index (-1 if fixed), is_theta
     (n_free,) bool, mass (n_dofs,) [kg, kg m^2]. The tolerance is force_tol [N], raised to the roundoff floor
-    1e3 eps (EA / min l_rest) (max |x0| + rod length) (finer meshes could never converge below it); torques
+    1e3 eps max(EA / min l_rest, a max m) (max |x0| + rod length), the larger of the elastic and the inertial
+    stiffness (finer meshes or smaller steps could never converge below it); torques
     enter the residual divided by the mean rest edge length; the cap on nodal displacements is half the
     shortest rest edge. x .. en: work arrays of :func:`evaluate`, holding the state at q on return; rf, dq,
     M, sf (n_free,), qt (n_dofs,), L (n_free, BAND + 1), D (n_free,) scratch (L, D: the factors).
@@ -1132,10 +1133,14 @@ def newton_solve(q, q0, u0, d1_old, t_old, rt_old, l_rest, l_vor, k1r, k2r, twr,
         if l_rest[j] < lmin:
             lmin = l_rest[j]
     xmax = 0.0
+    mmax = 0.0
     for i in range(q0.size):
-        if i % 4 != 3 and abs(q0[i]) > xmax:
-            xmax = abs(q0[i])
-    tol = max(force_tol, 1e3 * np.finfo(np.float64).eps * EA / lmin * (xmax + ltot))
+        if i % 4 != 3:
+            if abs(q0[i]) > xmax:
+                xmax = abs(q0[i])
+            if mass[i] > mmax:
+                mmax = mass[i]
+    tol = max(force_tol, 1e3 * np.finfo(np.float64).eps * max(EA / lmin, a * mmax) * (xmax + ltot))
     cap_x = 0.5 * lmin
     theta_scale = l_rest.size / ltot
     for k in range(nf):

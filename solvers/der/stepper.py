@@ -156,12 +156,15 @@ def _positions_map(fixed: np.ndarray) -> np.ndarray:
     return pos
 
 
-def roundoff_force_floor(rod: Rod) -> float:
-    """The residual force [N] that roundoff alone produces: 1e3 eps (EA / min l_rest) (max |x| + length).
-    Newton tolerances below it are raised to it (otherwise fine meshes could never converge)."""
+def roundoff_force_floor(rod: Rod, a: float = 0.0) -> float:
+    """The residual force [N] that roundoff alone produces in a step with inertial coefficient a [1/s^2]
+    (1/h^2 + c/h for implicit Euler, 0 for a static solve): 1e3 eps max(EA / min l_rest, a max m_node)
+    (max |x| + length), the larger of the elastic and the inertial stiffness. Newton tolerances below it are
+    raised to it (otherwise fine meshes or small steps could never converge): at h = 1e-6 s a belt rod's
+    inertial term a m |x| is ~1e8 times its weight, and its roundoff alone exceeds the weight-scaled tolerance."""
     m = rod.material
     ext = float(np.max(np.abs(rod.x))) + float(np.sum(rod.l_rest))
-    return 1e3 * np.finfo(float).eps * m.EA / float(np.min(rod.l_rest)) * ext
+    return 1e3 * np.finfo(float).eps * max(m.EA / float(np.min(rod.l_rest)), a * float(np.max(rod.node_mass))) * ext
 
 
 # Per-thread caches (a sweep may step rods in several threads): the index maps of a fixed-DOF pattern, and
