@@ -516,6 +516,22 @@ def _branch(rows: list[dict], direction: str) -> list[dict]:
     return [r for r in rows if r.get("direction") == direction]
 
 
+def _twisted_turns(rows: list[dict]) -> dict[str, float]:
+    """Chains whose turning run (the last run of the up branch, at the smallest eps: the state the ramp from
+    straight starts from) ends with more than pi of twist at the heel (metric heel_twist_final_rad, rad): the
+    loops of the up branch left twist in the suspended rod, so that ramp does not start from the twist-free
+    straight state. sweep name -> that twist [rad]."""
+    out = {}
+    for sw in {r["sweep"] for r in rows}:
+        up = [r for r in rows if r["sweep"] == sw and r.get("direction") == "up"]
+        if up:
+            turn = max(up, key=lambda r: r["chain_pos"])
+            tw = turn["metrics"].get("heel_twist_final_rad")
+            if tw is not None and abs(tw) > math.pi:
+                out[sw] = float(tw)
+    return out
+
+
 def _seed(rows: list[dict], seed: int) -> list[dict]:
     return [r for r in rows if (r["params"].get("run.seed") or 0) == seed]
 
@@ -664,23 +680,32 @@ def fig5_ramp_section(stores: dict, sfx: str) -> list[str]:
                                                     *((s, _seed(_ok_rows(stores["5-seeds"]), s)) for s in (1, 2)))}
     presets = {s: v for s, v in presets.items() if v}
     ramp, ramp_w = curvature_summary(down), curvature_summary(_eps_window(down, 0.05, 0.125))
+    twisted = _twisted_turns(rows)
+    ramp_t = curvature_summary([r for r in down if r["sweep"] not in twisted])
     from coilbench.fits import PAPER
     l00 = PAPER["B2@15"][0] - PAPER["B1@15"][0] ** 2 * PAPER["kappa_c@15"][0]
     tab = []
     for q, key in CURV_QUANTITIES:
+        ref = PAPER[key][0] if key else l00
         tab.append([q, _paper_curv(q, key), _pm(presets.get(0, {}).get(q)),
                     _spread([v.get(q) for v in presets.values()]), _pm(ramp.get(q)), _pm(ramp_w.get(q)),
-                    _closer(PAPER[key][0] if key else l00, presets.get(0, {}).get(q), ramp.get(q))])
-    tab.append(["lambda_0 from kappa_n_bar 0 to 0.5", "-9.1 % (Eq. 7)", _drop(presets.get(0, {})), "-",
-                _drop(ramp), _drop(ramp_w), "-"])
+                    _pm(ramp_t.get(q)), _closer(ref, presets.get(0, {}).get(q), ramp.get(q)),
+                    _closer(ref, presets.get(0, {}).get(q), ramp_t.get(q))])
+    tab.append(["lambda_0 from the smallest to the largest kappa_n_bar", "-9.1 % (Eq. 7, 0 to 0.5)",
+                _drop(presets.get(0, {})), "-", _drop(ramp), _drop(ramp_w), _drop(ramp_t), "-", "-"])
     tab.append(["kappa_n_bar values with a lambda_0", "-", str(presets.get(0, {}).get("n_kappa", "-")), "-",
-                str(ramp.get("n_kappa", 0)), str(ramp_w.get("n_kappa", 0)), "-"])
+                str(ramp.get("n_kappa", 0)), str(ramp_w.get("n_kappa", 0)), str(ramp_t.get("n_kappa", 0)), "-", "-"])
     L = [RAMP_PROTOCOL_5 + "\n",
          "Beside the paper and the presets' start (errors: 1 sigma of the hinge fit; 'presets' start, seeds 0-2': "
          "mean ± sample standard deviation over the seeds, the section above; 'ramp, eps 0.05-0.125': the ramp's "
-         "runs on the presets' start's eps window only):\n",
+         "runs on the presets' start's eps window only; 'ramp, twist-free turns': without the chains whose turning "
+         "run at eps 0 holds more than pi of twist at the heel, left there by the up branch's loops, so that their "
+         "ramp does not start from the twist-free straight state" + (": " + ", ".join(
+             f"{sw} ({tw:+.1f} rad)" for sw, tw in sorted(twisted.items())) if twisted else ": none") + "; "
+         "'closer': presets' start (seed 0) against the ramp, all eps / twist-free turns):\n",
          markdown_table(["quantity", "paper (H_bar 15)", "presets' start, seed 0", "presets' start, seeds 0-2",
-                         "ramp from straight (all eps)", "ramp, eps 0.05-0.125", "closer to the paper"], tab), ""]
+                         "ramp from straight (all eps)", "ramp, eps 0.05-0.125", "ramp, twist-free turns",
+                         "closer to the paper (all)", "closer to the paper (twist-free)"], tab), ""]
     if res["numbers"]:
         L.append(markdown_table(["quantity (figure)", "ramp from straight"], [[k, v] for k, v in res["numbers"].items()]))
     L += [f"- {n}" for n in res["notes"]]
