@@ -775,9 +775,39 @@ def fig4f_ramp_section(stores: dict, sfx: str) -> list[str]:
         L.append("\nState of each run of the down branch (A, λ in L_gb; cells as in the Fig. 5 table):\n")
         L.append(markdown_table(["H_bar"] + [f"eps {e:g}" for e in st[0][1]], [[k] + v for k, _, v in st]))
         L += ["", *(f"- {t}" for t in ranges), "", _onsets(st, "H_bar")]
+    L += _full_range_check(down)
     if res["png"]:
         L.append(f"\n![4F ramp](../figures/{res['png'].name})\n")
     return L
+
+
+# the full-range ramps of the same protocol (vb from 0 up to v and back down to 0): H_bar -> (store, sweep)
+FULL_RANGE_RAMPS = {15.0: (ROOT / "runs" / "coiling-full-3a.sqlite", "phase-v-vb-2cm"),
+                    33.0: (ROOT / "runs" / "selection-ramp-h33.sqlite", "selection-ramp-h33")}
+
+
+def _full_range_check(down: list[dict]) -> list[str]:
+    """A and lambda of the down branch beside those of the full-range chain at the same H_bar (whose up branch
+    starts at eps 1 instead of 0.5): whether the ramp's state depends on where the chain started."""
+    from coilbench.benchmarking import markdown_table
+    from coilbench.figures import _metric, _num
+    out = []
+    for h, (store, sweep) in FULL_RANGE_RAMPS.items():
+        mine = {round(r["derived"]["epsilon"], 4): r for r in down if abs(r["derived"]["H_bar"] - h) < 0.05}
+        other = {round(r["derived"]["epsilon"], 4): r for r in _branch(_ok_rows(store), "down") if r["sweep"] == sweep}
+        both = sorted(set(mine) & set(other))
+        for e in both:
+            a, b = mine[e], other[e]
+            def cell(r):
+                pat = _metric(r, "pattern")
+                return pat + (f", A {_num(r, 'amplitude_bar'):.2f}, λ {_num(r, 'wavelength_bar'):.2f}"
+                              if pat == "meandering" else "")
+            out.append([f"{h:g}", f"{e:g}", cell(a), cell(b), f"{sweep} ({store.name})"])
+    if not out:
+        return []
+    return ["\nThe down branch beside the full-range chain of the same protocol at the same H_bar (vb from 0 up "
+            "to v and back: its up branch starts at eps 1, this one's at eps 0.5):\n",
+            markdown_table(["H_bar", "eps", "this chain", "full-range chain", "full-range chain's sweep"], out)]
 
 
 def _coil_row(r: dict, label: str) -> list:
