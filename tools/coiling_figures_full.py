@@ -586,12 +586,16 @@ def _spread(vals: list[tuple]) -> str:
 
 
 def _closer(paper: float, presets: tuple | None, ramp: tuple | None) -> str:
-    """Which protocol's value is nearer the paper's, and by how much each misses it."""
+    """Which protocol's value is nearer the paper's ('neither' when their misses differ by less than the two
+    values' errors combined), and by how much each misses it (presets' start / ramp)."""
     if presets is None or ramp is None:
         return "-"
     dp, dr = presets[0] - paper, ramp[0] - paper
-    who = "ramp" if abs(dr) < abs(dp) else "presets' start" if abs(dp) < abs(dr) else "equal"
-    return f"{who} (off by {dp:+.3f} / {dr:+.3f})"
+    if abs(abs(dp) - abs(dr)) <= math.hypot(presets[1], ramp[1]):
+        who = "neither (within errors)"
+    else:
+        who = "ramp" if abs(dr) < abs(dp) else "presets' start"
+    return f"{who}: off by {dp:+.3f} / {dr:+.3f}"
 
 
 def _drop(s: dict) -> str:
@@ -856,6 +860,48 @@ def fig2c_ramp_section(stores: dict, sfx: str) -> list[str]:
     return L
 
 
+def summary_section(stores: dict) -> list[str]:
+    """One table of the headline numbers of Fig. 5, 4F and 2C: the paper's, the presets' start's (with the seed
+    spread of Fig. 5) and the slow ramp from straight's, recomputed from the stores (onset_table, fits)."""
+    from coilbench.benchmarking import markdown_table
+    from coilbench.fits import PAPER
+    from solvers import closed_forms
+    rows = []
+    p5 = {s: curvature_summary(r) for s, r in ((0, _ok_rows(stores["5"])),
+                                               *((s, _seed(_ok_rows(stores["5-seeds"]), s)) for s in (1, 2)))}
+    p5 = {s: v for s, v in p5.items() if v}
+    r5rows = _ok_rows(stores["5-ramp"])
+    down5 = _branch(r5rows, "down")
+    twisted = _twisted_turns(r5rows)
+    r5, r5t = curvature_summary(down5), curvature_summary([r for r in down5 if r["sweep"] not in twisted])
+    l00 = PAPER["B2@15"][0] - PAPER["B1@15"][0] ** 2 * PAPER["kappa_c@15"][0]
+    for q, key in CURV_QUANTITIES:
+        ref = PAPER[key][0] if key else l00
+        rows.append(["5", q, _paper_curv(q, key), _pm(p5.get(0, {}).get(q)), _spread([v.get(q) for v in p5.values()]),
+                     _pm(r5.get(q)) + " (twist-free turns: " + _pm(r5t.get(q)) + ")",
+                     _closer(ref, p5.get(0, {}).get(q), r5t.get(q))])
+    pre4, r4 = onset_summary(_ok_rows(stores["4F"])), onset_summary(_branch(_ok_rows(stores["4F-ramp"]), "down"))
+    r4w = onset_summary(_eps_window(_branch(_ok_rows(stores["4F-ramp"]), "down"), 0.05, 0.3))
+    for q in ("D1", "beta"):
+        rows.append(["4F", q, f"{PAPER[q][0]:g} ± {PAPER[q][1]:g}", _pm(pre4.get(q)), "-",
+                     _pm(r4.get(q)) + " (eps <= 0.3: " + _pm(r4w.get(q)) + ")", _closer(PAPER[q][0], pre4.get(q), r4w.get(q))])
+    _, static = fig2c_table(stores["2C"])
+    for k, rws in ((0.0, [r for r in _ok_rows(stores["3A"]) if r["sweep"] == "phase-v-vb-2cm"]),
+                   (0.69, _ok_rows(stores["2C-ramp"]))):
+        last = [r for r in _branch(rws, "down") if r["derived"]["epsilon"] > 1 - 1e-9]
+        got = _coil_row(last[-1], "")[3] if last else None
+        eq3 = float(closed_forms.coil_radius_eq3(k)[0])
+        pre = static.get(k, {}).get("R_C_turns")
+        rows.append(["2C", f"R_C at kappa_n_bar {k:g}", f"{eq3:.3f} (Eq. 3)", "-" if pre is None else f"{pre:.3f}", "-",
+                     "-" if got is None else f"{got:.3f}",
+                     "-" if got is None or pre is None else _closer(eq3, (pre, 0.0), (got, 0.0))])
+    return ["Recomputed from the stores by `report` (details in the sections below). 'Closer to the paper' compares "
+            "the presets' start (seed 0) with the ramp: for Fig. 5 the ramp without the chains of twisted turns, for "
+            "Fig. 4F the ramp on the presets' eps window (eps <= 0.3).\n",
+            markdown_table(["figure", "quantity", "paper", "presets' start (seed 0)", "presets' start, seed spread",
+                            "ramp from straight", "closer to the paper"], rows), ""]
+
+
 def _plot_coils(pairs, png: Path) -> None:
     """Top views (belt frame, L_gb, about the trace's mean) of the steady part of each pair's two coils, with a
     circle of the median turn radius."""
@@ -1005,7 +1051,9 @@ def report(out: Path, extra: dict, figs: list[str] | None = None) -> None:
          "The model: the pattern-selection study (docs/results/pattern_selection.md) found no option better "
          "supported than the defaults (implicit Euler, no material damping, frictionless rigid belt, the presets' "
          "start, alpha 5), so the figures use them; `--extra` redraws them with an option.\n",
-         "Store contents: " + " | ".join(_counts(p) for p in stores.values()) + "\n"]
+         "Store contents: " + " | ".join(_counts(p) for p in stores.values()) + "\n",
+         "## Summary: the paper, the presets' start and the slow ramp from straight\n",
+         f"Written at repository {head}.\n", *summary_section(stores)]
     for fig, title in SECTIONS:
         store = stores[fig]
         if figs is not None and fig not in figs and f"## {title}" in old:
