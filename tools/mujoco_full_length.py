@@ -112,7 +112,8 @@ def cmd_cost(a) -> int:
     run's cost per simulated second is CPU(40 s) / 40 s, a 120 s run's CPU(120 s) / 120 s: their ratio is the
     removal's target (within 1.25x). --set: scene overrides; --steps: the joint damping CABLE_DAMPING_STEPS;
     --snapshot T: the model and state at the first interval at or after T, pickled for stepping a frozen copy
-    (solver options). Writes ``runs/mujoco_full_length/cost-POINT-dlDLmm[-VARIANT].json``. Runs in the cable
+    (solver options). --cpu-limit S: stop after S CPU seconds; the run so far is then a row of the time reached
+    (run.duration = that time, to 0.1 s). Writes ``runs/mujoco_full_length/cost-POINT-dlDLmm[-VARIANT].json``. Runs in the cable
     environment's Python."""
     import mujoco
     import coilbench.mujoco.cable as cable
@@ -157,7 +158,11 @@ def cmd_cost(a) -> int:
                                        "steps": cable.CABLE_DAMPING_STEPS, "from": f"the run to {marks[-1]:g} s"})
         return c0 + time.process_time() - cpu         # (writing a row is not the run's cost)
 
+    stopped = False
     while not run.done:
+        if a.cpu_limit is not None and time.process_time() - c0 > a.cpu_limit:
+            stopped = True                          # the budget: the run so far is the last row
+            break
         run.advance(1)
         d = sim.d
         acc["ncon"] += d.ncon
@@ -187,17 +192,21 @@ def cmd_cost(a) -> int:
         while len(rows) < len(marks) and d.time >= marks[len(rows)] - 1e-9:
             c0 = write_row(marks[len(rows)], cpu, c0)
             last["cpu"] = time.process_time()
-    if len(rows) < len(marks):                      # stopped early: the run so far is the last mark's row
+    if stopped and sim.t > (rows[-1]["t_s"] if rows else 0.0) + 1.0:
+        c0 = write_row(math.floor(sim.t * 10.0) / 10.0, time.process_time(), c0)
+    elif not stopped and len(rows) < len(marks):    # ended early: the run so far is the last mark's row
         c0 = write_row(marks[-1], time.process_time(), c0)
     m = run.result().metrics
     name = f"cost-{a.point}-dl{a.dl * 1e3:.3g}mm" + (f"-{a.variant}" if a.variant else "")
     write_json(RUNS / f"{name}.json", {
         "point": a.point, "variant": a.variant, "sets": _sets(a.set), "damping_steps": cable.CABLE_DAMPING_STEPS,
         "dl_m": a.dl, "timestep_s": m.get("timestep_s"), "mujoco_version": mujoco.__version__, "commit": commit,
-        "status": run.status.value, "message": run.message, "sim_time_s": sim.t,
+        "status": run.status.value, "sim_time_s": sim.t,
+        "message": f"stopped at t = {sim.t:.4g} s by --cpu-limit {a.cpu_limit:g} s" if stopped else run.message,
         "model_nodes_max": m.get("model_nodes_max"), "n_nodes": m.get("n_nodes"),
         "rebuilds": m.get("rebuilds"), "rebuild_cost_s": m.get("rebuild_cost_s"), "marks": rows, "intervals": ivals})
-    print(f"{run.status.value}: {run.message} (CPU {time.process_time() - c0:.0f} s)", flush=True)
+    print(f"{run.status.value}: {'stopped by --cpu-limit' if stopped else run.message} at t = {sim.t:.4g} s "
+          f"(CPU {time.process_time() - c0:.0f} s)", flush=True)
     return 0
 
 
@@ -389,7 +398,8 @@ def _rows():
     rows, runs = [], {}
     for point, preset in POINTS.items():
         base = load_scene(preset, {}).params
-        for d in sorted(RUNS.glob(f"{point}-dl*mm*")):
+        for d in sorted(RUNS.glob(f"{point}-dl*mm*"), key=lambda q: [float(x) if x[:1].isdigit() else x
+                                                                     for x in re.split(r"(\d+\.?\d*)", q.name)]):
             variant = re.fullmatch(rf"{point}-dl[0-9.]+mm(?:-(.+))?", d.name).group(1) or ""
             for b in BACKENDS:
                 f = d / b / "summary.json"
@@ -441,7 +451,9 @@ def cmd_report(a) -> int:
                                [[r["dl_m"] * 1e3 if k is None else r.get(k) for _, k in COLUMNS] for r in rows]))
     comp_rows = []
     for (point, dl, b, variant), (sc, run) in sorted(runs.items()):
-        ref = runs.get((point, dl, "der", ""))
+        # the DER row of the same point, dl and duration
+        ref = next((v for (p2, dl2, b2, _), v in runs.items() if b2 == "der" and (p2, dl2) == (point, dl)
+                    and v[0]["run.duration"] == sc["run.duration"]), None)
         if b == "der" or ref is None:
             continue
         comps, _ = compare(sc, [ref[1], run])
@@ -479,8 +491,10 @@ def cmd_report(a) -> int:
         c = json.loads(f.read_text())
         mk = c["marks"]
         # the removal's target compares a 40 s run with a longer one: the 40 s mark when there is one
-        ref = next((m for m in mk if m["t_s"] == 40.0), mk[0])
+        ref = next((m for m in mk if m["t_s"] == 40.0), mk[0] if mk else None)
         sets = ", ".join(f"{k}={v}" for k, v in (c.get("sets") or {}).items()) or "preset defaults"
+        if "sets" not in c:
+            sets += " of its commit (mujoco.solver Newton)"
         text += ["", f"## Cable cost per simulated second, {POINTS[c.get('point', 'meander')]}, dl "
                  f"{c['dl_m'] * 1e3:g} mm, {sets}, N = {c.get('damping_steps', 10.0):g}, deposited rod removed "
                  f"(MuJoCo {c['mujoco_version']}, commit {c['commit']}; one run, CPU and wall time so far at each "
@@ -488,13 +502,14 @@ def cmd_report(a) -> int:
                  f"Run: {c['status']}, {c['message']}; model at most {c['model_nodes_max']} of {c['n_nodes']} "
                  f"vertices, {c['rebuilds']} rebuilds ({fmt(c['rebuild_cost_s'])} s wall). "
                  + (f"CPU per simulated second at {mk[-1]['t_s']:g} s over at {ref['t_s']:g} s: "
-                    f"{fmt(mk[-1]['cpu_per_sim_s'] / ref['cpu_per_sim_s'])}x." if ref is not mk[-1] else ""), "",
-                 markdown_table(["t [s]", "CPU [s]", "CPU / sim s", "CPU / sim s since the previous mark", "wall [s]",
-                                 "wall / sim s"],
-                                [[m["t_s"], m["cpu_s"], m["cpu_per_sim_s"],
-                                  (m["cpu_s"] - p["cpu_s"]) / (m["t_s"] - p["t_s"]) if p else None,
-                                  m["wall_s"], m["wall_per_sim_s"]]
-                                 for p, m in zip([None] + mk[:-1], mk)])]
+                    f"{fmt(mk[-1]['cpu_per_sim_s'] / ref['cpu_per_sim_s'])}x." if mk and ref is not mk[-1] else "")]
+        if mk:
+            text += ["", markdown_table(["t [s]", "CPU [s]", "CPU / sim s", "CPU / sim s since the previous mark",
+                                         "wall [s]", "wall / sim s"],
+                                        [[m["t_s"], m["cpu_s"], m["cpu_per_sim_s"],
+                                          (m["cpu_s"] - p["cpu_s"]) / (m["t_s"] - p["t_s"]) if p else None,
+                                          m["wall_s"], m["wall_per_sim_s"]]
+                                         for p, m in zip([None] + mk[:-1], mk)])]
         if c.get("intervals"):
             text += ["", "Per interval of simulated time (means over its steps; lying, suspended: at its end; "
                      "removed: vertices out of the model so far, slipping: those of the interval still sliding over "
@@ -530,6 +545,8 @@ def main(argv=None) -> int:
     c.add_argument("--steps", type=float, default=None)
     c.add_argument("--variant", default="")
     c.add_argument("--snapshot", type=float, default=None)
+    c.add_argument("--cpu-limit", type=float, default=None,
+                   help="CPU seconds after which the run stops; the run so far is then a row of the time reached")
     g = sub.add_parser("damping")
     g.add_argument("--point", default="meander")
     g.add_argument("--dl", type=float, default=0.01)
