@@ -188,7 +188,8 @@ def test_joint_kernel_matches_numpy_reference(seed):
         for want_hessian in (True, False):
             out = [np.full(8, np.nan), np.full(8, np.nan), np.full((8, 8), np.nan), np.full((8, 8), np.nan),
                    np.full(8, np.nan), np.full((8, 8), np.nan)]
-            k = K._bend_twist_local_into(e, f, *frames, *out, np.empty((18, 3)), want_hessian)
+            m1, m2 = np.array([frames[0], frames[2]]), np.array([frames[1], frames[3]])  # edges e, f: rows 0, 1
+            k = K._bend_twist_local_into(e, f, m1, m2, 0, 1, *out, np.empty((18, 3)), want_hessian)
             np.testing.assert_allclose(k, ref[:2], rtol=1e-12, atol=1e-12 * np.abs(ref[:2]).max())
             for idx, r in ((0, ref[2]), (1, ref[3]), (4, ref[6])):  # g1, g2, gm
                 np.testing.assert_allclose(out[idx], r, rtol=0, atol=1e-12 * np.abs(r).max())

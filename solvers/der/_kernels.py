@@ -149,64 +149,70 @@ def _cross_into(a, b, out):
 @njit(cache=True, inline="always")
 def _joint_tangents_into(e, f, s):
     """The joint between edges e and f (3,): writes the unit tangents te = s[0], tf = s[1], tt = (te + tf) / chi = s[2]
-    and the curvature binormal kb = 2 te x tf / chi = s[3] (chi = 1 + te . tf); returns (1/|e|, 1/|f|, 1/chi)."""
-    te = s[0]
-    tf = s[1]
-    tt = s[2]
-    kb = s[3]
+    and the curvature binormal kb = 2 te x tf / chi = s[3] (chi = 1 + te . tf); returns (1/|e|, 1/|f|, 1/chi).
+    (Rows of s are indexed, not taken as views: numba counts a reference of every view, at a cost comparable to the
+    arithmetic of a joint.)"""
     ine = 1.0 / np.sqrt(_dot(e, e))
     inf = 1.0 / np.sqrt(_dot(f, f))
     for k in range(3):
-        te[k] = e[k] * ine
-        tf[k] = f[k] * inf
-    ichi = 1.0 / (1.0 + _dot(te, tf))
-    _cross_into(te, tf, kb)
+        s[0, k] = e[k] * ine
+        s[1, k] = f[k] * inf
+    ichi = 1.0 / (1.0 + _dot_rows(s, 0, s, 1))
+    _cross_rows_into(s, 0, s, 1, s, 3)
     for k in range(3):
-        tt[k] = (te[k] + tf[k]) * ichi
-        kb[k] = 2.0 * kb[k] * ichi
+        s[2, k] = (s[0, k] + s[1, k]) * ichi
+        s[3, k] = 2.0 * s[3, k] * ichi
     return ine, inf, ichi
 
 
 @njit(cache=True, inline="always")
-def _bend_twist_local_into(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm, s, want_hessian):
-    """Curvatures k1, k2 at one joint; writes their gradients g1, g2 (8,) and Hessians H1, H2 (8, 8), and
+def _dot_rows(a, i, b, j):
+    """a[i] . b[j] for rows of (n, 3) arrays (no views)."""
+    return a[i, 0] * b[j, 0] + a[i, 1] * b[j, 1] + a[i, 2] * b[j, 2]
+
+
+@njit(cache=True, inline="always")
+def _cross_rows_into(a, i, b, j, out, k):
+    """out[k] = a[i] x b[j] for rows of (n, 3) arrays (no views)."""
+    out[k, 0] = a[i, 1] * b[j, 2] - a[i, 2] * b[j, 1]
+    out[k, 1] = a[i, 2] * b[j, 0] - a[i, 0] * b[j, 2]
+    out[k, 2] = a[i, 0] * b[j, 1] - a[i, 1] * b[j, 0]
+
+
+@njit(cache=True, inline="always")
+def _bend_twist_local_into(e, f, m1, m2, je, jf, g1, g2, H1, H2, gm, Hm, s, want_hessian):
+    """Curvatures k1, k2 at one joint between edges je and jf = je + 1 (e, f (3,) their edge vectors, m1, m2
+    (n_edges, 3) the material directors); writes their gradients g1, g2 (8,) and Hessians H1, H2 (8, 8), and
     gm (8,), Hm (8, 8), the gradient/Hessian of (reference twist + theta_f - theta_e), with respect to the local
-    variables y = (e[0:3], f[0:3], theta_e, theta_f). s (18, 3) is scratch; H1, H2, Hm are written only if
-    want_hessian. The NumPy reference is solvers.der.reference._joint. Returns (k1, k2)."""
+    variables y = (e[0:3], f[0:3], theta_e, theta_f). s (18, 3) is scratch, its rows (indexed, not taken as views;
+    see :func:`_joint_tangents_into`): 0 te, 1 tf, 2 tt, 3 kb, 4 td1 = (m1e + m1f) / chi, 5 td2 = (m2e + m2f) / chi,
+    6 tf x td2, 7 te x td2, 8 tf x td1, 9 te x td1, 10 tf x m1e, 11 tf x m1f, 12 te x m1e, 13 te x m1f, 14 tf x m2e,
+    15 tf x m2f, 16 te x m2e, 17 te x m2f (m1e = m1[je], ...). H1, H2, Hm are written only if want_hessian. The NumPy
+    reference is solvers.der.reference._joint. Returns (k1, k2)."""
     ine, inf, ichi = _joint_tangents_into(e, f, s)
-    te = s[0]
-    tf = s[1]
-    tt = s[2]
-    kb = s[3]
-    td1 = s[4]
-    td2 = s[5]
     for k in range(3):
-        td1[k] = (m1e[k] + m1f[k]) * ichi
-        td2[k] = (m2e[k] + m2f[k]) * ichi
-    k1 = 0.5 * (_dot(kb, m2e) + _dot(kb, m2f))
-    k2 = -0.5 * (_dot(kb, m1e) + _dot(kb, m1f))
-    tfc_d2 = s[6]
-    tec_d2 = s[7]
-    tfc_d1 = s[8]
-    tec_d1 = s[9]
-    _cross_into(tf, td2, tfc_d2)
-    _cross_into(te, td2, tec_d2)
-    _cross_into(tf, td1, tfc_d1)
-    _cross_into(te, td1, tec_d1)
+        s[4, k] = (m1[je, k] + m1[jf, k]) * ichi
+        s[5, k] = (m2[je, k] + m2[jf, k]) * ichi
+    k1 = 0.5 * (_dot_rows(s, 3, m2, je) + _dot_rows(s, 3, m2, jf))
+    k2 = -0.5 * (_dot_rows(s, 3, m1, je) + _dot_rows(s, 3, m1, jf))
+    _cross_rows_into(s, 1, s, 5, s, 6)
+    _cross_rows_into(s, 0, s, 5, s, 7)
+    _cross_rows_into(s, 1, s, 4, s, 8)
+    _cross_rows_into(s, 0, s, 4, s, 9)
     for k in range(3):
-        g1[k] = (-k1 * tt[k] + tfc_d2[k]) * ine
-        g1[3 + k] = (-k1 * tt[k] - tec_d2[k]) * inf
-        g2[k] = (-k2 * tt[k] - tfc_d1[k]) * ine
-        g2[3 + k] = (-k2 * tt[k] + tec_d1[k]) * inf
-    kbm1e = _dot(kb, m1e)
-    kbm1f = _dot(kb, m1f)
-    kbm2e = _dot(kb, m2e)
-    kbm2f = _dot(kb, m2f)
+        g1[k] = (-k1 * s[2, k] + s[6, k]) * ine
+        g1[3 + k] = (-k1 * s[2, k] - s[7, k]) * inf
+        g2[k] = (-k2 * s[2, k] - s[8, k]) * ine
+        g2[3 + k] = (-k2 * s[2, k] + s[9, k]) * inf
+    kbm1e = _dot_rows(s, 3, m1, je)
+    kbm1f = _dot_rows(s, 3, m1, jf)
+    kbm2e = _dot_rows(s, 3, m2, je)
+    kbm2f = _dot_rows(s, 3, m2, jf)
     g1[6] = -0.5 * kbm1e
     g1[7] = -0.5 * kbm1f
     g2[6] = -0.5 * kbm2e
     g2[7] = -0.5 * kbm2f
-    _ref_twist_local_into(te, tf, kb, tt, ine, inf, ichi, gm, Hm, want_hessian)
+    _ref_twist_local_into(s, ine, inf, ichi, gm, Hm, want_hessian)
     if not want_hessian:
         return k1, k2
     ine2 = ine * ine
@@ -221,31 +227,31 @@ def _bend_twist_local_into(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm, s, 
     for a in range(3):
         for b in range(3):
             d = 1.0 if a == b else 0.0
-            ttab = tt[a] * tt[b]
+            ttab = s[2, a] * s[2, b]
             if a == b:
                 s2 = 0.0
                 s1 = 0.0
             else:
                 c = 3 - a - b
                 sg = 1.0 if (b - a + 3) % 3 == 1 else -1.0
-                s2 = -sg * td2[c]
-                s1 = -sg * td1[c]
+                s2 = -sg * s[5, c]
+                s1 = -sg * s[4, c]
             # kappa1
-            H1[a, b] = (2.0 * k1 * ttab - tfc_d2[a] * tt[b] - tt[a] * tfc_d2[b]) * ine2 \
-                - q1e * (d - te[a] * te[b]) + (kb[a] * m2e[b] + m2e[a] * kb[b]) * (0.25 * ine2)
-            H1[3 + a, 3 + b] = (2.0 * k1 * ttab + tec_d2[a] * tt[b] + tt[a] * tec_d2[b]) * inf2 \
-                - q1f * (d - tf[a] * tf[b]) + (kb[a] * m2f[b] + m2f[a] * kb[b]) * (0.25 * inf2)
-            c1 = -q1x * (d + te[a] * tf[b]) \
-                + (2.0 * k1 * ttab - tfc_d2[a] * tt[b] + tt[a] * tec_d2[b] - s2) * inef
+            H1[a, b] = (2.0 * k1 * ttab - s[6, a] * s[2, b] - s[2, a] * s[6, b]) * ine2 \
+                - q1e * (d - s[0, a] * s[0, b]) + (s[3, a] * m2[je, b] + m2[je, a] * s[3, b]) * (0.25 * ine2)
+            H1[3 + a, 3 + b] = (2.0 * k1 * ttab + s[7, a] * s[2, b] + s[2, a] * s[7, b]) * inf2 \
+                - q1f * (d - s[1, a] * s[1, b]) + (s[3, a] * m2[jf, b] + m2[jf, a] * s[3, b]) * (0.25 * inf2)
+            c1 = -q1x * (d + s[0, a] * s[1, b]) \
+                + (2.0 * k1 * ttab - s[6, a] * s[2, b] + s[2, a] * s[7, b] - s2) * inef
             H1[a, 3 + b] = c1
             H1[3 + b, a] = c1
             # kappa2
-            H2[a, b] = (2.0 * k2 * ttab + tfc_d1[a] * tt[b] + tt[a] * tfc_d1[b]) * ine2 \
-                - q2e * (d - te[a] * te[b]) - (kb[a] * m1e[b] + m1e[a] * kb[b]) * (0.25 * ine2)
-            H2[3 + a, 3 + b] = (2.0 * k2 * ttab - tec_d1[a] * tt[b] - tt[a] * tec_d1[b]) * inf2 \
-                - q2f * (d - tf[a] * tf[b]) - (kb[a] * m1f[b] + m1f[a] * kb[b]) * (0.25 * inf2)
-            c2 = -q2x * (d + te[a] * tf[b]) \
-                + (2.0 * k2 * ttab + tfc_d1[a] * tt[b] - tt[a] * tec_d1[b] + s1) * inef
+            H2[a, b] = (2.0 * k2 * ttab + s[8, a] * s[2, b] + s[2, a] * s[8, b]) * ine2 \
+                - q2e * (d - s[0, a] * s[0, b]) - (s[3, a] * m1[je, b] + m1[je, a] * s[3, b]) * (0.25 * ine2)
+            H2[3 + a, 3 + b] = (2.0 * k2 * ttab - s[9, a] * s[2, b] - s[2, a] * s[9, b]) * inf2 \
+                - q2f * (d - s[1, a] * s[1, b]) - (s[3, a] * m1[jf, b] + m1[jf, a] * s[3, b]) * (0.25 * inf2)
+            c2 = -q2x * (d + s[0, a] * s[1, b]) \
+                + (2.0 * k2 * ttab + s[8, a] * s[2, b] - s[2, a] * s[9, b] + s1) * inef
             H2[a, 3 + b] = c2
             H2[3 + b, a] = c2
     for r in range(6, 8):
@@ -258,45 +264,37 @@ def _bend_twist_local_into(e, f, m1e, m2e, m1f, m2f, g1, g2, H1, H2, gm, Hm, s, 
     H1[7, 7] = -0.5 * kbm2f
     H2[6, 6] = 0.5 * kbm1e
     H2[7, 7] = 0.5 * kbm1f
-    c1e = s[10]
-    c1f = s[11]
-    d1e = s[12]
-    d1f = s[13]
-    c2e = s[14]
-    c2f = s[15]
-    d2e = s[16]
-    d2f = s[17]
-    _cross_into(tf, m1e, c1e)
-    _cross_into(tf, m1f, c1f)
-    _cross_into(te, m1e, d1e)
-    _cross_into(te, m1f, d1f)
-    _cross_into(tf, m2e, c2e)
-    _cross_into(tf, m2f, c2f)
-    _cross_into(te, m2e, d2e)
-    _cross_into(te, m2f, d2f)
+    _cross_rows_into(s, 1, m1, je, s, 10)
+    _cross_rows_into(s, 1, m1, jf, s, 11)
+    _cross_rows_into(s, 0, m1, je, s, 12)
+    _cross_rows_into(s, 0, m1, jf, s, 13)
+    _cross_rows_into(s, 1, m2, je, s, 14)
+    _cross_rows_into(s, 1, m2, jf, s, 15)
+    _cross_rows_into(s, 0, m2, je, s, 16)
+    _cross_rows_into(s, 0, m2, jf, s, 17)
     for k in range(3):
-        v = (0.5 * kbm1e * tt[k] - c1e[k] * ichi) * ine
+        v = (0.5 * kbm1e * s[2, k] - s[10, k] * ichi) * ine
         H1[k, 6] = v
         H1[6, k] = v
-        v = (0.5 * kbm1f * tt[k] - c1f[k] * ichi) * ine
+        v = (0.5 * kbm1f * s[2, k] - s[11, k] * ichi) * ine
         H1[k, 7] = v
         H1[7, k] = v
-        v = (0.5 * kbm1e * tt[k] + d1e[k] * ichi) * inf
+        v = (0.5 * kbm1e * s[2, k] + s[12, k] * ichi) * inf
         H1[3 + k, 6] = v
         H1[6, 3 + k] = v
-        v = (0.5 * kbm1f * tt[k] + d1f[k] * ichi) * inf
+        v = (0.5 * kbm1f * s[2, k] + s[13, k] * ichi) * inf
         H1[3 + k, 7] = v
         H1[7, 3 + k] = v
-        v = (0.5 * kbm2e * tt[k] - c2e[k] * ichi) * ine
+        v = (0.5 * kbm2e * s[2, k] - s[14, k] * ichi) * ine
         H2[k, 6] = v
         H2[6, k] = v
-        v = (0.5 * kbm2f * tt[k] - c2f[k] * ichi) * ine
+        v = (0.5 * kbm2f * s[2, k] - s[15, k] * ichi) * ine
         H2[k, 7] = v
         H2[7, k] = v
-        v = (0.5 * kbm2e * tt[k] + d2e[k] * ichi) * inf
+        v = (0.5 * kbm2e * s[2, k] + s[16, k] * ichi) * inf
         H2[3 + k, 6] = v
         H2[6, 3 + k] = v
-        v = (0.5 * kbm2f * tt[k] + d2f[k] * ichi) * inf
+        v = (0.5 * kbm2f * s[2, k] + s[17, k] * ichi) * inf
         H2[3 + k, 7] = v
         H2[7, 3 + k] = v
     return k1, k2
@@ -446,16 +444,17 @@ def _bend_edges_local_into(e, f, m1e, m2e, m1f, m2f, A, gA, HA, gm, Hm, G6, H6, 
         A[r2] = -p1
         gA[r1, col] = -p1
         gA[r2, col] = -p2
-    _ref_twist_local_into(te, tf, kb, tt, ine, inf, ichi, gm, Hm, want_hessian)
+    _ref_twist_local_into(s, ine, inf, ichi, gm, Hm, want_hessian)
 
 
 @njit(cache=True, inline="always")
-def _ref_twist_local_into(te, tf, kb, tt, ine, inf, ichi, gm, Hm, want_hessian):
+def _ref_twist_local_into(s, ine, inf, ichi, gm, Hm, want_hessian):
     """Gradient gm (8,) and (if want_hessian) Hessian Hm (8, 8) of (reference twist + theta_f - theta_e) with respect
-    to y = (e, f, theta_e, theta_f) (tt = (te + tf) / chi; the rest as in :func:`_kbv_into`)."""
+    to y = (e, f, theta_e, theta_f); te, tf, tt = (te + tf) / chi, kb are the rows 0-3 of s (3,) of
+    :func:`_joint_tangents_into`, the rest as in :func:`_kbv_into`."""
     for k in range(3):
-        gm[k] = 0.5 * kb[k] * ine
-        gm[3 + k] = 0.5 * kb[k] * inf
+        gm[k] = 0.5 * s[3, k] * ine
+        gm[3 + k] = 0.5 * s[3, k] * inf
     gm[6] = -1.0
     gm[7] = 1.0
     if not want_hessian:
@@ -473,10 +472,10 @@ def _ref_twist_local_into(te, tf, kb, tt, ine, inf, ichi, gm, Hm, want_hessian):
                 ste = 0.0
             else:
                 c = 3 - a - b
-                ste = -(1.0 if (b - a + 3) % 3 == 1 else -1.0) * te[c]
-            Hm[a, b] = -(kb[a] * (te[b] + tt[b]) + (te[a] + tt[a]) * kb[b]) * (0.25 * ine2)
-            Hm[3 + a, 3 + b] = -(kb[a] * (tf[b] + tt[b]) + (tf[a] + tt[a]) * kb[b]) * (0.25 * inf2)
-            cm = (tci * ste - kb[a] * tt[b]) * (0.5 * inef)
+                ste = -(1.0 if (b - a + 3) % 3 == 1 else -1.0) * s[0, c]
+            Hm[a, b] = -(s[3, a] * (s[0, b] + s[2, b]) + (s[0, a] + s[2, a]) * s[3, b]) * (0.25 * ine2)
+            Hm[3 + a, 3 + b] = -(s[3, a] * (s[1, b] + s[2, b]) + (s[1, a] + s[2, a]) * s[3, b]) * (0.25 * inf2)
+            cm = (tci * ste - s[3, a] * s[2, b]) * (0.5 * inef)
             Hm[a, 3 + b] = cm
             Hm[3 + b, a] = cm
 
@@ -578,11 +577,10 @@ def _holonomy(x, t_base, om, Ps, want_hessian):
         le = np.sqrt(le)
         for k in range(3):
             t[k] /= le
-        t0 = t_base[j]
-        c = t0[0] * t[0] + t0[1] * t[1] + t0[2] * t[2]
-        b[0] = t0[1] * t[2] - t0[2] * t[1]
-        b[1] = t0[2] * t[0] - t0[0] * t[2]
-        b[2] = t0[0] * t[1] - t0[1] * t[0]
+        c = t_base[j, 0] * t[0] + t_base[j, 1] * t[1] + t_base[j, 2] * t[2]
+        b[0] = t_base[j, 1] * t[2] - t_base[j, 2] * t[1]
+        b[1] = t_base[j, 2] * t[0] - t_base[j, 0] * t[2]
+        b[2] = t_base[j, 0] * t[1] - t_base[j, 1] * t[0]
         if b[0] == 0.0 and b[1] == 0.0 and b[2] == 0.0:
             for k in range(3):
                 om[j, k] = 0.0
@@ -596,7 +594,7 @@ def _holonomy(x, t_base, om, Ps, want_hessian):
             om[j, k] = b[k] * ic * il
         if want_hessian:
             for k in range(3):
-                Pu[k] = t0[k] - c * t[k]  # P s
+                Pu[k] = t_base[j, k] - c * t[k]  # P s
             h = -0.5 * ic * ic
             for k in range(3):
                 for m in range(3):
@@ -607,11 +605,12 @@ def _holonomy(x, t_base, om, Ps, want_hessian):
 
 
 @njit(cache=True, inline="always")
-def _gauge(g8, H8, om_e, om_f, Ps_e, Ps_f, want_hessian):
+def _gauge(g8, H8, om, Ps, je, jf, want_hessian):
     """Transform one joint's gradient g8 (8,) and Hessian H8 (8, 8) in its local variables y = (e, f, theta_e,
     theta_f) (in place) from the frame transported from the present tangents to the frame transported from the
     base tangents: the joint's energy is F(e, f, theta_e + s psi_e(e), theta_f + s psi_f(f)) (s = HOLONOMY_SIGN;
-    om_e, Ps_e (3,), (3, 3) the gradient and Hessian of psi_e in e, the same of f), so with the Jacobian
+    om_e = om[je], Ps_e = Ps[je] (3,), (3, 3) the gradient and Hessian of psi_e in e, om_f = om[jf], Ps_f = Ps[jf]
+    those of psi_f in f; rows indexed, not taken as views), so with the Jacobian
     J = I + s (u_6 [om_e, 0, 0, 0]^T + u_7 [0, om_f, 0, 0]^T)
         gradient J^T g,  Hessian J^T H J + s (g_theta_e Ps_e + g_theta_f Ps_f)  (in the e-e and f-f blocks).
     The map to the joint's 11 DOFs (:func:`_map_joint_sparse`) is linear, so transforming before it is exact."""
@@ -624,22 +623,22 @@ def _gauge(g8, H8, om_e, om_f, Ps_e, Ps_f, want_hessian):
             h6 = s * H8[r, 6]
             h7 = s * H8[r, 7]
             for k in range(3):
-                H8[r, k] += h6 * om_e[k]
-                H8[r, 3 + k] += h7 * om_f[k]
+                H8[r, k] += h6 * om[je, k]
+                H8[r, 3 + k] += h7 * om[jf, k]
         # J^T (H J): rows 0-2 get s om_e (HJ)[6, :], rows 3-5 get s om_f (HJ)[7, :]
         for c in range(8):
             a6 = s * H8[6, c]
             a7 = s * H8[7, c]
             for k in range(3):
-                H8[k, c] += om_e[k] * a6
-                H8[3 + k, c] += om_f[k] * a7
+                H8[k, c] += om[je, k] * a6
+                H8[3 + k, c] += om[jf, k] * a7
         for k in range(3):
             for m in range(3):
-                H8[k, m] += s * ge * Ps_e[k, m]
-                H8[3 + k, 3 + m] += s * gf * Ps_f[k, m]
+                H8[k, m] += s * ge * Ps[je, k, m]
+                H8[3 + k, 3 + m] += s * gf * Ps[jf, k, m]
     for k in range(3):
-        g8[k] += s * ge * om_e[k]
-        g8[3 + k] += s * gf * om_f[k]
+        g8[k] += s * ge * om[je, k]
+        g8[3 + k] += s * gf * om[jf, k]
 
 
 @njit(cache=True)
@@ -748,11 +747,10 @@ def assemble(x, theta, d1, d2, ref_twist, t_base, l_rest, l_vor, kappa1_rest, ka
             # the joint's three nodes held: only its two angles' entries, those of the full kernels below (the
             # frames' holonomy does not touch them); d m1 / d theta = m2, d m2 / d theta = -m1
             _joint_tangents_into(e, f, s)
-            kb = s[3]
-            kbm1e = _dot(kb, m1[i - 1])
-            kbm1f = _dot(kb, m1[i])
-            kbm2e = _dot(kb, m2[i - 1])
-            kbm2f = _dot(kb, m2[i])
+            kbm1e = _dot_rows(s, 3, m1, i - 1)
+            kbm1f = _dot_rows(s, 3, m1, i)
+            kbm2e = _dot_rows(s, 3, m2, i - 1)
+            kbm2f = _dot_rows(s, 3, m2, i)
             if per_edge:
                 # A = (kb.m2e, -kb.m1e, kb.m2f, -kb.m1f): d/d theta_e (-kb.m1e, -kb.m2e, 0, 0), second derivative
                 # (-kb.m2e, kb.m1e, 0, 0); theta_f alike on the last two
@@ -815,7 +813,7 @@ def assemble(x, theta, d1, d2, ref_twist, t_base, l_rest, l_vor, kappa1_rest, ka
                         H8[a, b] = v
                         H8[b, a] = v
         else:
-            k1, k2 = _bend_twist_local_into(e, f, m1[i - 1], m2[i - 1], m1[i], m2[i], g1, g2, H1, H2, gm, Hm, s,
+            k1, k2 = _bend_twist_local_into(e, f, m1, m2, i - 1, i, g1, g2, H1, H2, gm, Hm, s,
                                             want_hessian)
             cb = EI / l_vor[i]
             dk1 = k1 - kappa1_rest[i]
@@ -832,7 +830,7 @@ def assemble(x, theta, d1, d2, ref_twist, t_base, l_rest, l_vor, kappa1_rest, ka
                         H8[b, a] = v
         if gauge and (om[i - 1, 0] != 0.0 or om[i - 1, 1] != 0.0 or om[i - 1, 2] != 0.0 or om[i, 0] != 0.0
                       or om[i, 1] != 0.0 or om[i, 2] != 0.0):
-            _gauge(g8, H8, om[i - 1], om[i], Ps[i - 1], Ps[i], want_hessian)
+            _gauge(g8, H8, om, Ps, i - 1, i, want_hessian)
         _map_joint_sparse(g8, H8, g11, H11, tmp, want_hessian)
         for a in range(11):
             grad[4 * i - 4 + a] += g11[a]
