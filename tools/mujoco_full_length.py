@@ -519,6 +519,21 @@ def cmd_report(a) -> int:
                                     [[r["t_s"], r["cpu_per_sim_s"], r["model_nodes"], r["lying"], r["suspended"],
                                       r["ncon"], r["nefc"], r["solver_iter"], r["rebuilds"], r["removed"],
                                       r["removed_slipping"]] for r in c["intervals"]])]
+    tw = RUNS / "twist.json"
+    if tw.exists():
+        c = json.loads(tw.read_text())
+        text += ["", f"## belt-static-curved: heel twist against the coiling (`twist`, commit {c['commit']})", "",
+                 "Coiling rate dphi/dt: the contact point's angle about its mean position after 10 s, slopes over 4 s "
+                 "windows; inversions: where it changes sign; twist per coiled angle: median of d(twist)/dphi over "
+                 "the windows (the DER's series holds the heel's twist rate times L_gb, so its value is that over "
+                 "the heel's length in L_gb); same sign: the fraction of windows where the twist rate has the sign "
+                 "of -dphi/dt.", "",
+                 markdown_table(["row", "backend", "first sense", "inversions [s]", "twist per coiled angle",
+                                 "unit", "same sign", "extreme twist", "at [s]", "heel twist at the end [rad]"],
+                                [[r["row"], r["backend"], r["first_sense"],
+                                  ", ".join(f"{x:g}" for x in r["inversions_s"]) or "-", r["twist_per_coil_angle"],
+                                  r["twist_unit"], r["same_sign_fraction"], r["twist_extreme"], r["t_extreme_s"],
+                                  r["heel_twist_final"]] for r in c["rows"]])]
     out = Path(a.out)
     notes = out.read_text().split(NOTES_MARK, 1)[1] if out.exists() and NOTES_MARK in out.read_text() else "\n"
     write_text(out, "\n".join(text) + "\n\n" + NOTES_MARK + notes)
