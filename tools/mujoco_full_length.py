@@ -2,9 +2,12 @@
 belt-static-curved, two resolutions.
 
     python tools/mujoco_full_length.py run --point meander --backend mujoco-cable --dl 0.01 [--duration 60]
-    python tools/mujoco_full_length.py cost --dl 0.01 [--marks 40 60 120]      # the cable's meander row and its cost
+        [--set KEY=VALUE --variant NAME]
+    python tools/mujoco_full_length.py cost [--point meander] --dl 0.01 [--marks 40 60 120] [--every 5]
+        [--set KEY=VALUE] [--steps N] [--variant NAME] [--cpu-limit S]   # the cable's rows at each mark, its cost
     python tools/mujoco_full_length.py damping --point meander --dl 0.01 --steps 10 3 1
     python tools/mujoco_full_length.py decay --dl 0.01 [--steps 10 3 1 0.5]
+    python tools/mujoco_full_length.py twist                                   # static-curved: twist vs coiling
     python tools/mujoco_full_length.py report [--out docs/results/mujoco_full_length.md]
 
 ``run`` runs one row as ``PYTHON -m coilbench run PRESET --backend B --set numerics.dl=DL --set mujoco.dl=DL
@@ -14,8 +17,9 @@ environment's (:func:`coilbench.benchmarking.cable_python`, ``COILBENCH_CABLE_VE
 (``resource.getrusage(RUSAGE_CHILDREN)``), its wall time, the commit and the command. Runs are made one at a
 time; the wall time of a run depends on the machine's load, the CPU time much less.
 
-``cost`` (the cable environment's Python) runs the cable's belt-meander row at dl to the last mark and records
-its cost per simulated second at each mark (:func:`cmd_cost`), into ``runs/mujoco_full_length/cost-dlDLmm.json``. ``damping`` runs belt scenes at other joint dampings, ``decay``
+``cost`` (the cable environment's Python) runs one cable belt run at dl to the last mark, writes the run so far
+as a row at each mark and records its cost per simulated second and what the step's cost follows
+(:func:`cmd_cost`), into ``runs/mujoco_full_length/cost-POINT-dlDLmm[-VARIANT].json``. ``damping`` runs belt scenes at other joint dampings, ``decay``
 measures the damping ratio of a cantilever's free oscillation (cable at several dampings, the DER).
 
 ``report`` reads every run folder and writes the table: pattern, A, lambda, R_C (coil radius), contact distance
@@ -55,15 +59,9 @@ def run_dir(point: str, dl: float, backend: str, variant: str = "") -> Path:
 
 
 def _sets(pairs) -> dict:
-    """--set KEY=VALUE pairs as scene overrides (VALUE read as JSON when it parses, else as text)."""
-    out = {}
-    for kv in pairs or []:
-        k, _, v = kv.partition("=")
-        try:
-            out[k] = json.loads(v)
-        except json.JSONDecodeError:
-            out[k] = v
-    return out
+    """--set KEY=VALUE pairs as scene overrides (:func:`coilbench.scene.parse_set`, as the CLI's)."""
+    from coilbench.scene import parse_set
+    return parse_set(pairs)
 
 
 def _python(backend: str) -> Path:
