@@ -884,7 +884,7 @@ def summary_section(stores: dict) -> list[str]:
     r4w = onset_summary(_eps_window(_branch(_ok_rows(stores["4F-ramp"]), "down"), 0.05, 0.3))
     for q in ("D1", "beta"):
         rows.append(["4F", q, f"{PAPER[q][0]:g} ± {PAPER[q][1]:g}", _pm(pre4.get(q)), "-",
-                     _pm(r4.get(q)) + " (eps <= 0.3: " + _pm(r4w.get(q)) + ")", _closer(PAPER[q][0], pre4.get(q), r4w.get(q))])
+                     _pm(r4.get(q)) + " (eps <= 0.3: " + _pm(r4w.get(q)) + ")", _closer(PAPER[q][0], pre4.get(q), r4.get(q))])
     _, static = fig2c_table(stores["2C"])
     for k, rws in ((0.0, [r for r in _ok_rows(stores["3A"]) if r["sweep"] == "phase-v-vb-2cm"]),
                    (0.69, _ok_rows(stores["2C-ramp"]))):
@@ -897,7 +897,7 @@ def summary_section(stores: dict) -> list[str]:
                      "-" if got is None or pre is None else _closer(eq3, (pre, 0.0), (got, 0.0))])
     return ["Recomputed from the stores by `report` (details in the sections below). 'Closer to the paper' compares "
             "the presets' start (seed 0) with the ramp: for Fig. 5 the ramp without the chains of twisted turns, for "
-            "Fig. 4F the ramp on the presets' eps window (eps <= 0.3).\n",
+            "Fig. 4F the ramp over its whole meandering range (eps 0.05-0.5, the paper's 0 < eps < 0.5).\n",
             markdown_table(["figure", "quantity", "paper", "presets' start (seed 0)", "presets' start, seed spread",
                             "ramp from straight", "closer to the paper"], rows), ""]
 
