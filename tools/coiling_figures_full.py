@@ -56,7 +56,8 @@ STORES = {"2C": ROOT / "runs" / "coiling-figures-full.sqlite", "5": ROOT / "runs
           "4F": ROOT / "runs" / "onset-h-wide.sqlite",     # the store docs/results/onset_h_wide_cont.toml names
           "3A": ROOT / "runs" / "coiling-full-3a.sqlite",
           "5-seeds": ROOT / "runs" / "f6-fig5-seeds.sqlite", "5-ramp": ROOT / "runs" / "coiling-ramp-5.sqlite",
-          "4F-ramp": ROOT / "runs" / "coiling-ramp-4f.sqlite", "2C-ramp": ROOT / "runs" / "coiling-ramp-2c.sqlite"}
+          "4F-ramp": ROOT / "runs" / "coiling-ramp-4f.sqlite", "2C-ramp": ROOT / "runs" / "coiling-ramp-2c.sqlite",
+          "4F-ramp-fine": ROOT / "runs" / "coiling-ramp-4f-fine.sqlite"}
 CONT_SPEC = ROOT / "docs" / "results" / "onset_h_wide_cont.toml"
 FIG_DIR = ROOT / "docs" / "figures"
 DEFAULT_OUT = ROOT / "docs" / "results" / "coiling_figures_full.md"
@@ -75,8 +76,8 @@ FIGS = {
     "5-ramp": ([f"curvature-ramp-k{k:g}" for k in RAMP_KAPPAS], "curvature"),
     "4F-ramp": ([f"meander-ramp-h{h:g}" for h in RAMP_H_BARS], "onset-lgb-h"),
     "2C-ramp": (["coiling-full-ramp-2c"], "coil-radius"),
+    "4F-ramp-fine": (["meander-ramp-fine-h21"], "onset-lgb-h"),
 }
-RAMP_FIGS = ("5-ramp", "4F-ramp", "2C-ramp")   # drawn from the down branch of their chains: the ramp from straight
 PAPER_FIG3B = [("I", 0.13, "meandering"), ("II", 0.33, "stretched coiling"), ("III", 0.50, "alternating loops"),
                ("IV", 0.70, "translated coiling")]
 
@@ -774,12 +775,25 @@ def fig4f_ramp_section(stores: dict, sfx: str) -> list[str]:
          markdown_table(["quantity", "paper", "presets' start", "ramp from straight (eps 0.05-0.5)",
                          "ramp, eps 0.05-0.3", "closer to the paper"], tab), ""]
     L += [f"- {n}" for n in res["notes"]]
+    tw = _twisted_turns(_ok_rows(stores["4F-ramp"]))
+    L.append("- chains whose turning run at eps 0 holds more than pi of heel twist: "
+             + (", ".join(f"{sw} ({v:+.1f} rad)" for sw, v in sorted(tw.items())) if tw else "none"))
     st, ranges = fig5_states(down, axis="H_bar")
     if st:
         L.append("\nState of each run of the down branch (A, λ in L_gb; cells as in the Fig. 5 table):\n")
         L.append(markdown_table(["H_bar"] + [f"eps {e:g}" for e in st[0][1]], [[k] + v for k, _, v in st]))
         L += ["", *(f"- {t}" for t in ranges), "", _onsets(st, "H_bar")]
     L += _full_range_check(down)
+    fine = _branch(_ok_rows(stores["4F-ramp-fine"]), "down")
+    st, _ = fig5_states(fine, axis="H_bar")
+    if st:
+        L.append("\nThe check at finer steps (coilbench/sweeps/meander-ramp-fine-h21.toml: eps raised by 0.025 every "
+                 "100 L_gb from straight, to 0.2; not in the fit above), its down branch:\n")
+        L.append(markdown_table(["H_bar"] + [f"eps {e:g}" for e in st[0][1]], [[k] + v for k, _, v in st]))
+        L += ["", _onsets(st, "H_bar")]
+        tw = _twisted_turns(_ok_rows(stores["4F-ramp-fine"]))
+        if tw:
+            L.append(f"(its turning run holds {', '.join(f'{v:+.1f}' for v in tw.values())} rad of heel twist)")
     if res["png"]:
         L.append(f"\n![4F ramp](../figures/{res['png'].name})\n")
     return L
@@ -850,7 +864,9 @@ def fig2c_ramp_section(stores: dict, sfx: str) -> list[str]:
     L = ["The static coil (eps 1) that the slow ramp from straight reaches (the last run of a full hysteresis chain, "
          "eps raised by 0.05 every 100 L_gb from the straight state) beside the same chain's first run (the presets' "
          "start at eps 1, 100 L_gb) and the Fig. 2C section's presets'-start run (120 s); R_C as there (median of "
-         "the turns' circles past H_bar + 20 L_gb, quartiles):\n",
+         "the turns' circles past H_bar + 20 L_gb, quartiles). The figure shows each coil's steady part from above, "
+         "with a circle of radius R_C about the trace's mean for scale (a curved rod's coil wanders and reverses, so "
+         "its turns are not concentric):\n",
          markdown_table(["kappa_n_bar", "chain", "run", "pattern", "turns", "R_C (median of turns)", "q25", "q75",
                          "coil_radius_bar", "Fig. 2C section: R_C", "Eq. 3"], tab)]
     if pairs:
@@ -930,7 +946,7 @@ def _plot_coils(pairs, png: Path) -> None:
                         label=f"R̄C = {rc:.2f} ({len(radii)} turns)")
                 ax.legend(fontsize=7, loc="upper right")
             ax.set_aspect("equal", adjustable="datalim")
-            ax.set_title(f"κ̄n = {k:g}, ε = 1, {lab}: {r['metrics'].get('pattern')}", fontsize=8)
+            ax.set_title(f"κ̄n = {k:g}, ε = 1, {lab}:\n{r['metrics'].get('pattern')}", fontsize=8)
             ax.set_xlabel("x / L_gb (belt frame, about the trace's mean)")
             ax.set_ylabel("y / L_gb")
     fig.tight_layout()
