@@ -23,7 +23,8 @@ the next ``REBUILD_EDGES`` edges plus a margin. The state of every kept vertex a
 velocities, twist angles, the time-parallel reference frames and reference twists in ``d.plastic``, the solver's
 warm start, the nozzle's twist targets), so a rebuild that removes nothing continues the run unchanged. The new
 first vertex is a free end lying on the belt, held by its friction as before. Removed vertices stay in the
-trace and the outputs: carried exactly at vb from where they were when they left, with their twist angles fixed.
+trace and the outputs: carried exactly by the belt (X(t) below) from where they were when they left, with their
+twist angles fixed.
 With ``'keep'`` the model holds the whole rod for the whole run.
 
 Belt: the plane's ``surfacevel`` = (vb, 0, 0) with condim 6 and rolling/torsional friction mu * r0 (a
