@@ -168,6 +168,8 @@ RAMP_SCAN = [("H_bar 15", 15.0, SCAN_V, 0.5), ("H_bar 33", 33.0, SCAN_V, 0.5)]
 RAMP_FIG3B = [("I", 0.5, 0.023, 1 - 0.020 / 0.023), ("II", 0.5, 0.045, 1 - 0.030 / 0.045),
               ("III-IV", 0.5, 0.020, 1 - 0.006 / 0.020)]
 RAMP_BACKENDS = {"der": (0, 1, 2), "mujoco": (0,)}  # seeds of the scan (the Fig. 3B ramps: seed 0)
+# the DER at point II with a 4x smaller time step (MuJoCo's A and lambda there are 5-7 % above the DER's at dt 10 ms)
+RAMP_DER_DT = [("II", 0.0025)]
 
 
 def ramp_point(h: float, v: float, eps_end: float, seed: int, *, h_bar: bool) -> dict:
@@ -199,6 +201,10 @@ def write_ramp_specs() -> list[Path]:
                  + [(name, h, v, e, seed, True) for seed in seeds[1:] for name, h, v, e in RAMP_SCAN])
         for name, h, v, e, seed, hb in order:
             text.append(f"# {name}, ramp to eps {e:.2f}, seed {seed}\n" + _point(ramp_point(h, v, e, seed, h_bar=hb)) + "\n")
+        for name, dt in RAMP_DER_DT if backend == "der" else ():
+            _, h, v, e = next(f for f in RAMP_FIG3B if f[0] == name)
+            text.append(f"# {name}, ramp to eps {e:.2f}, seed 0, dt {dt:g} s\n"
+                        + _point({**ramp_point(h, v, e, 0, h_bar=False), "numerics.dt": dt}) + "\n")
         path = SWEEPS / f"selection-ramp-{backend}.toml"
         tmp = path.with_suffix(".tmp")
         tmp.write_text("".join(text).rstrip() + "\n")
@@ -241,6 +247,8 @@ def ramp_collect(stores: list[Path]) -> list[dict]:
         h, v, lgb = d["H_bar"], p["deploy.speed"], d["Lgb_m"]
         name = next((nm for nm, hh, vv, _ in RAMP_SCAN if math.isclose(h, hh, rel_tol=1e-3) and vv == v),
                     next((nm for nm, hh, vv, _ in RAMP_FIG3B if math.isclose(p["deploy.height"], hh) and vv == v), "other"))
+        if p["numerics.dt"] != 0.01:
+            name += f" dt {1e3 * p['numerics.dt']:g} ms"
         for w in ramp_windows(read_trace(r["out_dir"]), p, m, lgb):
             w.update({"backend": r["sweep"].rsplit("-", 1)[1], "run": name, "seed": p["run.seed"], "H_bar": h,
                       "A_eq4": float(amplitude_eq4(w["eps"], h)) if w["eps"] > 0 else None,
@@ -275,7 +283,8 @@ def ramp_tables(ws: list[dict]) -> str:
              "error against Eqs. 4 and 6; 'agree': MuJoCo's label and state are the DER's (where both meander, MuJoCo's A "
              "and lambda relative to the DER's).\n"]
     runs = list(dict.fromkeys((w["run"], w["seed"]) for w in ws))
-    runs.sort(key=lambda k: ([n for n, *_ in RAMP_SCAN + RAMP_FIG3B].index(k[0]) if k[0] != "other" else 99, k[1]))
+    names = [n for n, *_ in RAMP_SCAN + RAMP_FIG3B]
+    runs.sort(key=lambda k: (names.index(k[0].split(" dt")[0]) if k[0].split(" dt")[0] in names else 99, k[0], k[1]))
     for run, seed in runs:
         sub = [w for w in ws if (w["run"], w["seed"]) == (run, seed)]
         h = sub[0]["H_bar"]
@@ -302,21 +311,23 @@ def ramp_figure(ws: list[dict], path: Path) -> Path:
     names = [n for n, *_ in RAMP_SCAN + RAMP_FIG3B]
     runs = [n for n in names if any(w["run"] == n and w["seed"] == 0 for w in ws)]
     fig, axes = plt.subplots(2, len(runs), figsize=(4.2 * len(runs), 6.5), squeeze=False)
-    mark = {"der": ("o", "C0"), "mujoco": ("s", "C3")}
     for j, run in enumerate(runs):
-        sub = [w for w in ws if w["run"] == run and w["seed"] == 0 and w["eps"] > 0]
+        sub = [w for w in ws if w["run"].split(" dt")[0] == run and w["seed"] == 0 and w["eps"] > 0]
         h = sub[0]["H_bar"]
         e = np.linspace(0.02, max(w["eps"] for w in sub) + 0.02, 100)
         axes[0, j].plot(e, amplitude_eq4(e, h), "k-", lw=1, label="Eq. 4")
         axes[1, j].plot(e, wavelength_eq6(e, h), "k-", lw=1, label="Eq. 6")
-        for b, (mk, c) in mark.items():
-            for w in (w for w in sub if w["backend"] == b and w["A"] is not None):
+        # (backend, run name, marker, colour, legend): the DER and MuJoCo runs, and a DER rerun at another dt
+        mark = [("der", run, "o", "C0", "DER"), ("mujoco", run, "s", "C3", "MuJoCo 4")] + [
+            ("der", n, "^", "C2", "DER " + n.split(" ", 1)[1]) for n in dict.fromkeys(w["run"] for w in sub) if n != run]
+        for b, name, mk, c, label in mark:
+            for w in (w for w in sub if w["backend"] == b and w["run"] == name and w["A"] is not None):
                 filled = w["pattern"] == "meandering"
                 kw = dict(marker=mk, color=c, ls="none", mfc=c if filled else "none", ms=6)
                 axes[0, j].plot(w["eps"], w["A"], **kw)
                 if w["lambda"] is not None:
                     axes[1, j].plot(w["eps"], w["lambda"], **kw)
-            axes[0, j].plot([], [], marker=mk, color=c, ls="none", label="DER" if b == "der" else "MuJoCo 4")
+            axes[0, j].plot([], [], marker=mk, color=c, ls="none", label=label)
         _a_lambda_axes(axes[:, j], f"{run} (H_bar {h:.1f})", "eps (window)", 16)
     fig.suptitle("Slow ramp from the straight state (eps +0.05 every 100 L_gb), one run per panel, seed 0: sinusoid "
                  "fit per window; filled = labelled meandering, open = other labels", fontsize=9)
