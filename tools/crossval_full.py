@@ -70,6 +70,12 @@ MEANDER_DL = 0.01                      # [m]
 MEANDER_SEEDS_DER = (0, 1, 2)
 MEANDER_SEEDS_MUJOCO = (0,)
 MEANDER_SEEDS_MUJOCO_MORE = (1, 2)     # crossval-meander-seeds-mujoco: so that both models have three seeds
+# the cable plugin (backend mujoco-cable, MuJoCo 3.17 in .venv-cable; ~3.6 CPU s per simulated s with CG at dl
+# 10 mm): seed 0 at the coarse level only, the meander first
+STORE_CABLE = ROOT / "runs" / "crossval-cable.sqlite"
+CABLE_DL = PRESET_LEVELS[0]
+CABLE_SEED = 0
+CABLE_ORDER = ("I meander", "static curved", "static", "III alternating", "IV translated", "II stretched")
 MIN_DEPOSIT = 105.0                    # L_gb
 STARTUP_EXTRA = 20.0                   # L_gb cut besides H_bar
 STEADY_MIN = 70.0                      # L_gb analysed at least
@@ -160,11 +166,28 @@ def write_specs() -> list[Path]:
             f"crossval-meander-{backend}", backend,
             f"meandering range, H_bar 15 and 33, eps 0.05-0.5, v = 2 cm/s, {backend}", common,
             meander_points(backend))))
+    out.append(write_cable_spec())
     out.append(write_text(SWEEPS / "crossval-meander-seeds-mujoco.toml", _spec_text(
         "crossval-meander-seeds-mujoco", "mujoco", "meandering range, H_bar 15 and 33, eps 0.05-0.5, v = 2 cm/s, "
         f"seeds {', '.join(map(str, MEANDER_SEEDS_MUJOCO_MORE))}, mujoco", common,
         meander_points("mujoco", MEANDER_SEEDS_MUJOCO_MORE))))
     return out
+
+
+def cable_points() -> list[tuple[str, dict]]:
+    """The cable plugin's points: MuJoCo 4's seed-0 coarse points (same durations and start-up cut), in
+    CABLE_ORDER (the most telling first: a partial campaign holds them)."""
+    pts = {name: p for name, p in preset_points("mujoco")
+           if p["numerics.dl"] == CABLE_DL and p["run.seed"] == CABLE_SEED}
+    return [(name, pts[name]) for name in CABLE_ORDER]
+
+
+def write_cable_spec() -> Path:
+    from coilbench.paths import write_text
+    return write_text(SWEEPS / "crossval-presets-cable.toml", _spec_text(
+        "crossval-presets-cable", "mujoco-cable",
+        f"the six belt presets at H = 50 cm, seed {CABLE_SEED} at dl {1e3 * CABLE_DL:g} mm, mujoco-cable "
+        "(MuJoCo 3.17's cable plugin, .venv-cable)", {"mujoco.dl": 0.0, "numerics.dt": 0.01}, cable_points()))
 
 
 def run(only: str | None, names: list[str] | None = None) -> None:
