@@ -1,17 +1,20 @@
-"""Cross-validation of the DER against MuJoCo 4 past the start-up: every belt preset, and the meandering range.
+"""Cross-validation of the DER against MuJoCo 4 (and MuJoCo 3.17's cable plugin) past the start-up: every belt
+preset, and the meandering range.
 
     python tools/crossval_full.py spec        # (re)write coilbench/sweeps/crossval-*.toml from the constants below
-    python tools/crossval_full.py run [--only der|mujoco]   # run (or resume) the sweeps, one process each
+    python tools/crossval_full.py run [--only der|mujoco|cable]   # run (or resume) the sweeps, one process each
     python tools/crossval_full.py report [--out docs/results/crossval_full.md]
 
-The sweeps (resumable: a re-run skips finished points; stores STORE_DER, STORE_DER_MEANDER, STORE_MUJOCO, run
-folders beside them):
+The sweeps (resumable: a re-run skips finished points; stores STORE_DER, STORE_DER_MEANDER, STORE_MUJOCO,
+STORE_CABLE, run folders beside them):
 
 * crossval-presets-der / -mujoco (/ -mujoco-fine): the six belt presets (Fig. 3B I-IV, static coiling of a
   straight and of a curved rod), each at the presets' H = 50 cm, with PRESET_SEEDS seeds at the coarse level of
   PRESET_LEVELS, seed 0 at the finer one (the DER: all seeds), the DER also at its finer level DER_FINE_DL
   (seed 0). MuJoCo runs seed 0 at the coarse level (crossval-presets-mujoco), then the meandering range, then
   the other seeds (crossval-presets-seeds-mujoco) and its finer level (MUJOCO_FINE_SEEDS, crossval-presets-fine-mujoco).
+* crossval-presets-cable: MuJoCo 3.17's cable plugin (backend mujoco-cable, run by .venv-cable's coilbench;
+  store STORE_CABLE) at MuJoCo's seed-0 coarse preset points, in CABLE_ORDER (the meander first).
 * crossval-meander-der / -mujoco: the meandering range, H_bar in MEANDER_H and eps in MEANDER_EPS at v = 2 cm/s,
   dl = 10 mm; the DER with MEANDER_SEEDS_DER seeds, MuJoCo with MEANDER_SEEDS_MUJOCO.
 
@@ -22,8 +25,8 @@ relaxation after it) are left out, and every pattern metric is computed over the
 (coilbench.analysis.trace_analysis with steady_from = cut / trace length). A run is 'steady' when the two halves of
 that window carry the same pattern label (and, for a meander, coilbench.analysis.meander_regularity holds).
 
-Each MuJoCo run is compared with the DER run of the same point, seed and dl by coilbench.compare.compare on these
-steady metrics (tolerances: coilbench.compare TOL_*), and the report gives a verdict per point and metric with a
+Each MuJoCo 4 and cable run is compared with the DER run of the same point, seed and dl by
+coilbench.compare.compare on these steady metrics (tolerances: coilbench.compare TOL_*), and the report gives a verdict per point and metric with a
 reason for every disagreement, derived from the runs (see reasons()). It writes the markdown file and a PNG of the
 state maps DER vs MuJoCo over (eps, H_bar) beside it.
 """
@@ -76,6 +79,7 @@ STORE_CABLE = ROOT / "runs" / "crossval-cable.sqlite"
 CABLE_DL = PRESET_LEVELS[0]
 CABLE_SEED = 0
 CABLE_ORDER = ("I meander", "static curved", "static", "III alternating", "IV translated", "II stretched")
+STORES = (STORE_DER, STORE_DER_MEANDER, STORE_MUJOCO, STORE_MUJOCO_AVERAGED, STORE_CABLE)   # read by the report
 MIN_DEPOSIT = 105.0                    # L_gb
 STARTUP_EXTRA = 20.0                   # L_gb cut besides H_bar
 STEADY_MIN = 70.0                      # L_gb analysed at least
@@ -208,6 +212,11 @@ def run(only: str | None, names: list[str] | None = None) -> None:
             cmd = ["nice", "-n", "5", str(exe), "sweep", str(spec), "--workers", "0", "--store", str(store), "-q"]
             print(" ".join(cmd), flush=True)
             subprocess.run(cmd, check=False)
+    if (only in (None, "cable") and not names) or "crossval-presets-cable" in (names or ()):
+        cmd = ["nice", "-n", "5", str(ROOT / ".venv-cable" / "bin" / "coilbench"), "sweep",
+               str(SWEEPS / "crossval-presets-cable.toml"), "--workers", "0", "--store", str(STORE_CABLE), "-q"]
+        print(" ".join(cmd), flush=True)
+        subprocess.run(cmd, check=False)
 
 
 # ------------------------------------------------------------------------------------------------ analysis
@@ -278,7 +287,7 @@ def collect() -> list[dict]:
     from coilbench.scene import load_scene
     from coilbench.sweep.store import ResultStore
     recs = []
-    for store_path in (STORE_DER, STORE_DER_MEANDER, STORE_MUJOCO, STORE_MUJOCO_AVERAGED):
+    for store_path in STORES:
         if not store_path.exists():
             continue
         store = ResultStore(store_path, create=False)
@@ -412,10 +421,20 @@ def reasons(pair: dict, item: dict, recs: list[dict], pairs: list[dict] = ()) ->
             why.append(f"resolution: {'heel RMS' if name == 'heel_rms' else 'twist difference'} " + ", ".join(
                 f"{_f(vals[k], 2)} at {1e3 * k:g} mm" for k in sorted(vals, reverse=True)))
     if not why:
-        why.append("same state, steady windows, resolution-independent within tolerance: a model difference "
-                   "(MuJoCo's Coulomb belt friction mu 0.5 and removed deposited rod vs the DER's frictionless "
-                   "sliding and stick threshold)")
+        why.append("same state, steady windows, resolution-independent within tolerance: " + model_difference(o))
     return "; ".join(why)
+
+
+def model_difference(rec: dict) -> str:
+    """What the model of ``rec``'s backend has that the DER has not, for a disagreement no run explains."""
+    if rec["backend"] == "mujoco-cable":
+        zeta = rec["run"].metrics.get("heel_damping_ratio")
+        return ("a model difference (the cable: a chain of rigid capsules with the plugin's bending and twist "
+                "moments and Rayleigh joint damping, heel pendulum damping ratio "
+                f"{_f(zeta, 2)} (coilbench.mujoco.cable), Coulomb belt friction mu 0.5 and removed deposited rod, "
+                "vs the DER's implicit-Euler dissipation, frictionless sliding and stick threshold)")
+    return ("a model difference (MuJoCo's Coulomb belt friction mu 0.5 and removed deposited rod vs the DER's "
+            "frictionless sliding and stick threshold)")
 
 
 # ------------------------------------------------------------------------------------------------ report
@@ -438,10 +457,51 @@ def _expected() -> dict:
         for label, p in meander_points(backend) + (meander_points(backend, MEANDER_SEEDS_MUJOCO_MORE)
                                                    if backend == "mujoco" else []):
             exp[("meander", label, backend, MEANDER_DL, p["run.seed"])] = True
+    for label, p in cable_points():
+        exp[("presets", label, "mujoco-cable", p["numerics.dl"], p["run.seed"])] = True
     return exp
 
 
-BACKEND_NAMES = {"der": "DER", "mujoco": "MuJoCo 4, contact fix", "mujoco-averaged": "MuJoCo 4, averaged contact"}
+BACKEND_NAMES = {"der": "DER", "mujoco": "MuJoCo 4, contact fix", "mujoco-averaged": "MuJoCo 4, averaged contact",
+                 "mujoco-cable": "MuJoCo 3.17 cable plugin"}
+CABLE_METRICS = ("pattern", "amplitude_bar", "wavelength_bar", "coil_radius_bar", "contact_mean", "heel_twist")
+
+
+def cable_rows(recs: list[dict], pairs: list[dict]) -> tuple[list[str], list[list]]:
+    """The cable plugin beside the DER and MuJoCo 4 at every cable point (CABLE_SEED, CABLE_DL), in CABLE_ORDER:
+    one row per backend that has a finished run there (a point without a cable run says so), then the verdict of
+    the cable against the DER (coilbench.compare.compare, pair_comparisons) with the reason of every failure."""
+    hdr = ["point", "backend", "state (window)", "steady", "A", "lambda", "R_coil", "contact mean [L_gb]",
+           "heel twist [rad]", "cost [wall s/s]", "vs DER: failed metrics (reason)"]
+    rows = []
+    for label in CABLE_ORDER:
+        at = {r["backend"]: r for r in recs if r["kind"] == "presets" and r["label"] == label
+              and r["dl"] == CABLE_DL and r["seed"] == CABLE_SEED}
+        for be in ("der", "mujoco", "mujoco-cable"):
+            r = at.get(be)
+            if r is None or "run" not in r:
+                if be == "mujoco-cable":
+                    state = "no cable row: " + ("not run" if r is None else r["status"] if not r["message"] else
+                                                f"{r['status']} ({r['message']})")
+                    rows.append([label, BACKEND_NAMES[be], state] + [""] * (len(hdr) - 3))
+                continue
+            m = r["run"].metrics
+            lgb = r["scene"].derived()["Lgb_m"]
+            cm = r.get("contact_mean_m")
+            verdict = ""
+            pair = next((p for p in pairs if p["other"] is r), None)
+            if pair is not None:
+                failed = [(it["name"], reasons(pair, it, recs, pairs)) for it in pair["items"]
+                          if it["name"] in CABLE_METRICS and it["passed"] is False]
+                judged = [it for it in pair["items"] if it["name"] in CABLE_METRICS and it["passed"] is not None]
+                verdict = (f"PASS ({len(judged)}/{len(judged)})" if not failed else
+                           f"FAIL {len(failed)}/{len(judged)}: " + "; ".join(f"{n} ({w})" for n, w in failed))
+            rows.append([label, BACKEND_NAMES[be], m.get("pattern"), "yes" if r["steady"]["steady"] else
+                         f"no ({r['steady']['why']})", m.get("amplitude_bar"), m.get("wavelength_bar"),
+                         m.get("coil_radius_bar"), None if cm is None else cm / lgb, m.get("heel_twist_final_rad"),
+                         (r["wall_s"] / r["sim_s"]) if r.get("wall_s") and r.get("sim_s") else None,
+                         "(reference)" if be == "der" else verdict])
+    return hdr, rows
 
 
 def state_map_png(recs: list[dict], path: Path) -> Path | None:
@@ -497,9 +557,9 @@ def report(out: Path) -> None:
     recs = collect()
     pairs = pair_comparisons(recs)
     png = state_map_png(recs, out.with_name(out.stem + "_state_map.png"))
-    L = [f"# Cross-validation past the start-up: the DER against MuJoCo 4\n",
+    L = [f"# Cross-validation past the start-up: the DER against MuJoCo 4 and MuJoCo 3.17's cable plugin\n",
          f"Written by `python tools/crossval_full.py report` from the stores "
-         + ", ".join(f"`{p.relative_to(ROOT)}`" for p in (STORE_DER, STORE_DER_MEANDER, STORE_MUJOCO, STORE_MUJOCO_AVERAGED))
+         + ", ".join(f"`{p.relative_to(ROOT)}`" for p in STORES)
          + f" (sweeps `coilbench/sweeps/crossval-*.toml`, run by "
          f"`python tools/crossval_full.py run`); repository at {git_head()} when the report was written.\n",
          "## Method\n",
@@ -526,6 +586,13 @@ def report(out: Path) -> None:
          "the belt contact's solref/solimp were averaged with the plane's MuJoCo defaults (time constant 12.9 ms, "
          "impedance 0.945; a lying rod sank 0.087 mm instead of 3.3 micron; store "
          f"`{STORE_MUJOCO_AVERAGED.relative_to(ROOT)}`, kept for comparison). Each is compared with the same DER runs.",
+         f"- **The cable plugin** (backend `mujoco-cable`: MuJoCo 3.17's `<composite type=\"cable\">`, run in "
+         f"`.venv-cable`, CG solver; store `{STORE_CABLE.relative_to(ROOT)}`, spec "
+         "`coilbench/sweeps/crossval-presets-cable.toml`) runs MuJoCo 4's seed-"
+         f"{CABLE_SEED} points at dl {1e3 * CABLE_DL:g} mm (same durations, same start-up cut), in the order "
+         f"{', '.join(CABLE_ORDER)}; only the points listed with a cable run below have one. It is compared with "
+         "the DER run of the same point, seed and dl by the same machinery (coilbench.compare.compare, the same "
+         "tolerances and reasons).",
          "- The reasons for a disagreement are derived from the runs (`reasons()`): a different label is a "
          "different selected state (and seed-dependent when a backend's label varies over the seeds at that dl); "
          "a window whose halves differ is not steady; a metric that changes by more than half the tolerance "
@@ -552,7 +619,15 @@ def report(out: Path) -> None:
                      (r["wall_s"] / r["sim_s"]) if r.get("wall_s") and r.get("sim_s") else None])
     L.append(markdown_table(hdr, rows))
     # ---- verdicts per point and metric
-    L.append("\n## Verdict per point and metric (DER vs MuJoCo, same dl; over the seeds)\n")
+    L.append("\n## The cable plugin beside the DER and MuJoCo 4\n")
+    have_cable = [lab for lab in CABLE_ORDER if any(r["backend"] == "mujoco-cable" and r["label"] == lab and
+                                                     "run" in r for r in recs)]
+    L.append(f"Seed {CABLE_SEED}, dl {1e3 * CABLE_DL:g} mm; metrics over the window past the start-up (heel twist: "
+             f"final time). Points with a cable run: {', '.join(have_cable) if have_cable else 'none'} "
+             f"({len(have_cable)} of {len(CABLE_ORDER)}). The last column: the verdict of each model against the DER "
+             f"on {', '.join(CABLE_METRICS)} (all metrics: the verdict table below).\n")
+    L.append(markdown_table(*cable_rows(recs, pairs)))
+    L.append("\n## Verdict per point and metric (DER vs each other model, same dl; over the seeds)\n")
     groups = defaultdict(list)
     for p in pairs:
         groups[(p["kind"], p["label"], p["dl"], p["backend"])].append(p)
@@ -583,13 +658,13 @@ def report(out: Path) -> None:
     for row in vrows:
         if row[7] != "info":
             summ[(row[0], row[3], row[4])][row[7].split(" ")[0]] += 1
-    L.append("Summary: the number of (point, dl) verdicts per metric, per MuJoCo model.\n")
-    L.append(markdown_table(["set", "MuJoCo model", "metric", "PASS", "MIXED", "FAIL", "n/a"],
+    L.append("Summary: the number of (point, dl) verdicts per metric, per model.\n")
+    L.append(markdown_table(["set", "model", "metric", "PASS", "MIXED", "FAIL", "n/a"],
                             [[k[0], k[1], k[2], v.get("PASS", 0), v.get("MIXED", 0), v.get("FAIL", 0), v.get("n/a", 0)]
                              for k, v in sorted(summ.items(), key=lambda kv: (kv[0][0] != "presets", kv[0][1],
                                                                                METRIC_ORDER.index(kv[0][2])))]))
-    L.append("\nValues: per seed, DER / MuJoCo (heel_rms: the RMS distance itself).\n")
-    L.append(markdown_table(["set", "point", "dl [mm]", "MuJoCo model", "metric", "values", "tolerance", "verdict",
+    L.append("\nValues: per seed, DER / the other model (heel_rms: the RMS distance itself).\n")
+    L.append(markdown_table(["set", "point", "dl [mm]", "model", "metric", "values", "tolerance", "verdict",
                              "reason"], vrows))
     # ---- the meander range as a state table
     L.append("\n## The meandering range (H_bar 15 and 33, eps 0.05-0.5): states past the start-up\n")
@@ -654,7 +729,7 @@ def main(argv=None) -> int:
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("spec")
     r = sub.add_parser("run")
-    r.add_argument("--only", choices=("der", "mujoco"))
+    r.add_argument("--only", choices=("der", "mujoco", "cable"))
     r.add_argument("--sweeps", default="", help="comma-separated sweep names (default: all)")
     rep = sub.add_parser("report")
     rep.add_argument("--out", default=str(DEFAULT_OUT))
