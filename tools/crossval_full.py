@@ -494,8 +494,12 @@ def cable_rows(recs: list[dict], pairs: list[dict]) -> tuple[list[str], list[lis
                 failed = [(it["name"], reasons(pair, it, recs, pairs)) for it in pair["items"]
                           if it["name"] in CABLE_METRICS and it["passed"] is False]
                 judged = [it for it in pair["items"] if it["name"] in CABLE_METRICS and it["passed"] is not None]
+                by_why = defaultdict(list)      # the metrics failing for the same reason, named together
+                for n, w in failed:
+                    by_why[w].append(n)
                 verdict = (f"PASS ({len(judged)}/{len(judged)})" if not failed else
-                           f"FAIL {len(failed)}/{len(judged)}: " + "; ".join(f"{n} ({w})" for n, w in failed))
+                           f"FAIL {len(failed)}/{len(judged)}: " + "; ".join(f"{', '.join(ns)} ({w})"
+                                                                            for w, ns in by_why.items()))
             rows.append([label, BACKEND_NAMES[be], m.get("pattern"), "yes" if r["steady"]["steady"] else
                          f"no ({r['steady']['why']})", m.get("amplitude_bar"), m.get("wavelength_bar"),
                          m.get("coil_radius_bar"), None if cm is None else cm / lgb, m.get("heel_twist_final_rad"),
