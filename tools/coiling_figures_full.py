@@ -599,6 +599,13 @@ def _closer(paper: float, presets: tuple | None, ramp: tuple | None) -> str:
     return f"{who}: off by {dp:+.3f} / {dr:+.3f}"
 
 
+def _within(paper: float, paper_err: float, got: tuple | None, sigmas: float = 2.0) -> str:
+    """'yes' if got (value, error) is within ``sigmas`` of the paper's value, both errors combined."""
+    if got is None:
+        return "-"
+    return "yes" if abs(got[0] - paper) <= sigmas * math.hypot(paper_err, got[1]) else "no"
+
+
 def _drop(s: dict) -> str:
     if "lambda0_ends" not in s:
         return "-"
@@ -791,7 +798,11 @@ def fig4f_ramp_section(stores: dict, sfx: str) -> list[str]:
                  "100 L_gb from straight, to 0.2; not in the fit above), its down branch:\n")
         L.append(markdown_table(["H_bar"] + [f"eps {e:g}" for e in st[0][1]], [[k] + v for k, _, v in st]))
         L += ["", _onsets(st, "H_bar")]
-        tw = _twisted_turns(_ok_rows(stores["4F-ramp-fine"]))
+        fs = onset_summary(fine)
+        for h, v in sorted(fs["lambda0"].items()):
+            eq6 = PAPER["D1"][0] * math.log(h) + PAPER["beta"][0]
+            L.append(f"\nIts lambda_0 at H_bar {h:g} (the eps -> 0 intercept through its regular meanders): {_pm(v)}, "
+                     f"A0 {_pm(fs['A0'].get(h))}; Eq. 6: {eq6:.2f}; the presets' start: {_pm(pre['lambda0'].get(h))}.")
         if tw:
             L.append(f"(its turning run holds {', '.join(f'{v:+.1f}' for v in tw.values())} rad of heel twist)")
     if res["png"]:
@@ -892,15 +903,17 @@ def summary_section(stores: dict) -> list[str]:
     r5, r5t = curvature_summary(down5), curvature_summary([r for r in down5 if r["sweep"] not in twisted])
     l00 = PAPER["B2@15"][0] - PAPER["B1@15"][0] ** 2 * PAPER["kappa_c@15"][0]
     for q, key in CURV_QUANTITIES:
-        ref = PAPER[key][0] if key else l00
+        ref, err = (PAPER[key][0], PAPER[key][1]) if key else (l00, 0.0)
         rows.append(["5", q, _paper_curv(q, key), _pm(p5.get(0, {}).get(q)), _spread([v.get(q) for v in p5.values()]),
                      _pm(r5.get(q)) + " (twist-free turns: " + _pm(r5t.get(q)) + ")",
-                     _closer(ref, p5.get(0, {}).get(q), r5t.get(q))])
+                     _closer(ref, p5.get(0, {}).get(q), r5t.get(q)),
+                     _within(ref, err, p5.get(0, {}).get(q)) + " / " + _within(ref, err, r5t.get(q))])
     pre4, r4 = onset_summary(_ok_rows(stores["4F"])), onset_summary(_branch(_ok_rows(stores["4F-ramp"]), "down"))
     r4w = onset_summary(_eps_window(_branch(_ok_rows(stores["4F-ramp"]), "down"), 0.05, 0.3))
     for q in ("D1", "beta"):
         rows.append(["4F", q, f"{PAPER[q][0]:g} ± {PAPER[q][1]:g}", _pm(pre4.get(q)), "-",
-                     _pm(r4.get(q)) + " (eps <= 0.3: " + _pm(r4w.get(q)) + ")", _closer(PAPER[q][0], pre4.get(q), r4.get(q))])
+                     _pm(r4.get(q)) + " (eps <= 0.3: " + _pm(r4w.get(q)) + ")", _closer(PAPER[q][0], pre4.get(q), r4.get(q)),
+                     _within(*PAPER[q], pre4.get(q)) + " / " + _within(*PAPER[q], r4.get(q))])
     _, static = fig2c_table(stores["2C"])
     for k, rws in ((0.0, [r for r in _ok_rows(stores["3A"]) if r["sweep"] == "phase-v-vb-2cm"]),
                    (0.69, _ok_rows(stores["2C-ramp"]))):
@@ -910,12 +923,16 @@ def summary_section(stores: dict) -> list[str]:
         pre = static.get(k, {}).get("R_C_turns")
         rows.append(["2C", f"R_C at kappa_n_bar {k:g}", f"{eq3:.3f} (Eq. 3)", "-" if pre is None else f"{pre:.3f}", "-",
                      "-" if got is None else f"{got:.3f}",
-                     "-" if got is None or pre is None else _closer(eq3, (pre, 0.0), (got, 0.0))])
+                     "-" if got is None or pre is None else _closer(eq3, (pre, 0.0), (got, 0.0)),
+                     _within(eq3, 0.1 * eq3, None if pre is None else (pre, 0.0), sigmas=1.0) + " / "
+                     + _within(eq3, 0.1 * eq3, None if got is None else (got, 0.0), sigmas=1.0)])
     return ["Recomputed from the stores by `report` (details in the sections below). 'Closer to the paper' compares "
             "the presets' start (seed 0) with the ramp: for Fig. 5 the ramp without the chains of twisted turns, for "
-            "Fig. 4F the ramp over its whole meandering range (eps 0.05-0.5, the paper's 0 < eps < 0.5).\n",
+            "Fig. 4F the ramp over its whole meandering range (eps 0.05-0.5, the paper's 0 < eps < 0.5). 'Within the "
+            "paper's tolerance': within 2 sigma of the paper's value, its error and ours combined (Fig. 2C: within the "
+            "paper's 10 % of Eq. 3), presets' start / ramp.\n",
             markdown_table(["figure", "quantity", "paper", "presets' start (seed 0)", "presets' start, seed spread",
-                            "ramp from straight", "closer to the paper"], rows), ""]
+                            "ramp from straight", "closer to the paper", "within the paper's tolerance"], rows), ""]
 
 
 def _plot_coils(pairs, png: Path) -> None:
@@ -1066,7 +1083,10 @@ def report(out: Path, extra: dict, figs: list[str] | None = None) -> None:
          "figures: `coilbench figure` (coilbench.figures, coilbench.fits). All DER, dl = 10 mm.\n",
          "The model: the pattern-selection study (docs/results/pattern_selection.md) found no option better "
          "supported than the defaults (implicit Euler, no material damping, frictionless rigid belt, the presets' "
-         "start, alpha 5), so the figures use them; `--extra` redraws them with an option.\n",
+         "start, alpha 5), so the figures use them; `--extra` redraws them with an option. What it found to select "
+         "the meander is the belt-speed history: the sections 'from the slow belt-speed ramp from straight' redraw "
+         "Fig. 5, 4F and 2C from the down branch of hysteresis chains (each run continued from the last, eps raised "
+         "step by step from the straight state), beside the presets' start.\n",
          "Store contents: " + " | ".join(_counts(p) for p in stores.values()) + "\n",
          "## Summary: the paper, the presets' start and the slow ramp from straight\n",
          f"Written at repository {head}.\n", *summary_section(stores)]
