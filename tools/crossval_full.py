@@ -481,8 +481,9 @@ def cable_rows(recs: list[dict], pairs: list[dict]) -> tuple[list[str], list[lis
             r = at.get(be)
             if r is None or "run" not in r:
                 if be == "mujoco-cable":
-                    state = "no cable row: " + ("not run" if r is None else r["status"] if not r["message"] else
-                                                f"{r['status']} ({r['message']})")
+                    state = "no cable row: " + (
+                        "not run" if r is None else "not finished (the sweep is running or was stopped)"
+                        if r["status"] in ("running", "pending") else f"{r['status']} ({r['message']})")
                     rows.append([label, BACKEND_NAMES[be], state] + [""] * (len(hdr) - 3))
                 continue
             m = r["run"].metrics
