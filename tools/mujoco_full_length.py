@@ -417,7 +417,7 @@ def _rows():
                         p["run.gravity"] / sc.derived()["Lgb_m"]))
                 row.update(cpu_s=cost.get("cpu_s"), commit=cost.get("commit"), message=summ.get("message"),
                            sim_s=summ.get("sim_time_s"), variant=variant or "-",
-                           solver=p.get("mujoco.solver") if b != "der" else "-", damping_n=n_damp,
+                           solver=(m.get("solver") or p.get("mujoco.solver")) if b != "der" else "-", damping_n=n_damp,
                            version=("DER (coilbench " + summ["versions"].get("coilbench", "?") + ")") if b == "der"
                            else "MuJoCo " + summ["versions"].get("mujoco", "?"))
                 rows.append(row)
