@@ -59,7 +59,7 @@ CABLE_INTEGRATOR = "implicitfast"
 #: dense (every body lies below all those above it), so Newton's Hessian costs nv^2 nefc per iteration: on
 #: belt-meander at dl 10 mm (73 bodies, nv 215, 34 contacts, 210 rows) a step took 33 ms CPU with Newton
 #: (6.5 iterations) and 11 ms with CG (68), and CG's state 0.87 s later was as near a Newton run at tolerance
-#: 1e-12 as Newton's at the default tolerance (0.06 against 0.19 mm); a 60 s run cost 3.0x less
+#: 1e-12 as Newton's at the default tolerance (0.06 against 0.19 mm); a 60 s run cost 3.2x less
 #: (docs/results/mujoco_full_length.md).
 CABLE_SOLVER = "CG"
 #: The cable's step as a fraction of one segment's bending time (:func:`cable_timestep`).
@@ -257,7 +257,7 @@ def cable_belt_run(s: MujocoSettings, *, recorder=None, progress=None):
 
 def cable_belt_result(run) -> RunResult:
     """The RunResult of a cable belt run (so far): BeltRun's, with the joint damping [N m s / rad], the heel
-    pendulum mode's damping ratio and the MuJoCo version."""
+    pendulum mode's damping ratio, the constraint solver and the MuJoCo version."""
     import mujoco
     sc = run.s
     res = run.result()
