@@ -108,6 +108,25 @@ def test_divergence_is_a_status_with_step_time_strain_and_suggestion():
     assert res.trace.shape == (1, 2)
 
 
+def test_a_division_by_zero_in_a_step_stops_the_run_with_its_step_and_time(monkeypatch):
+    """A kernel's ZeroDivisionError (a rod folded back on itself) is a diverged status naming the step and the
+    time, with the state and the trace of the steps before it kept, not an exception out of run()."""
+    p = _params()
+    sim = BeltSimulation(MAT, p)
+    good = sim.run(0.5)
+    n_trace, x = len(sim.trace), sim.rod.x.copy()
+
+    def fold(self):
+        raise ZeroDivisionError("division by zero")
+
+    monkeypatch.setattr(BeltSimulation, "advance", fold)
+    res = sim.run(0.5)
+    assert res.status is BeltStatus.DIVERGED and good.status is BeltStatus.OK
+    assert f"step {sim.steps + 1} at t = {sim.t:.4g} s failed: division by zero in the rod's forces" in res.message
+    assert "folded back" in res.message and "numerics.dt" in res.message
+    assert len(sim.trace) == n_trace and np.array_equal(sim.rod.x, x)
+
+
 def test_bad_belt_parameters():
     with pytest.raises(DERParameterError, match=r"belt_speed: must be a finite number in \[0, 0.023\] \[m/s\], got 0.03"):
         _params(belt_speed=0.03)

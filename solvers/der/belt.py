@@ -830,7 +830,12 @@ class BeltSimulation:
             ser["n_slips"] = []  # stuck nodes that slipped again so far [-]
         status, msg = BeltStatus.OK, f"ran {n_steps} steps"
         for k in range(n_steps):
-            ok, why = self.advance()
+            try:
+                ok, why = self.advance()
+            except (ZeroDivisionError, FloatingPointError) as exc:
+                # a step never writes into the rod's arrays before it succeeds, so the state is the last step's
+                ok, why = False, (f"{exc} in the rod's forces (two consecutive edges folded back onto each other "
+                                  f"make the discrete curvature 2 t_i x t_j / (1 + t_i . t_j) singular)")
             if not ok:
                 strain = self.rod.max_strain()
                 status = BeltStatus.DIVERGED
