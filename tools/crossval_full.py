@@ -421,7 +421,11 @@ def reasons(pair: dict, item: dict, recs: list[dict], pairs: list[dict] = ()) ->
             why.append(f"resolution: {'heel RMS' if name == 'heel_rms' else 'twist difference'} " + ", ".join(
                 f"{_f(vals[k], 2)} at {1e3 * k:g} mm" for k in sorted(vals, reverse=True)))
     if not why:
-        why.append("same state, steady windows, resolution-independent within tolerance: " + model_difference(o))
+        levels = {x["dl"] for x in same if x["backend"] == o["backend"] and x["seed"] == pair["seed"]}
+        res = ("resolution-independent within tolerance" if len(levels) > 1 else
+               f"{o['backend']} at one resolution only (dl {1e3 * o['dl']:g} mm: its resolution dependence is not "
+               "measured)")
+        why.append(f"same state, steady windows, {res}: " + model_difference(o))
     return "; ".join(why)
 
 
