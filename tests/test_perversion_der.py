@@ -113,7 +113,14 @@ def test_nucleation_from_straight_gives_one_centred_perversion_on_the_bvp_helice
     assert abs(roots[0] - 0.5 * L) < 0.25 * dl  # ... at the centre (perversion width 1/rho_slow = 1.45 m)
     orbit = bvp_orbit(p, f)
     c = measure(exp, orbit)
-    assert c.handedness_ok and abs(c.twist_total) < 1e-6
+    # total twist zero (the R1 symmetry), relative to the twist each helix carries: the nucleation from the symmetric
+    # straight rod amplifies roundoff that differs from process to process (not from BLAS threads or hash seeds:
+    # both fixed, the scatter stays), and 24 fresh runs of one build gave |twist_total| from 4e-11 to 5.3e-6 rad, i.e. up to 6e-7 of
+    # the 8.5 rad per half; 1e-5 of it bounds that with a 16x margin and still fails for a perversion off the R1
+    # symmetry by one edge (2 tau dl = 0.39 rad)
+    _, _, tw = exp.rod.curvatures()
+    half = 0.5 * float(np.sum(np.abs(tw)))
+    assert c.handedness_ok and abs(c.twist_total) < 1e-5 * half, (c.twist_total, half)
     ref, status, msg = from_orbit(CrossCheckParams(length=L, dl=dl), orbit, f)
     assert status is Status.OK, msg
     c1 = measure(ref, orbit)
